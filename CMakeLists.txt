@@ -1,0 +1,63 @@
+cmake_minimum_required(VERSION 3.22)
+project(rbcflow VERSION 0.1.0 LANGUAGES C CXX
+        DESCRIPTION "A red blood cell through a stenosed capillary: SPH product, deal.II IB reference")
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(RBC_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(RBC_BUILD_BENCHMARKS "Build the benchmark programs" ON)
+set(RBC_WITH_IB "AUTO" CACHE STRING "Build the deal.II immersed-boundary reference: AUTO, ON or OFF")
+set_property(CACHE RBC_WITH_IB PROPERTY STRINGS AUTO ON OFF)
+
+# ---- dependencies (all Debian packages; tools/setup.sh installs them) -------
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(OpenMP REQUIRED COMPONENTS CXX)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(TOMLPP REQUIRED IMPORTED_TARGET tomlplusplus)
+include(cmake/Hdf5OpenMpi.cmake)   # the Open MPI HDF5 that deal.II links, for every target
+
+# ---- warnings ---------------------------------------------------------------
+add_library(rbc_warnings INTERFACE)
+target_compile_options(rbc_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow -Wconversion
+                       -Wno-sign-conversion)
+
+# ---- the libraries, in dependency order -------------------------------------
+add_subdirectory(shared_membrane)   # rbc_membrane : Eigen only
+add_subdirectory(cases)             # rbc_cases (reader, units, geometry), rbc_io (outputs)
+add_subdirectory(sph)               # rbc_sph      : membrane + cases
+add_subdirectory(comparison)        # rbc_compare  : output format only
+
+# The deal.II reference is optional: SPH users build without it.
+set(RBC_HAVE_IB OFF)
+if(NOT RBC_WITH_IB STREQUAL "OFF")
+  find_package(deal.II 9.4 QUIET HINTS ${DEAL_II_DIR} $ENV{DEAL_II_DIR})
+  if(deal.II_FOUND)
+    set(RBC_HAVE_IB ON)
+    message(STATUS "rbcflow: deal.II ${DEAL_II_PACKAGE_VERSION} found: building the IB reference")
+  elseif(RBC_WITH_IB STREQUAL "ON")
+    message(FATAL_ERROR "RBC_WITH_IB=ON but deal.II 9.4 was not found (apt-get install libdeal.ii-dev)")
+  else()
+    message(STATUS "rbcflow: deal.II not found: the IB reference (--method ib) is not built")
+  endif()
+endif()
+if(RBC_HAVE_IB)
+  add_subdirectory(ib_reference)
+endif()
+
+add_subdirectory(apps/rbcflow)
+
+if(RBC_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(RBC_BUILD_BENCHMARKS)
+  add_subdirectory(tools/bench)
+endif()

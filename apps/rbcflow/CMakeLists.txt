@@ -1,0 +1,31 @@
+# A Python with matplotlib draws the PNG plots (Debian's python3-matplotlib).
+# Found at configure time; plots are skipped with a warning when there is none.
+set(RBC_PYTHON "" CACHE FILEPATH "Python interpreter with matplotlib for the PNG plots")
+if(NOT RBC_PYTHON)
+  foreach(candidate /usr/bin/python3 python3)
+    find_program(_rbc_py NAMES ${candidate} NO_CACHE)
+    if(_rbc_py)
+      execute_process(COMMAND ${_rbc_py} -c "import matplotlib, numpy" RESULT_VARIABLE _rbc_py_ok
+                      OUTPUT_QUIET ERROR_QUIET)
+      if(_rbc_py_ok EQUAL 0)
+        set(RBC_PYTHON ${_rbc_py} CACHE FILEPATH "" FORCE)
+        break()
+      endif()
+    endif()
+    unset(_rbc_py)
+  endforeach()
+endif()
+message(STATUS "rbcflow: plotting with: ${RBC_PYTHON}")
+
+add_executable(rbcflow main.cpp commands.cpp plots.cpp)
+target_compile_definitions(rbcflow PRIVATE RBC_PYTHON="${RBC_PYTHON}"
+                           RBC_TOOLS_DIR="${PROJECT_SOURCE_DIR}/tools" RBC_VERSION="${PROJECT_VERSION}")
+target_link_libraries(rbcflow PRIVATE rbc_cases rbc_io rbc_membrane CLI11::CLI11 rbc_warnings)
+if(TARGET rbc_sph)
+  target_link_libraries(rbcflow PRIVATE rbc_sph)
+  target_compile_definitions(rbcflow PRIVATE RBC_HAVE_SPH=1)
+endif()
+if(TARGET rbc_ib)
+  target_link_libraries(rbcflow PRIVATE rbc_ib)
+  target_compile_definitions(rbcflow PRIVATE RBC_HAVE_IB=1)
+endif()

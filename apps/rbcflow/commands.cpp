@@ -1,0 +1,144 @@
+#include "commands.hpp"
+
+#include <rbc/cases/cell.hpp>
+#include <rbc/cases/channel.hpp>
+#include <rbc/cases/reader.hpp>
+#include <rbc/io/atomic_file.hpp>
+#include <rbc/io/csv.hpp>
+#include <rbc/membrane/metrics.hpp>
+
+#include <nlohmann/json.hpp>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <exception>
+#include <optional>
+
+namespace rbc::app {
+
+namespace {
+
+// The default cell when membrane-rest is given no case: MODEL.md §1 as it is.
+constexpr const char* kDefaultCellCase = "[case]\nname = \"model-membrane\"\n[time]\nend = \"1 ms\"\n[membrane]\n";
+
+std::optional<cases::Scene> load(const CaseArgs& a) {
+  try {
+    if (a.file.empty()) return cases::read_case_text(kDefaultCellCase, "<built-in MODEL.md membrane>", a.overrides);
+    return cases::read_case(a.file, a.overrides);
+  } catch (const cases::CaseError& e) {
+    std::fprintf(stderr, "error: %s\n", e.what());
+    return std::nullopt;
+  }
+}
+
+}  // namespace
+
+int cmd_check(const CaseArgs& a) {
+  const auto scene = load(a);
+  if (!scene) return bad_input;
+  const auto& s = *scene;
+  const cases::ChannelGeometry g(s.channel);
+  const double umax = cases::poiseuille_u_max(s.driving.pressure_gradient, g.inlet_height(), s.fluid.viscosity);
+  const double re = s.fluid.density * umax * g.inlet_height() / s.fluid.viscosity;
+  std::printf("case %s: %s (%s)\n", s.name.c_str(), s.description.c_str(), s.source_file.c_str());
+  std::printf("geometry\n");
+  std::printf("  length L                 %10.4f um (periodic in x)\n", g.length() * 1e6);
+  std::printf("  inlet height h1          %10.4f um\n", g.inlet_height() * 1e6);
+  if (g.is_stenosed()) {
+    std::printf("  throat height h3         %10.4f um\n", g.throat_height() * 1e6);
+    std::printf("  wall drop delta          %10.4f um per wall\n", 0.5 * (g.inlet_height() - g.throat_height()) * 1e6);
+    std::printf("  transition length L_t    %10.4f um, arc angle %.2f deg\n", g.transition_length() * 1e6,
+                g.entry_arc_angle() * 180.0 / 3.14159265358979323846);
+    std::printf("  stenosis                 %10.4f .. %.4f um\n", g.stenosis_start() * 1e6, g.stenosis_end() * 1e6);
+    std::printf("  throat                   %10.4f .. %.4f um\n", g.throat_start() * 1e6, g.throat_end() * 1e6);
+  }
+  std::printf("flow (plane Poiseuille at the inlet height)\n");
+  std::printf("  u_max = G h1^2/(8 mu)    %10.5f m/s\n", umax);
+  std::printf("  Re = rho u_max h1 / mu   %10.5f\n", re);
+  if (s.membrane) {
+    const auto& m = *s.membrane;
+    std::printf("cell\n");
+    std::printf("  target area s_e          %10.4f um^2 (%.4g m^2)\n", m.area_target() * 1e12, m.area_target());
+    std::printf("  rest perimeter N l0      %10.4f um\n", m.nodes * m.l0 * 1e6);
+    std::printf("  initial circle R0        %10.4f um at (%.3f, %.3f) um\n", m.radius * 1e6, m.x0 * 1e6, m.y0 * 1e6);
+    std::printf("  K_l, K_b, K_s            %.3g, %.3g, %.3g J/m\n", m.kl, m.kb, m.ks);
+  }
+  std::printf("time: end %.4g ms, samples every %.4g ms\n", s.time.end * 1e3, s.time.sample_interval * 1e3);
+  if (s.study) {
+    std::printf("study: %s over", s.study->parameter.c_str());
+    for (const auto& v : s.study->values) std::printf(" %s", v.c_str());
+    std::printf("\n");
+  }
+  std::printf("ok\n");
+  return ok;
+}
+
+int cmd_membrane_rest(const CaseArgs& a, const std::filesystem::path& out, bool plots) {
+  auto scene = load(a);
+  if (!scene) return bad_input;
+  if (!scene->membrane) {
+    std::fprintf(stderr, "error: %s: the case has no [membrane] section, so there is no cell to relax\n",
+                 scene->source_file.c_str());
+    return bad_input;
+  }
+  const auto& m = *scene->membrane;
+  try {
+    std::filesystem::create_directories(out);
+    const auto t0 = std::chrono::steady_clock::now();
+    const auto r = cases::relaxed_cell(m);
+    const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    {
+      io::CsvWriter csv(out / "rest_shape.csv", {"x_m", "y_m"});
+      for (Eigen::Index i = 0; i < r.nodes.cols(); ++i) csv.row({r.nodes(0, i), r.nodes(1, i)});
+    }
+    const double area = membrane::area(r.nodes);
+    const double perim = membrane::perimeter(r.nodes);
+    const double centre_thickness = membrane::thickness_at(r.nodes, 0.0);
+    double max_thickness = 0.0;
+    const double hy = membrane::height_y(r.nodes);
+    for (int k = -200; k <= 200; ++k) max_thickness = std::max(max_thickness, membrane::thickness_at(r.nodes, 0.5 * hy * k / 201.0));
+    nlohmann::json j{{"status", r.converged ? "converged" : "not_converged"},
+                     {"di", membrane::deformation_index(r.nodes)},
+                     {"length_m", membrane::length_x(r.nodes)},
+                     {"height_m", hy},
+                     {"area_m2", area},
+                     {"area_target_m2", m.area_target()},
+                     {"perimeter_m", perim},
+                     {"perimeter_rest_m", m.nodes * m.l0},
+                     {"centre_thickness_m", centre_thickness},
+                     {"max_thickness_m", max_thickness},
+                     {"biconcave", centre_thickness < max_thickness},
+                     {"energy_J_per_m", r.energy},
+                     {"max_force_N_per_m", r.max_force},
+                     {"force_tolerance_N_per_m", m.rest_force_tolerance * m.kl / m.l0},
+                     {"iterations", r.iterations},
+                     {"wall_time_s", wall},
+                     {"nodes", m.nodes}};
+    io::write_json_atomic(out / "summary.json", j);
+    io::write_text_atomic(out / "case.used.toml", cases::to_case_toml(*scene));
+    std::printf("rest shape %s after %d FIRE iterations (%.3f s), max |F| = %.3g N/m\n",
+                r.converged ? "converged" : "did NOT converge", r.iterations, wall, r.max_force);
+    std::printf("  area      %.6g um^2  (s_e %.6g, %+.4f %%)\n", area * 1e12, m.area_target() * 1e12,
+                100.0 * (area / m.area_target() - 1.0));
+    std::printf("  perimeter %.6g um    (N l0 %.6g, %+.4f %%)\n", perim * 1e6, m.nodes * m.l0 * 1e6,
+                100.0 * (perim / (m.nodes * m.l0) - 1.0));
+    std::printf("  length %.4f um, height %.4f um, DI %.4f\n", membrane::length_x(r.nodes) * 1e6, hy * 1e6,
+                membrane::deformation_index(r.nodes));
+    std::printf("  thickness at centre %.4f um, thickest %.4f um: %s\n", centre_thickness * 1e6, max_thickness * 1e6,
+                centre_thickness < max_thickness ? "biconcave" : "not biconcave");
+    if (plots) run_plot_script("plot_rest_shape.py", {out.string()});
+    std::printf("wrote %s\n", out.string().c_str());
+    return r.converged ? ok : failure;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "error: %s\n", e.what());
+    return failure;
+  }
+}
+
+int cmd_keys() {
+  std::fputs(cases::case_reference_markdown().c_str(), stdout);
+  return ok;
+}
+
+}  // namespace rbc::app

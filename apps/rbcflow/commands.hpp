@@ -1,0 +1,25 @@
+#pragma once
+// The subcommands of rbcflow. Each returns the process exit code:
+// 0 success, 1 runtime failure, 2 bad input, 3 numerically unstable run.
+
+#include <filesystem>
+#include <string>
+#include <vector>
+
+namespace rbc::app {
+
+enum ExitCode : int { ok = 0, failure = 1, bad_input = 2, unstable = 3 };
+
+struct CaseArgs {
+  std::string file;                 // may be empty where a default case is allowed
+  std::vector<std::string> overrides;
+};
+
+int cmd_check(const CaseArgs& a);
+int cmd_membrane_rest(const CaseArgs& a, const std::filesystem::path& out, bool plots);
+int cmd_keys();
+
+/// Runs tools/<script> with the plotting Python; false (with a warning) if none.
+bool run_plot_script(const std::string& script, const std::vector<std::string>& args);
+
+}  // namespace rbc::app

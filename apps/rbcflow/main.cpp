@@ -1,0 +1,41 @@
+// rbcflow: one red blood cell through a stenosed capillary.
+// The driver is thin: parse the command line, hand over to a subcommand.
+#include "commands.hpp"
+
+#include <CLI/CLI.hpp>
+
+#include <cstdio>
+
+int main(int argc, char** argv) {
+  using namespace rbc::app;
+  CLI::App app{"rbcflow " RBC_VERSION ": a red blood cell through a stenosed capillary (SPH, with a deal.II IB reference)"};
+  app.require_subcommand(1);
+  app.set_version_flag("--version", RBC_VERSION);
+
+  CaseArgs check_args;
+  auto* check = app.add_subcommand("check", "validate a case file and print the derived numbers");
+  check->add_option("case", check_args.file, "case file (TOML)")->required();
+  check->add_option("--set", check_args.overrides, "override a key: --set section.key=value (repeatable)");
+
+  CaseArgs rest_args;
+  std::string rest_out = "rest_shape";
+  bool rest_no_plots = false;
+  auto* rest = app.add_subcommand("membrane-rest", "relax the membrane to its rest shape and write it");
+  rest->add_option("case", rest_args.file, "case file (default: the MODEL.md membrane)");
+  rest->add_option("--set", rest_args.overrides, "override a key (repeatable)");
+  rest->add_option("--out", rest_out, "output folder")->capture_default_str();
+  rest->add_flag("--no-plots", rest_no_plots, "skip the PNG");
+
+  app.add_subcommand("keys", "print the case-file reference (Markdown) generated from the key table");
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int rc = app.exit(e);
+    return rc == 0 ? 0 : bad_input;
+  }
+  if (check->parsed()) return cmd_check(check_args);
+  if (rest->parsed()) return cmd_membrane_rest(rest_args, rest_out, !rest_no_plots);
+  if (app.got_subcommand("keys")) return cmd_keys();
+  return bad_input;
+}

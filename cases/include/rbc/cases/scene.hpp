@@ -1,0 +1,117 @@
+#pragma once
+/// \file
+/// \brief The scene: everything a solver needs, as plain SI structs with defaults.
+///
+/// Built only by the case reader (reader.hpp), which checks every value; the
+/// solvers take it by `const&` and never see a file or a unit.
+
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace rbc::cases {
+
+enum class ChannelShape { straight, stenosis };
+
+/// \brief Channel geometry (MODEL.md §4). Lengths in m.
+struct ChannelParams {
+  ChannelShape shape = ChannelShape::stenosis;
+  double length = 45e-6;          ///< L, periodic length in x
+  double height_inlet = 9.8e-6;   ///< h1
+  double height_outlet = 9.8e-6;  ///< h2
+  double l1 = 4.9e-6, l2 = 19.6e-6, l3 = 0.6e-6, l4 = 9.7e-6;
+  double r1 = 3.7e-6, r2 = 3.7e-6, r3 = 3.7e-6, r4 = 3.7e-6;
+  std::optional<double> throat_height;  ///< h3 when given; then the radii are derived
+};
+
+/// \brief Newtonian plasma and cytoplasm (MODEL.md §2).
+struct FluidParams {
+  double density = 1000.0;             ///< ρ, kg/m³
+  double viscosity = 1.0e-3;           ///< μ of plasma, Pa·s
+  double cytoplasm_viscosity = 1.0e-3; ///< μ inside the cell, Pa·s
+};
+
+/// \brief Driving (MODEL.md §3).
+struct DrivingParams {
+  double pressure_gradient = 1e7;  ///< G, Pa/m, applied as the body force G/ρ along +x
+  double top_wall_velocity = 0.0;  ///< x-velocity of the upper wall (plane Couette), m/s
+};
+
+/// \brief The cell (MODEL.md §1). Absent from a scene without a cell.
+struct MembraneSpec {
+  int nodes = 88;
+  double radius = 2.8e-6;       ///< R0 of the initial circle
+  double kl = 5e-8;             ///< J/m
+  double kb = 5e-10;            ///< J/m
+  double ks = 1e-5;             ///< J/m
+  double l0 = 0.2e-6;           ///< m
+  double area_ratio = 0.55;     ///< s_e / (π R0²)
+  double x0 = 4.9e-6;           ///< centroid x of the placed rest shape
+  double y0 = 0.0;              ///< centroid y
+  double rest_force_tolerance = 1e-9;  ///< rest shape converged at max|F| < tol · K_l/l0
+  [[nodiscard]] double area_target() const;  ///< s_e = area_ratio · π R0²
+};
+
+/// \brief Time span and sampling.
+struct TimeParams {
+  double end = 0.0;                 ///< s
+  double sample_interval = 5e-6;    ///< time-series sampling, s
+  double field_interval = 5e-5;     ///< field snapshots, s
+};
+
+/// \brief What to write.
+struct OutputParams {
+  bool fields = true;
+  bool plots = true;
+  std::vector<double> shape_times;   ///< times at which cell shapes are kept, s
+  double profile_time = 0.0;         ///< time of the u(y) profile, s (0: end)
+};
+
+/// \brief SPH numerical settings.
+struct SphParams {
+  double spacing = 0.2e-6;          ///< initial lattice spacing dx, m
+  double smoothing_ratio = 1.3;     ///< h / dx (cubic spline, support 2h)
+  std::optional<double> sound_speed;  ///< c0, m/s; default 10× the expected peak speed
+  double cfl_acoustic = 0.25;
+  double cfl_viscous = 0.125;
+  double cfl_force = 0.25;
+  bool wall_repulsion = false;      ///< the source's pairwise wall repulsion
+  int threads = 0;                  ///< 0: all cores
+};
+
+enum class IbCoupling { explicit_, semi_implicit };
+enum class IbDriving { periodic_body_force, pressure_inlet };
+
+/// \brief Immersed-boundary (deal.II) numerical settings.
+struct IbParams {
+  int refinement = 2;          ///< global refinements of the coarse channel mesh
+  int degree = 2;              ///< velocity degree of Taylor–Hood Q(k)/Q(k−1)
+  double time_step = 1e-7;     ///< s
+  IbCoupling coupling = IbCoupling::semi_implicit;
+  IbDriving driving = IbDriving::periodic_body_force;
+  bool convection = false;     ///< Navier–Stokes convective term
+};
+
+/// \brief A one-parameter study: the same case run once per value.
+struct StudyParams {
+  std::string parameter;             ///< a case key, e.g. "membrane.kb"
+  std::vector<std::string> values;   ///< values as they would be given to --set
+};
+
+/// \brief Everything one run needs.
+struct Scene {
+  std::string name = "unnamed";
+  std::string description;
+  std::string source_file;  ///< where it was read from
+  ChannelParams channel;
+  FluidParams fluid;
+  DrivingParams driving;
+  std::optional<MembraneSpec> membrane;
+  TimeParams time;
+  OutputParams output;
+  SphParams sph;
+  IbParams ib;
+  std::optional<StudyParams> study;
+};
+
+}  // namespace rbc::cases

@@ -1,0 +1,78 @@
+#include <rbc/io/csv.hpp>
+
+#include <fstream>
+#include <sstream>
+#include <stdexcept>
+
+namespace rbc::io {
+
+CsvWriter::CsvWriter(const std::filesystem::path& path, std::vector<std::string> columns)
+    : columns_(std::move(columns)), path_(path) {
+  file_ = std::fopen(path.c_str(), "w");
+  if (file_ == nullptr) throw std::runtime_error("cannot write " + path.string());
+  for (std::size_t i = 0; i < columns_.size(); ++i) std::fprintf(file_, "%s%s", i ? "," : "", columns_[i].c_str());
+  std::fputc('\n', file_);
+  std::fflush(file_);
+}
+
+CsvWriter::~CsvWriter() {
+  if (file_ != nullptr) std::fclose(file_);
+}
+
+void CsvWriter::row(const std::vector<double>& values) {
+  if (values.size() != columns_.size()) {
+    throw std::logic_error("CSV row of " + std::to_string(values.size()) + " values for " +
+                           std::to_string(columns_.size()) + " columns in " + path_.string());
+  }
+  for (std::size_t i = 0; i < values.size(); ++i) std::fprintf(file_, "%s%.10g", i ? "," : "", values[i]);
+  std::fputc('\n', file_);
+  std::fflush(file_);  // a killed run keeps every finished row
+}
+
+std::vector<double> CsvTable::column(const std::string& name) const {
+  for (std::size_t c = 0; c < columns.size(); ++c) {
+    if (columns[c] == name) {
+      std::vector<double> out;
+      out.reserve(rows.size());
+      for (const auto& r : rows) out.push_back(r.at(c));
+      return out;
+    }
+  }
+  throw std::out_of_range("no column '" + name + "'");
+}
+
+CsvTable read_csv(const std::filesystem::path& path) {
+  std::ifstream in(path);
+  if (!in) throw std::runtime_error("cannot read " + path.string());
+  CsvTable t;
+  std::string line;
+  if (!std::getline(in, line)) throw std::runtime_error(path.string() + ": empty file, expected a header row");
+  {
+    std::stringstream ss(line);
+    std::string c;
+    while (std::getline(ss, c, ',')) t.columns.push_back(c);
+  }
+  int lineno = 1;
+  while (std::getline(in, line)) {
+    ++lineno;
+    if (line.empty()) continue;
+    std::vector<double> r;
+    std::stringstream ss(line);
+    std::string c;
+    while (std::getline(ss, c, ',')) {
+      try {
+        r.push_back(std::stod(c));
+      } catch (const std::exception&) {
+        throw std::runtime_error(path.string() + ":" + std::to_string(lineno) + ": not a number: '" + c + "'");
+      }
+    }
+    if (r.size() != t.columns.size()) {
+      throw std::runtime_error(path.string() + ":" + std::to_string(lineno) + ": " + std::to_string(r.size()) +
+                               " values for " + std::to_string(t.columns.size()) + " columns");
+    }
+    t.rows.push_back(std::move(r));
+  }
+  return t;
+}
+
+}  // namespace rbc::io

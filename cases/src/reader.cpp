@@ -1,0 +1,855 @@
+#include <rbc/cases/channel.hpp>
+#include <rbc/cases/reader.hpp>
+#include <rbc/cases/units.hpp>
+
+#include <toml++/toml.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <functional>
+#include <map>
+#include <numbers>
+#include <optional>
+#include <set>
+#include <sstream>
+#include <variant>
+
+namespace rbc::cases {
+
+CaseError::CaseError(std::string file, int line, std::string key, const std::string& message)
+    : std::runtime_error([&] {
+        std::string where = file;
+        if (line > 0) where += ":" + std::to_string(line);
+        return where + ": " + (key.empty() ? std::string() : "key '" + key + "': ") + message;
+      }()),
+      file_(std::move(file)),
+      line_(line),
+      key_(std::move(key)) {}
+
+double MembraneSpec::area_target() const { return area_ratio * std::numbers::pi * radius * radius; }
+
+namespace {
+
+// ============================================================================
+// The key table: one row per case-file key. The reader checks against it, the
+// writer of case.used.toml and the docs generator iterate it; nothing else
+// knows the key names.
+// ============================================================================
+
+enum class ValueType { quantity, number, integer, boolean, text, choice, quantity_list, value_list };
+
+using Value = std::variant<double, long long, bool, std::string, std::vector<double>, std::vector<std::string>>;
+
+struct KeySpec {
+  std::string key;
+  ValueType type;
+  Dimension dim{};
+  std::string unit;  // display unit for docs and case.used.toml (quantities)
+  bool required = false;
+  std::string meaning;
+  std::vector<std::string> choices{};
+  std::optional<double> min{};
+  bool min_exclusive = false;
+  std::optional<double> max{};
+  std::function<void(Scene&, const Value&)> set{};
+  std::function<std::optional<Value>(const Scene&)> get{};
+};
+
+// Helpers to write rows compactly: a member reached through a section accessor.
+template <class Section>
+using SectionOf = std::function<Section&(Scene&)>;
+
+MembraneSpec& mem(Scene& s) {
+  if (!s.membrane) s.membrane.emplace();
+  return *s.membrane;
+}
+StudyParams& study(Scene& s) {
+  if (!s.study) s.study.emplace();
+  return *s.study;
+}
+
+template <class T>
+std::optional<Value> some(const T& v) {
+  return Value(v);
+}
+
+std::string channel_shape_name(ChannelShape s) { return s == ChannelShape::straight ? "straight" : "stenosis"; }
+std::string coupling_name(IbCoupling c) { return c == IbCoupling::explicit_ ? "explicit" : "semi-implicit"; }
+std::string driving_name(IbDriving d) { return d == IbDriving::periodic_body_force ? "periodic" : "pressure"; }
+
+// Shorthands for the common row kinds.
+KeySpec quantity(std::string key, Dimension d, std::string unit, std::string meaning,
+                 std::function<double&(Scene&)> ref, std::function<double(const Scene&)> cref,
+                 std::optional<double> min = 0.0, bool min_exclusive = true) {
+  KeySpec k{std::move(key), ValueType::quantity, d, std::move(unit), false, std::move(meaning)};
+  k.min = min;
+  k.min_exclusive = min_exclusive;
+  k.set = [ref](Scene& s, const Value& v) { ref(s) = std::get<double>(v); };
+  k.get = [cref](const Scene& s) { return some(cref(s)); };
+  return k;
+}
+
+#define RBC_Q(KEY, DIM, UNIT, MEANING, EXPR, ...)                                                    \
+  quantity(KEY, DIM, UNIT, MEANING, [](Scene& s) -> double& { return s.EXPR; },                      \
+           [](const Scene& s) { return s.EXPR; } __VA_OPT__(, ) __VA_ARGS__)
+#define RBC_MQ(KEY, DIM, UNIT, MEANING, FIELD, ...)                                                  \
+  quantity(KEY, DIM, UNIT, MEANING, [](Scene& s) -> double& { return mem(s).FIELD; },                \
+           [](const Scene& s) { return s.membrane ? s.membrane->FIELD : MembraneSpec{}.FIELD; }      \
+               __VA_OPT__(, ) __VA_ARGS__)
+
+KeySpec flag(std::string key, std::string meaning, std::function<bool&(Scene&)> ref,
+             std::function<bool(const Scene&)> cref) {
+  KeySpec k{std::move(key), ValueType::boolean, {}, "", false, std::move(meaning)};
+  k.set = [ref](Scene& s, const Value& v) { ref(s) = std::get<bool>(v); };
+  k.get = [cref](const Scene& s) { return some(cref(s)); };
+  return k;
+}
+
+KeySpec integer(std::string key, std::string meaning, std::function<int&(Scene&)> ref,
+                std::function<int(const Scene&)> cref, double min, double max) {
+  KeySpec k{std::move(key), ValueType::integer, {}, "", false, std::move(meaning)};
+  k.min = min;
+  k.max = max;
+  k.set = [ref](Scene& s, const Value& v) { ref(s) = static_cast<int>(std::get<long long>(v)); };
+  k.get = [cref](const Scene& s) { return some(static_cast<long long>(cref(s))); };
+  return k;
+}
+
+const std::vector<KeySpec>& key_table() {
+  using namespace dim;
+  static const std::vector<KeySpec> table = [] {
+    std::vector<KeySpec> t;
+    // ---- [case]
+    {
+      KeySpec k{"case.name", ValueType::text, {}, "", false, "short name of the case, used in plots and summaries"};
+      k.set = [](Scene& s, const Value& v) { s.name = std::get<std::string>(v); };
+      k.get = [](const Scene& s) { return some(s.name); };
+      t.push_back(k);
+      KeySpec d{"case.description", ValueType::text, {}, "", false, "one line saying what the case is for"};
+      d.set = [](Scene& s, const Value& v) { s.description = std::get<std::string>(v); };
+      d.get = [](const Scene& s) { return some(s.description); };
+      t.push_back(d);
+    }
+    // ---- [geometry]
+    {
+      KeySpec k{"geometry.shape", ValueType::choice, {}, "", false,
+                "\"stenosis\" (MODEL.md §4) or \"straight\" (a plain channel of height height_inlet)",
+                {"stenosis", "straight"}};
+      k.set = [](Scene& s, const Value& v) {
+        s.channel.shape = std::get<std::string>(v) == "straight" ? ChannelShape::straight : ChannelShape::stenosis;
+      };
+      k.get = [](const Scene& s) { return some(channel_shape_name(s.channel.shape)); };
+      t.push_back(k);
+    }
+    t.push_back(RBC_Q("geometry.length", length, "um", "total channel length L (periodic in x)", channel.length));
+    t.push_back(RBC_Q("geometry.height_inlet", length, "um", "inlet height h1 (full height, wall to wall)", channel.height_inlet));
+    t.push_back(RBC_Q("geometry.height_outlet", length, "um", "outlet height h2; must equal h1 (periodic in x)", channel.height_outlet));
+    t.push_back(RBC_Q("geometry.l1", length, "um", "first straight inlet part; the cell starts at x0 = l1", channel.l1));
+    t.push_back(RBC_Q("geometry.l2", length, "um", "second straight inlet part, up to the stenosis", channel.l2, 0.0, false));
+    t.push_back(RBC_Q("geometry.l3", length, "um", "throat length", channel.l3, 0.0, false));
+    t.push_back(RBC_Q("geometry.l4", length, "um", "straight outlet part", channel.l4, 0.0, false));
+    t.push_back(RBC_Q("geometry.r1", length, "um", "entry arc 1 radius (centre on the fluid side)", channel.r1));
+    t.push_back(RBC_Q("geometry.r2", length, "um", "entry arc 2 radius (centre outside the fluid)", channel.r2));
+    t.push_back(RBC_Q("geometry.r3", length, "um", "exit arc 1 radius (centre outside the fluid)", channel.r3));
+    t.push_back(RBC_Q("geometry.r4", length, "um", "exit arc 2 radius (centre on the fluid side)", channel.r4));
+    {
+      KeySpec k{"geometry.throat_height", ValueType::quantity, length, "um", false,
+                "throat height h3; when given, the arc radii are derived from it (then give no r1..r4). "
+                "Default: derived from the radii"};
+      k.min = 0.0;
+      k.min_exclusive = true;
+      k.set = [](Scene& s, const Value& v) { s.channel.throat_height = std::get<double>(v); };
+      k.get = [](const Scene& s) -> std::optional<Value> {
+        if (s.channel.throat_height) return Value(*s.channel.throat_height);
+        return std::nullopt;
+      };
+      t.push_back(k);
+    }
+    // ---- [fluid]
+    t.push_back(RBC_Q("fluid.density", density, "kg/m^3", "density rho of plasma and cytoplasm", fluid.density));
+    t.push_back(RBC_Q("fluid.viscosity", viscosity, "Pa s", "dynamic viscosity mu of the plasma", fluid.viscosity));
+    t.push_back(RBC_Q("fluid.cytoplasm_viscosity", viscosity, "Pa s",
+                      "dynamic viscosity of the cytoplasm; default: equal to fluid.viscosity", fluid.cytoplasm_viscosity));
+    // ---- [driving]
+    t.push_back(RBC_Q("driving.pressure_gradient", pressure_gradient, "Pa/m",
+                      "G, applied as the body force G/rho along +x", driving.pressure_gradient, std::nullopt));
+    t.push_back(RBC_Q("driving.top_wall_velocity", velocity, "m/s",
+                      "x-velocity of the upper wall (plane Couette); 0 for fixed walls", driving.top_wall_velocity,
+                      std::nullopt));
+    // ---- [membrane]
+    t.push_back(integer("membrane.nodes", "number of membrane nodes N",
+                        [](Scene& s) -> int& { return mem(s).nodes; },
+                        [](const Scene& s) { return s.membrane ? s.membrane->nodes : MembraneSpec{}.nodes; }, 8, 100000));
+    t.push_back(RBC_MQ("membrane.radius", length, "um", "radius R0 of the initial circle", radius));
+    t.push_back(RBC_MQ("membrane.kl", energy_per_depth, "J/m", "stretching stiffness K_l", kl));
+    t.push_back(RBC_MQ("membrane.kb", energy_per_depth, "J/m", "bending stiffness K_b", kb, 0.0, false));
+    t.push_back(RBC_MQ("membrane.ks", energy_per_depth, "J/m", "area stiffness K_s", ks, 0.0, false));
+    t.push_back(RBC_MQ("membrane.l0", length, "um", "spring rest length l0", l0));
+    {
+      KeySpec k = RBC_MQ("membrane.area_ratio", none, "", "s_e / (pi R0^2), the target area ratio", area_ratio);
+      k.type = ValueType::number;
+      k.max = 1.0;
+      t.push_back(k);
+    }
+    t.push_back(RBC_MQ("membrane.x0", length, "um", "x of the cell's centroid at t = 0; default: geometry.l1", x0,
+                       std::nullopt));
+    t.push_back(RBC_MQ("membrane.y0", length, "um", "y of the cell's centroid at t = 0", y0, std::nullopt));
+    {
+      KeySpec k = RBC_MQ("membrane.rest_force_tolerance", none, "",
+                         "rest shape converged when max|F| < tolerance * K_l/l0", rest_force_tolerance);
+      k.type = ValueType::number;
+      k.max = 1e-2;
+      t.push_back(k);
+    }
+    // ---- [time]
+    {
+      KeySpec k = RBC_Q("time.end", dim::time, "ms", "end time of the run", time.end);
+      k.required = true;
+      t.push_back(k);
+    }
+    t.push_back(RBC_Q("time.sample_interval", dim::time, "ms", "time-series sampling interval", time.sample_interval));
+    t.push_back(RBC_Q("time.field_interval", dim::time, "ms", "interval between field snapshots (fields.h5)", time.field_interval));
+    // ---- [output]
+    t.push_back(flag("output.fields", "write particle/mesh fields (HDF5 + XDMF)",
+                     [](Scene& s) -> bool& { return s.output.fields; }, [](const Scene& s) { return s.output.fields; }));
+    t.push_back(flag("output.plots", "draw PNG plots at the end (needs python3-matplotlib)",
+                     [](Scene& s) -> bool& { return s.output.plots; }, [](const Scene& s) { return s.output.plots; }));
+    {
+      KeySpec k{"output.shape_times", ValueType::quantity_list, dim::time, "ms", false,
+                "times at which the cell outline is kept and drawn; default: 0, 0.1 ms, ... and time.end"};
+      k.min = 0.0;
+      k.set = [](Scene& s, const Value& v) { s.output.shape_times = std::get<std::vector<double>>(v); };
+      k.get = [](const Scene& s) { return some(s.output.shape_times); };
+      t.push_back(k);
+    }
+    t.push_back(RBC_Q("output.profile_time", dim::time, "ms", "time of the velocity profile u(y); 0: the end time",
+                      output.profile_time, 0.0, false));
+    // ---- [sph]
+    t.push_back(RBC_Q("sph.spacing", length, "um", "initial particle spacing dx", sph.spacing));
+    {
+      KeySpec k = RBC_Q("sph.smoothing_ratio", none, "", "smoothing length over spacing, h/dx (kernel support 2h)",
+                        sph.smoothing_ratio);
+      k.type = ValueType::number;
+      k.min = 0.5;
+      k.max = 3.0;
+      t.push_back(k);
+    }
+    {
+      KeySpec k{"sph.sound_speed", ValueType::quantity, velocity, "m/s", false,
+                "artificial sound speed c0; default: 10x the expected peak speed (Mach 0.1)"};
+      k.min = 0.0;
+      k.min_exclusive = true;
+      k.set = [](Scene& s, const Value& v) { s.sph.sound_speed = std::get<double>(v); };
+      k.get = [](const Scene& s) -> std::optional<Value> {
+        if (s.sph.sound_speed) return Value(*s.sph.sound_speed);
+        return std::nullopt;
+      };
+      t.push_back(k);
+    }
+    for (auto [key, member, meaning] :
+         {std::tuple{"sph.cfl_acoustic", &SphParams::cfl_acoustic, "time-step factor on h/(c0 + |u|max)"},
+          std::tuple{"sph.cfl_viscous", &SphParams::cfl_viscous, "time-step factor on rho h^2 / mu"},
+          std::tuple{"sph.cfl_force", &SphParams::cfl_force, "time-step factor on sqrt(h/|a|max)"}}) {
+      KeySpec k{key, ValueType::number, none, "", false, meaning};
+      k.min = 0.0;
+      k.min_exclusive = true;
+      k.max = 1.0;
+      k.set = [member](Scene& s, const Value& v) { s.sph.*member = std::get<double>(v); };
+      k.get = [member](const Scene& s) { return some(s.sph.*member); };
+      t.push_back(k);
+    }
+    t.push_back(flag("sph.wall_repulsion", "add the source's pairwise repulsive wall force (penetration control)",
+                     [](Scene& s) -> bool& { return s.sph.wall_repulsion; },
+                     [](const Scene& s) { return s.sph.wall_repulsion; }));
+    t.push_back(integer("sph.threads", "threads; 0 uses every core", [](Scene& s) -> int& { return s.sph.threads; },
+                        [](const Scene& s) { return s.sph.threads; }, 0, 1024));
+    // ---- [ib]
+    t.push_back(integer("ib.refinement", "global refinements of the coarse channel mesh",
+                        [](Scene& s) -> int& { return s.ib.refinement; }, [](const Scene& s) { return s.ib.refinement; },
+                        0, 8));
+    t.push_back(integer("ib.degree", "velocity degree k of Taylor-Hood Q(k)/Q(k-1)",
+                        [](Scene& s) -> int& { return s.ib.degree; }, [](const Scene& s) { return s.ib.degree; }, 2, 4));
+    t.push_back(RBC_Q("ib.time_step", dim::time, "ms", "time step", ib.time_step));
+    {
+      KeySpec k{"ib.coupling", ValueType::choice, {}, "", false, "membrane-fluid coupling",
+                {"semi-implicit", "explicit"}};
+      k.set = [](Scene& s, const Value& v) {
+        s.ib.coupling = std::get<std::string>(v) == "explicit" ? IbCoupling::explicit_ : IbCoupling::semi_implicit;
+      };
+      k.get = [](const Scene& s) { return some(coupling_name(s.ib.coupling)); };
+      t.push_back(k);
+      KeySpec d{"ib.driving", ValueType::choice, {}, "", false,
+                "\"periodic\" (body force G/rho) or \"pressure\" (inlet traction G L, outlet 0)",
+                {"periodic", "pressure"}};
+      d.set = [](Scene& s, const Value& v) {
+        s.ib.driving = std::get<std::string>(v) == "pressure" ? IbDriving::pressure_inlet : IbDriving::periodic_body_force;
+      };
+      d.get = [](const Scene& s) { return some(driving_name(s.ib.driving)); };
+      t.push_back(d);
+    }
+    t.push_back(flag("ib.convection", "include the Navier-Stokes convective term",
+                     [](Scene& s) -> bool& { return s.ib.convection; }, [](const Scene& s) { return s.ib.convection; }));
+    // ---- [study]
+    {
+      KeySpec k{"study.parameter", ValueType::text, {}, "", false,
+                "a case key to vary, e.g. \"membrane.kb\"; one run per value"};
+      k.set = [](Scene& s, const Value& v) { study(s).parameter = std::get<std::string>(v); };
+      k.get = [](const Scene& s) -> std::optional<Value> {
+        if (s.study) return Value(s.study->parameter);
+        return std::nullopt;
+      };
+      t.push_back(k);
+      KeySpec v{"study.values", ValueType::value_list, {}, "", false,
+                "the values, each as it would be written after --set KEY="};
+      v.set = [](Scene& s, const Value& val) { study(s).values = std::get<std::vector<std::string>>(val); };
+      v.get = [](const Scene& s) -> std::optional<Value> {
+        if (s.study) return Value(s.study->values);
+        return std::nullopt;
+      };
+      t.push_back(v);
+    }
+    return t;
+  }();
+  return table;
+}
+
+#undef RBC_Q
+#undef RBC_MQ
+
+const KeySpec* find_key(std::string_view key) {
+  for (const auto& k : key_table()) {
+    if (k.key == key) return &k;
+  }
+  return nullptr;
+}
+
+std::size_t edit_distance(std::string_view a, std::string_view b) {
+  std::vector<std::size_t> row(b.size() + 1);
+  for (std::size_t j = 0; j <= b.size(); ++j) row[j] = j;
+  for (std::size_t i = 1; i <= a.size(); ++i) {
+    std::size_t diag = row[0];
+    row[0] = i;
+    for (std::size_t j = 1; j <= b.size(); ++j) {
+      const std::size_t up = row[j];
+      row[j] = std::min({row[j] + 1, row[j - 1] + 1, diag + (a[i - 1] == b[j - 1] ? 0 : 1)});
+      diag = up;
+    }
+  }
+  return row[b.size()];
+}
+
+std::string suggestion(std::string_view key) {
+  const KeySpec* best = nullptr;
+  std::size_t best_d = std::string::npos;
+  for (const auto& k : key_table()) {
+    std::size_t d = edit_distance(key, k.key);
+    // Also compare the leaf alone, so "[fluid] viscosty" finds fluid.viscosity
+    // and a key under the wrong section finds its right one.
+    const auto leaf = key.substr(key.rfind('.') + 1);
+    const auto kleaf = std::string_view(k.key).substr(k.key.rfind('.') + 1);
+    d = std::min(d, edit_distance(leaf, kleaf) + (key.substr(0, key.rfind('.')) == k.key.substr(0, k.key.rfind('.')) ? 0 : 1));
+    if (d < best_d) {
+      best_d = d;
+      best = &k;
+    }
+  }
+  if (best != nullptr && best_d <= std::max<std::size_t>(2, key.size() / 4)) return "; did you mean '" + best->key + "'?";
+  return "; see docs/CASE_FILE.md for the known keys";
+}
+
+std::string dimension_name(const Dimension& d) {
+  using namespace dim;
+  static const std::vector<std::pair<Dimension, std::string>> names{
+      {none, "a dimensionless number"},       {length, "a length (e.g. \"2.8 um\")"},
+      {area, "an area (e.g. \"13.5 um^2\")"},  {dim::time, "a time (e.g. \"0.85 ms\")"},
+      {velocity, "a velocity (e.g. \"0.1 m/s\")"}, {density, "a density (e.g. \"1000 kg/m^3\")"},
+      {viscosity, "a dynamic viscosity (e.g. \"1e-3 Pa s\")"},
+      {pressure_gradient, "a pressure gradient (e.g. \"1e7 Pa/m\")"},
+      {energy_per_depth, "an energy per unit depth (e.g. \"5e-10 J/m\")"},
+      {force_per_depth, "a force per unit depth (e.g. \"0.1 N/m\")"},
+      {pressure, "a pressure (e.g. \"450 Pa\")"}};
+  for (const auto& [dd, n] : names) {
+    if (dd == d) return n;
+  }
+  return "a quantity of dimension " + to_string(d);
+}
+
+// ---- where each value came from -----------------------------------------------
+
+struct Source {
+  std::string file;
+  int line = 0;
+};
+
+std::string node_text(const toml::node& n) {
+  std::ostringstream os;
+  n.visit([&os](const auto& x) { os << x; });
+  return os.str();
+}
+
+struct RawEntry {
+  const toml::node* node = nullptr;
+  Source where;
+};
+
+class Reader {
+ public:
+  Reader(std::string name) : name_(std::move(name)) {}
+
+  void add_file_table(const toml::table& root) {
+    for (const auto& [section_key, section_node] : root) {
+      const std::string section(section_key.str());
+      const Source sec_where{name_, static_cast<int>(section_node.source().begin.line)};
+      const auto* sec = section_node.as_table();
+      if (sec == nullptr) {
+        throw CaseError(name_, sec_where.line, section,
+                        "unknown top-level key (every key belongs to a section such as [geometry])" +
+                            suggestion(section));
+      }
+      sections_.insert(section);
+      bool known_section = false;
+      for (const auto& k : key_table()) known_section |= k.key.starts_with(section + ".");
+      if (!known_section) throw CaseError(name_, sec_where.line, section, "unknown section [" + section + "]" + suggestion(section + ".x"));
+      for (const auto& [leaf, node] : *sec) {
+        const std::string key = section + "." + std::string(leaf.str());
+        const Source where{name_, static_cast<int>(node.source().begin.line)};
+        if (find_key(key) == nullptr) throw CaseError(name_, where.line, key, "unknown key" + suggestion(key));
+        entries_[key] = {&node, where};
+      }
+    }
+  }
+
+  void add_override(const std::string& text) {
+    const auto eq = text.find('=');
+    const std::string where = "--set " + text;
+    if (eq == std::string::npos || eq == 0) {
+      throw CaseError("command line", 0, "", "'" + where + "': expected KEY=VALUE, e.g. --set membrane.kb=5e-9");
+    }
+    std::string key = text.substr(0, eq);
+    std::string value = text.substr(eq + 1);
+    auto trim = [](std::string& s) {
+      s.erase(0, s.find_first_not_of(" \t"));
+      s.erase(s.find_last_not_of(" \t") + 1);
+    };
+    trim(key);
+    trim(value);
+    if (find_key(key) == nullptr) throw CaseError("command line (" + where + ")", 0, key, "unknown key" + suggestion(key));
+    // The value is TOML when it parses as such (numbers, booleans, arrays,
+    // quoted strings); otherwise it is taken as a string ("5e-9 J/m").
+    toml::table parsed;
+    try {
+      parsed = toml::parse("v = " + value);
+    } catch (const toml::parse_error&) {
+      parsed = toml::table{};
+      parsed.insert("v", value);
+    }
+    overrides_.push_back(std::make_unique<toml::table>(std::move(parsed)));
+    entries_[key] = {overrides_.back()->get("v"), {"command line (" + where + ")", 0}};
+    sections_.insert(key.substr(0, key.find('.')));
+  }
+
+  Scene build() {
+    Scene s;
+    if (sections_.contains("membrane")) s.membrane.emplace();
+    for (const auto& spec : key_table()) {
+      const auto it = entries_.find(spec.key);
+      if (it == entries_.end()) {
+        if (spec.required) {
+          throw CaseError(name_, 0, spec.key, "required key is missing (" + describe(spec) + ")");
+        }
+        continue;
+      }
+      spec.set(s, convert(spec, it->second));
+    }
+    s.source_file = name_;
+    derive_defaults(s);
+    check(s);
+    return s;
+  }
+
+  [[nodiscard]] Value convert(const KeySpec& spec, const RawEntry& e) const {
+    const toml::node& n = *e.node;
+    auto fail = [&](const std::string& msg) -> CaseError { return CaseError(e.where.file, e.where.line, spec.key, msg); };
+    Value v;
+    switch (spec.type) {
+      case ValueType::quantity:
+      case ValueType::number: v = to_quantity(spec, n, fail); break;
+      case ValueType::integer:
+        if (!n.is_integer()) throw fail("expected an integer, got " + show(n));
+        v = n.as_integer()->get();
+        break;
+      case ValueType::boolean:
+        if (!n.is_boolean()) throw fail("expected true or false, got " + show(n));
+        v = n.as_boolean()->get();
+        break;
+      case ValueType::text:
+        if (!n.is_string()) throw fail("expected a string, got " + show(n));
+        v = n.as_string()->get();
+        break;
+      case ValueType::choice: {
+        if (!n.is_string()) throw fail("expected one of " + choice_list(spec) + ", got " + show(n));
+        const std::string c = n.as_string()->get();
+        if (std::find(spec.choices.begin(), spec.choices.end(), c) == spec.choices.end()) {
+          throw fail("expected one of " + choice_list(spec) + ", got \"" + c + "\"");
+        }
+        v = c;
+        break;
+      }
+      case ValueType::quantity_list: {
+        const auto* arr = n.as_array();
+        if (arr == nullptr) throw fail("expected a list of " + dimension_name(spec.dim) + ", got " + show(n));
+        std::vector<double> out;
+        for (const auto& item : *arr) out.push_back(std::get<double>(to_quantity(spec, item, fail)));
+        v = out;
+        break;
+      }
+      case ValueType::value_list: {
+        const auto* arr = n.as_array();
+        if (arr == nullptr || arr->empty()) throw fail("expected a non-empty list of values, got " + show(n));
+        std::vector<std::string> out;
+        for (const auto& item : *arr) {
+          if (item.is_string()) {
+            out.push_back(item.as_string()->get());
+          } else if (item.is_number() || item.is_boolean()) {
+            out.push_back(node_text(item));
+          } else {
+            throw fail("list items must be numbers, booleans or strings, got " + show(item));
+          }
+        }
+        v = out;
+        break;
+      }
+    }
+    return v;
+  }
+
+ private:
+  template <class Fail>
+  static Value to_quantity(const KeySpec& spec, const toml::node& n, Fail& fail) {
+    double x = 0.0;
+    if (n.is_number()) {
+      x = n.is_integer() ? static_cast<double>(n.as_integer()->get()) : n.as_floating_point()->get();
+    } else if (n.is_string()) {
+      Quantity q;
+      try {
+        q = parse_quantity(n.as_string()->get());
+      } catch (const UnitError& err) {
+        throw fail(std::string(err.what()) + "; expected " + dimension_name(spec.dim));
+      }
+      if (!(q.dimension == spec.dim)) {
+        throw fail("expected " + dimension_name(spec.dim) + ", got \"" + n.as_string()->get() + "\", which is " +
+                   dimension_name(q.dimension));
+      }
+      x = q.value;
+    } else {
+      throw fail("expected " + dimension_name(spec.dim) + ", got " + show(n));
+    }
+    if (!std::isfinite(x)) throw fail("value is not finite");
+    if (spec.min && (spec.min_exclusive ? !(x > *spec.min) : !(x >= *spec.min))) {
+      throw fail("must be " + std::string(spec.min_exclusive ? "> " : ">= ") + format_number(*spec.min) +
+                 " (got " + format_number(x) + " in SI)");
+    }
+    if (spec.max && !(x <= *spec.max)) {
+      throw fail("must be <= " + format_number(*spec.max) + " (got " + format_number(x) + ")");
+    }
+    return x;
+  }
+
+ public:
+  static std::string format_number(double x) {
+    char buf[64];
+    std::snprintf(buf, sizeof buf, "%.15g", x);
+    return buf;
+  }
+
+ private:
+  static std::string show(const toml::node& n) {
+    std::ostringstream os;
+    const char* type = n.is_string() ? "string" : n.is_integer() ? "integer" : n.is_floating_point() ? "float"
+                       : n.is_boolean() ? "boolean" : n.is_array() ? "array" : n.is_table() ? "table" : "value";
+    os << type << ' ' << node_text(n);
+    return os.str();
+  }
+  static std::string choice_list(const KeySpec& spec) {
+    std::string s;
+    for (const auto& c : spec.choices) s += (s.empty() ? "\"" : ", \"") + c + "\"";
+    return s;
+  }
+  static std::string describe(const KeySpec& spec) {
+    return spec.meaning + (spec.type == ValueType::quantity ? "; " + dimension_name(spec.dim) : "");
+  }
+
+  [[nodiscard]] Source where(const std::string& key) const {
+    const auto it = entries_.find(key);
+    if (it == entries_.end()) return {name_, 0};
+    return it->second.where;
+  }
+  [[nodiscard]] bool given(const std::string& key) const { return entries_.contains(key); }
+  [[noreturn]] void fail_at(const std::string& key, const std::string& msg) const {
+    const Source w = where(key);
+    throw CaseError(w.file, w.line, key, msg);
+  }
+
+  void derive_defaults(Scene& s) const {
+    if (!given("fluid.cytoplasm_viscosity")) s.fluid.cytoplasm_viscosity = s.fluid.viscosity;
+    if (s.membrane && !given("membrane.x0")) s.membrane->x0 = s.channel.l1;
+    if (s.output.shape_times.empty() && !given("output.shape_times")) {
+      // 0, 0.1, ... ms up to the end, and the end itself (MODEL.md §6).
+      for (int i = 0; 1e-4 * i < s.time.end * (1 - 1e-9); ++i) s.output.shape_times.push_back(1e-4 * i);
+      s.output.shape_times.push_back(s.time.end);
+    }
+    if (s.output.profile_time == 0.0) s.output.profile_time = s.time.end;
+  }
+
+  // Cross-key checks: the physical sense of the scene as a whole.
+  void check(const Scene& s) const {
+    const auto& c = s.channel;
+    if (c.shape == ChannelShape::straight) {
+      for (const char* k : {"geometry.l2", "geometry.l3", "geometry.l4", "geometry.r1", "geometry.r2", "geometry.r3",
+                            "geometry.r4", "geometry.throat_height"}) {
+        if (given(k)) fail_at(k, "has no meaning for geometry.shape = \"straight\"");
+      }
+    } else {
+      if (c.throat_height) {
+        for (const char* k : {"geometry.r1", "geometry.r2", "geometry.r3", "geometry.r4"}) {
+          if (given(k)) fail_at(k, "give either geometry.throat_height or the arc radii r1..r4, not both");
+        }
+        if (!(*c.throat_height < std::min(c.height_inlet, c.height_outlet))) {
+          fail_at("geometry.throat_height", "the throat (" + um(*c.throat_height) +
+                                                ") must be narrower than the inlet and outlet heights");
+        }
+      }
+      const double lt = 0.5 * (c.length - c.l1 - c.l2 - c.l3 - c.l4);
+      if (!(lt > 0.0)) {
+        fail_at("geometry.length", "l1+l2+l3+l4 = " + um(c.l1 + c.l2 + c.l3 + c.l4) + " leaves no room for the two "
+                                   "transitions in length L = " + um(c.length));
+      }
+      if (!c.throat_height) {
+        const char* bad = c.r1 + c.r2 < lt ? "geometry.r1" : c.r3 + c.r4 < lt ? "geometry.r3" : nullptr;
+        if (bad != nullptr) {
+          fail_at(bad, "two tangent arcs of radii summing to less than the transition length L_t = " + um(lt) +
+                           " cannot join the inlet to the throat (need r_a + r_b >= L_t)");
+        }
+        // Each S of two tangent arcs falls by δ = (r_a + r_b)(1 − cos α), sin α = L_t/(r_a + r_b).
+        auto drop = [lt](double ra, double rb) { return (ra + rb) * (1.0 - std::cos(std::asin(lt / (ra + rb)))); };
+        const double d_in = drop(c.r1, c.r2);
+        const double d_out = drop(c.r3, c.r4);
+        if (!(c.height_inlet - 2.0 * d_in > 0.0)) {
+          fail_at(given("geometry.r1") ? "geometry.r1" : "geometry.length",
+                  "the throat closes: each wall falls by " + um(d_in) + ", more than half the inlet height " +
+                      um(c.height_inlet));
+        }
+        const double h3_in = c.height_inlet - 2.0 * d_in;
+        const double h3_out = c.height_outlet - 2.0 * d_out;
+        if (std::abs(h3_in - h3_out) > 1e-9 * c.height_inlet) {
+          fail_at(given("geometry.r3") ? "geometry.r3" : "geometry.r1",
+                  "the entry arcs (r1, r2) reach a throat of " + um(h3_in) + " but the exit arcs (r3, r4) one of " +
+                      um(h3_out) + "; they must meet at the same throat height");
+        }
+      }
+    }
+    if (std::abs(c.height_outlet - c.height_inlet) > 1e-12) {
+      fail_at("geometry.height_outlet", "must equal geometry.height_inlet (" + um(c.height_inlet) +
+                                            "): the channel is periodic in x");
+    }
+    std::optional<ChannelGeometry> g;
+    try {
+      g.emplace(c);
+    } catch (const std::invalid_argument& e) {
+      fail_at("geometry.shape", std::string("impossible channel: ") + e.what());
+    }
+    if (s.time.sample_interval > s.time.end) {
+      fail_at("time.sample_interval", "is longer than time.end (" + format_number(s.time.end) + " s)");
+    }
+    for (double ts : s.output.shape_times) {
+      if (ts > s.time.end * (1 + 1e-12)) fail_at("output.shape_times", "a time is after time.end");
+    }
+    if (s.output.profile_time > s.time.end * (1 + 1e-12)) fail_at("output.profile_time", "is after time.end");
+    const double min_h = g->min_height();
+    if (s.sph.spacing * 8.0 > min_h) {
+      fail_at("sph.spacing", "gives fewer than 8 particles across the narrowest section (" + um(min_h) + ")");
+    }
+    if (s.membrane) {
+      const auto& m = *s.membrane;
+      if (!(m.x0 >= 0.0 && m.x0 < c.length)) fail_at("membrane.x0", "must lie inside the channel, 0 <= x0 < L");
+      const double h_local = 2.0 * g->half_height(m.x0);
+      // The initial circle must fit with at least a spacing to spare on each side.
+      if (!(2.0 * m.radius + std::abs(m.y0) * 2.0 < h_local - 2.0 * s.sph.spacing)) {
+        fail_at("membrane.radius", "a cell of diameter " + um(2 * m.radius) + " at y0 = " + um(m.y0) +
+                                       " does not fit the channel of height " + um(h_local) + " at x0 = " + um(m.x0));
+      }
+      if (2.0 * m.radius > c.length) fail_at("membrane.radius", "the cell is longer than the periodic channel");
+    }
+    if (s.study) {
+      const auto& st = *s.study;
+      if (st.parameter.empty()) fail_at("study.values", "study.parameter is missing");
+      if (st.values.empty()) fail_at("study.parameter", "study.values is missing");
+      if (find_key(st.parameter) == nullptr || st.parameter.starts_with("study.")) {
+        fail_at("study.parameter", "\"" + st.parameter + "\" is not a case key that can be varied" +
+                                       suggestion(st.parameter));
+      }
+    }
+  }
+
+  static std::string um(double x) { return format_number(x * 1e6) + " um"; }
+
+  std::string name_;
+  std::map<std::string, RawEntry> entries_;
+  std::set<std::string> sections_;
+  std::vector<std::unique_ptr<toml::table>> overrides_;
+};
+
+Scene read_parsed(const toml::table& root, const std::string& name, const std::vector<std::string>& overrides) {
+  Reader r(name);
+  r.add_file_table(root);
+  for (const auto& o : overrides) r.add_override(o);
+  Scene s = r.build();
+  // A study's values must each make a valid scene: check them now, not at hour 3.
+  if (s.study) {
+    for (const auto& v : s.study->values) {
+      Reader rv(name);
+      rv.add_file_table(root);
+      for (const auto& o : overrides) rv.add_override(o);
+      try {
+        rv.add_override(s.study->parameter + "=" + v);
+        (void)rv.build();
+      } catch (const CaseError& e) {
+        throw CaseError(name, 0, "study.values", "value \"" + v + "\" of " + s.study->parameter + " is invalid: " + e.what());
+      }
+    }
+  }
+  return s;
+}
+
+}  // namespace
+
+Scene read_case_text(std::string_view toml_text, std::string_view name, const std::vector<std::string>& overrides) {
+  toml::table root;
+  try {
+    root = toml::parse(toml_text, std::string_view(name));
+  } catch (const toml::parse_error& e) {
+    throw CaseError(std::string(name), static_cast<int>(e.source().begin.line), "",
+                    "syntax error: " + std::string(e.description()));
+  }
+  return read_parsed(root, std::string(name), overrides);
+}
+
+Scene read_case(const std::filesystem::path& file, const std::vector<std::string>& overrides) {
+  std::ifstream in(file, std::ios::binary);
+  if (!in) throw CaseError(file.string(), 0, "", "cannot open the case file");
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  return read_case_text(ss.str(), file.string(), overrides);
+}
+
+namespace {
+
+std::string toml_quote(const std::string& s) {
+  std::string out = "\"";
+  for (const char ch : s) {
+    if (ch == '"' || ch == '\\') out += '\\';
+    out += ch;
+  }
+  return out + "\"";
+}
+
+std::string format_value(const KeySpec& k, const Value& v) {
+  auto with_unit = [&](double x) {
+    if (k.unit.empty()) return Reader::format_number(x);
+    const double f = parse_quantity("1 " + k.unit).value;
+    return "\"" + Reader::format_number(x / f) + " " + k.unit + "\"";
+  };
+  return std::visit(
+      [&](const auto& x) -> std::string {
+        using T = std::decay_t<decltype(x)>;
+        if constexpr (std::is_same_v<T, double>) {
+          return with_unit(x);
+        } else if constexpr (std::is_same_v<T, long long>) {
+          return std::to_string(x);
+        } else if constexpr (std::is_same_v<T, bool>) {
+          return x ? "true" : "false";
+        } else if constexpr (std::is_same_v<T, std::string>) {
+          return toml_quote(x);
+        } else if constexpr (std::is_same_v<T, std::vector<double>>) {
+          std::string s = "[";
+          for (std::size_t i = 0; i < x.size(); ++i) s += (i ? ", " : "") + with_unit(x[i]);
+          return s + "]";
+        } else {
+          std::string s = "[";
+          for (std::size_t i = 0; i < x.size(); ++i) s += (i ? ", " : "") + toml_quote(x[i]);
+          return s + "]";
+        }
+      },
+      v);
+}
+
+}  // namespace
+
+std::string to_case_toml(const Scene& scene) {
+  std::string out = "# The parameters actually used (every key, defaults resolved).\n";
+  std::string section;
+  for (const auto& k : key_table()) {
+    const std::string sec = k.key.substr(0, k.key.find('.'));
+    if ((sec == "membrane" && !scene.membrane) || (sec == "study" && !scene.study)) continue;
+    if (sec != section) {
+      out += "\n[" + sec + "]\n";
+      section = sec;
+    }
+    // A given throat height replaces the radii (they are derived from it).
+    if (scene.channel.throat_height && k.key.starts_with("geometry.r")) continue;
+    const auto v = k.get(scene);
+    const std::string leaf = k.key.substr(k.key.find('.') + 1);
+    if (!v) continue;  // optional and absent (derived)
+    out += leaf + " = " + format_value(k, *v) + "\n";
+  }
+  return out;
+}
+
+std::string case_reference_markdown() {
+  Scene defaults;
+  defaults.membrane.emplace();
+  std::string out =
+      "# Case-file reference\n\n"
+      "Generated by `rbcflow keys` from the table the case reader checks against\n"
+      "(`cases/src/reader.cpp`); a test fails when this file and the table differ.\n\n"
+      "A case file is TOML. Quantities are strings with a unit (`radius = \"2.8 um\"`,\n"
+      "`end = \"0.85 ms\"`); a bare number is SI. Any key can be overridden on the\n"
+      "command line with `--set section.key=value`. A `[membrane]` section (even an\n"
+      "empty one) puts a cell in the scene; without it the scene is fluid only.\n";
+  std::string section;
+  for (const auto& k : key_table()) {
+    const std::string sec = k.key.substr(0, k.key.find('.'));
+    if (sec != section) {
+      out += "\n## [" + sec + "]\n\n| key | type / unit | default | meaning |\n|---|---|---|---|\n";
+      section = sec;
+    }
+    std::string type;
+    switch (k.type) {
+      case ValueType::quantity: type = "quantity, " + k.unit; break;
+      case ValueType::number: type = "number"; break;
+      case ValueType::integer: type = "integer"; break;
+      case ValueType::boolean: type = "boolean"; break;
+      case ValueType::text: type = "string"; break;
+      case ValueType::choice: type = "one of"; for (const auto& c : k.choices) type += " `" + c + "`"; break;
+      case ValueType::quantity_list: type = "list of quantities, " + k.unit; break;
+      case ValueType::value_list: type = "list"; break;
+    }
+    std::string def = "—";
+    if (k.required) {
+      def = "**required**";
+    } else if (const auto v = k.get(defaults); v) {
+      def = "`" + format_value(k, *v) + "`";
+      if (def == "`[]`" || def == "`\"\"`") def = "—";
+    }
+    std::string range;
+    if (k.min) range += std::string(k.min_exclusive ? " > " : " ≥ ") + Reader::format_number(*k.min);
+    if (k.max) range += std::string(range.empty() ? " " : ",") + " ≤ " + Reader::format_number(*k.max);
+    if (!range.empty()) range = " (SI value" + range + ")";
+    out += "| `" + k.key.substr(k.key.find('.') + 1) + "` | " + type + " | " + def + " | " + k.meaning + range + " |\n";
+  }
+  return out;
+}
+
+}  // namespace rbc::cases

@@ -1,0 +1,1 @@
+# The deal.II immersed-boundary reference (issue: IB reference). Not built yet.

@@ -1,0 +1,33 @@
+#pragma once
+/// \file
+/// \brief Shape metrics of a membrane ring (MODEL.md §5).
+
+#include <rbc/membrane/terms.hpp>
+
+#include <functional>
+
+namespace rbc::membrane {
+
+/// \brief Signed area of the polygon (positive for counter-clockwise order).
+[[nodiscard]] double area(const Nodes& x);
+/// \brief Sum of the spring lengths.
+[[nodiscard]] double perimeter(const Nodes& x);
+/// \brief Area centroid of the polygon.
+[[nodiscard]] Eigen::Vector2d centroid(const Nodes& x);
+/// \brief x-extent (max − min), the cell "length" l.
+[[nodiscard]] double length_x(const Nodes& x);
+/// \brief y-extent (max − min), the cell "height" d.
+[[nodiscard]] double height_y(const Nodes& x);
+/// \brief Deformation index DI = l / d.
+[[nodiscard]] double deformation_index(const Nodes& x);
+/// \brief Mean of the node velocities.
+[[nodiscard]] Eigen::Vector2d mean_velocity(const Nodes& v);
+/// \brief Smallest value of a signed distance to the wall over the nodes
+/// (positive in the fluid): the gap between membrane and wall.
+[[nodiscard]] double min_wall_distance(const Nodes& x,
+                                       const std::function<double(const Eigen::Vector2d&)>& signed_distance);
+/// \brief Total length of the polygon's interior along the horizontal line y = c
+/// (the cell's thickness along x at height c; 0 if the line misses it).
+[[nodiscard]] double thickness_at(const Nodes& x, double c);
+
+}  // namespace rbc::membrane

@@ -1,0 +1,20 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+function(rbc_test name)
+  add_executable(${name} ${ARGN})
+  target_link_libraries(${name} PRIVATE GTest::gtest_main rbc_warnings)
+  target_compile_definitions(${name} PRIVATE RBC_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+                             RBC_BINARY="$<TARGET_FILE:rbcflow>")
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
+endfunction()
+
+rbc_test(test_membrane test_membrane.cpp)
+target_link_libraries(test_membrane PRIVATE rbc_membrane)
+
+rbc_test(test_cases test_units.cpp test_channel.cpp test_reader.cpp)
+target_link_libraries(test_cases PRIVATE rbc_cases rbc_membrane)
+
+rbc_test(test_cli test_cli.cpp)
+target_link_libraries(test_cli PRIVATE rbc_io nlohmann_json::nlohmann_json)
+add_dependencies(test_cli rbcflow)

@@ -1,0 +1,91 @@
+// The rbcflow program as a user runs it: exit codes, messages, files written.
+#include <rbc/io/csv.hpp>
+
+#include <nlohmann/json.hpp>
+
+#include <gtest/gtest.h>
+
+#include <array>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+namespace {
+
+struct Result {
+  int code;
+  std::string output;  // stdout and stderr together
+};
+
+Result run(const std::string& args) {
+  const std::string cmd = std::string(RBC_BINARY) + " " + args + " 2>&1";
+  std::FILE* p = popen(cmd.c_str(), "r");
+  std::string out;
+  std::array<char, 4096> buf{};
+  while (std::fgets(buf.data(), buf.size(), p) != nullptr) out += buf.data();
+  const int status = pclose(p);
+  return {WEXITSTATUS(status), out};
+}
+
+std::string source(const std::string& rel) { return std::string(RBC_SOURCE_DIR) + "/" + rel; }
+
+std::filesystem::path temp_dir(const std::string& name) {
+  auto d = std::filesystem::temp_directory_path() / ("rbcflow_test_" + name);
+  std::filesystem::remove_all(d);
+  std::filesystem::create_directories(d);
+  return d;
+}
+
+TEST(Cli, CheckPrintsTheDerivedNumbersOfStudyA) {
+  const Result r = run("check " + source("cases/stenosis_45um.toml"));
+  ASSERT_EQ(r.code, 0) << r.output;
+  EXPECT_NE(r.output.find("throat height h3             5.72"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("0.12005 m/s"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("1.17649"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("24.5000 .. 35.3000 um"), std::string::npos) << r.output;
+}
+
+TEST(Cli, BadInputExitsWithTwoAndNamesFileLineAndKey) {
+  const auto dir = temp_dir("bad");
+  const auto file = dir / "bad.toml";
+  std::ofstream(file) << "[time]\nend = \"1 ms\"\n[membrane]\nkb = \"2.8 s\"\n";
+  const Result r = run("check " + file.string());
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.output.find(file.string() + ":4: key 'membrane.kb': expected an energy per unit depth"), std::string::npos)
+      << r.output;
+  EXPECT_EQ(r.output.find("terminate"), std::string::npos) << "no crash, no stack trace";
+
+  const Result missing = run("check " + (dir / "nope.toml").string());
+  EXPECT_EQ(missing.code, 2);
+  EXPECT_NE(missing.output.find("cannot open the case file"), std::string::npos) << missing.output;
+
+  const Result set = run("check " + source("cases/poiseuille.toml") + " --set fluid.viscosity=-1");
+  EXPECT_EQ(set.code, 2);
+  EXPECT_NE(set.output.find("fluid.viscosity"), std::string::npos) << set.output;
+
+  EXPECT_EQ(run("frobnicate").code, 2);
+}
+
+TEST(Cli, MembraneRestWritesShapeAndSummary) {
+  const auto dir = temp_dir("rest");
+  const Result r = run("membrane-rest --no-plots --out " + dir.string());
+  ASSERT_EQ(r.code, 0) << r.output;
+  const auto shape = rbc::io::read_csv(dir / "rest_shape.csv");
+  ASSERT_EQ(shape.columns, (std::vector<std::string>{"x_m", "y_m"}));
+  EXPECT_EQ(shape.rows.size(), 88u);
+  std::ifstream in(dir / "summary.json");
+  const auto j = nlohmann::json::parse(in);
+  for (const char* key : {"di", "length_m", "height_m", "area_m2", "perimeter_m", "energy_J_per_m", "max_force_N_per_m",
+                          "iterations"}) {
+    EXPECT_TRUE(j.contains(key)) << key;
+  }
+  EXPECT_EQ(j["status"], "converged");
+  EXPECT_TRUE(j["biconcave"].get<bool>());
+  EXPECT_NEAR(j["area_m2"].get<double>() / j["area_target_m2"].get<double>(), 1.0, 1e-3);
+  EXPECT_NEAR(j["perimeter_m"].get<double>() / (88 * 0.2e-6), 1.0, 5e-3);
+  EXPECT_LT(j["di"].get<double>(), 1.0);  // long axis along y
+  EXPECT_TRUE(std::filesystem::exists(dir / "case.used.toml"));
+}
+
+}  // namespace

@@ -1,0 +1,169 @@
+// Case reader: good cases, overrides, and every kind of bad input.
+#include <rbc/cases/cell.hpp>
+#include <rbc/cases/reader.hpp>
+
+#include <gtest/gtest.h>
+
+#include <fstream>
+#include <sstream>
+
+namespace rbc::cases {
+namespace {
+
+const std::string kMinimal = "[time]\nend = \"0.1 ms\"\n";
+
+// Reads `text` and returns the error; fails the test if there is none.
+CaseError error_of(const std::string& text, const std::vector<std::string>& overrides = {}) {
+  try {
+    (void)read_case_text(text, "bad.toml", overrides);
+  } catch (const CaseError& e) {
+    return e;
+  }
+  ADD_FAILURE() << "no error for:\n" << text;
+  return CaseError("", 0, "", "");
+}
+
+void expect_message_has(const CaseError& e, const std::string& part) {
+  EXPECT_NE(std::string(e.what()).find(part), std::string::npos) << "message: " << e.what();
+}
+
+TEST(Reader, DefaultsAreTheModel) {
+  const Scene s = read_case_text(kMinimal + "[membrane]\n", "min.toml");
+  EXPECT_DOUBLE_EQ(s.time.end, 1e-4);
+  EXPECT_DOUBLE_EQ(s.fluid.viscosity, 1e-3);
+  EXPECT_DOUBLE_EQ(s.fluid.cytoplasm_viscosity, 1e-3);
+  ASSERT_TRUE(s.membrane.has_value());
+  EXPECT_DOUBLE_EQ(s.membrane->kb, 5e-10);
+  EXPECT_DOUBLE_EQ(s.membrane->x0, 4.9e-6);  // x0 = l1
+  EXPECT_FALSE(s.study.has_value());
+  EXPECT_FALSE(read_case_text(kMinimal, "min.toml").membrane.has_value());
+}
+
+TEST(Reader, UnitsAreConvertedAndBareNumbersAreSI) {
+  const Scene s = read_case_text(kMinimal + "[membrane]\nradius = \"2.5 um\"\nkb = 5e-9\n[fluid]\nviscosity = \"1.2 mPa s\"\n", "u.toml");
+  EXPECT_DOUBLE_EQ(s.membrane->radius, 2.5e-6);
+  EXPECT_DOUBLE_EQ(s.membrane->kb, 5e-9);
+  EXPECT_DOUBLE_EQ(s.fluid.viscosity, 1.2e-3);
+  EXPECT_DOUBLE_EQ(s.fluid.cytoplasm_viscosity, 1.2e-3);  // follows the plasma by default
+}
+
+TEST(Reader, CommandLineOverridesAreCheckedTheSameWay) {
+  const Scene s = read_case_text(kMinimal, "o.toml", {"membrane.kb=5e-9", "fluid.viscosity=2e-3 Pa s", "output.plots=false"});
+  ASSERT_TRUE(s.membrane.has_value());
+  EXPECT_DOUBLE_EQ(s.membrane->kb, 5e-9);
+  EXPECT_DOUBLE_EQ(s.fluid.viscosity, 2e-3);
+  EXPECT_FALSE(s.output.plots);
+  const CaseError e = error_of(kMinimal, {"membrane.kb=2.8 s"});
+  EXPECT_EQ(e.key(), "membrane.kb");
+  expect_message_has(e, "--set membrane.kb=2.8 s");
+  expect_message_has(error_of(kMinimal, {"membrane.kbb=1"}), "did you mean 'membrane.kb'");
+  expect_message_has(error_of(kMinimal, {"nokey"}), "expected KEY=VALUE");
+}
+
+TEST(Reader, MissingRequiredKey) {
+  const CaseError e = error_of("[fluid]\nviscosity = \"1e-3 Pa s\"\n");
+  EXPECT_EQ(e.key(), "time.end");
+  expect_message_has(e, "required key is missing");
+}
+
+TEST(Reader, UnknownKeySuggestsTheClosest) {
+  const CaseError e = error_of(kMinimal + "[fluid]\nviscosty = 1e-3\n");
+  EXPECT_EQ(e.key(), "fluid.viscosty");
+  EXPECT_EQ(e.line(), 4);
+  expect_message_has(e, "did you mean 'fluid.viscosity'");
+  expect_message_has(error_of(kMinimal + "[membrane]\nviscosity = 1\n"), "did you mean 'fluid.viscosity'");
+  expect_message_has(error_of(kMinimal + "[fuild]\nviscosity = 1e-3\n"), "unknown section [fuild]");
+  expect_message_has(error_of("name = 3\n" + kMinimal), "unknown top-level key");
+}
+
+TEST(Reader, WrongTypeAndWrongDimension) {
+  CaseError e = error_of(kMinimal + "[membrane]\nnodes = \"many\"\n");
+  EXPECT_EQ(e.key(), "membrane.nodes");
+  expect_message_has(e, "expected an integer");
+  e = error_of(kMinimal + "[membrane]\nradius = \"2.8 s\"\n");
+  EXPECT_EQ(e.key(), "membrane.radius");
+  EXPECT_EQ(e.line(), 4);
+  expect_message_has(e, "expected a length");
+  expect_message_has(e, "which is a time");
+  expect_message_has(error_of(kMinimal + "[output]\nplots = 1\n"), "expected true or false");
+  expect_message_has(error_of(kMinimal + "[geometry]\nshape = \"round\"\n"), "expected one of \"stenosis\", \"straight\"");
+  expect_message_has(error_of(kMinimal + "[membrane]\nradius = \"2.8 parsecs\"\n"), "unknown unit");
+}
+
+TEST(Reader, NonPhysicalValues) {
+  CaseError e = error_of(kMinimal + "[fluid]\nviscosity = \"-1e-3 Pa s\"\n");
+  EXPECT_EQ(e.key(), "fluid.viscosity");
+  expect_message_has(e, "must be > 0");
+  // A throat that closes: tight arcs in a long transition.
+  e = error_of(kMinimal + "[geometry]\nthroat_height = \"0 um\"\n");
+  EXPECT_EQ(e.key(), "geometry.throat_height");
+  e = error_of(kMinimal + "[geometry]\nr1 = \"2.551 um\"\nr2 = \"2.551 um\"\nr3 = \"2.551 um\"\nr4 = \"2.551 um\"\n");
+  EXPECT_EQ(e.key(), "geometry.r1");
+  expect_message_has(e, "throat closes");
+  e = error_of(kMinimal + "[geometry]\nr1 = \"2.6 um\"\nr2 = \"2.6 um\"\n");
+  EXPECT_EQ(e.key(), "geometry.r1");
+  expect_message_has(e, "same throat height");
+  e = error_of(kMinimal + "[geometry]\nthroat_height = \"4 um\"\nr1 = \"3 um\"\n");
+  expect_message_has(e, "not both");
+  e = error_of(kMinimal + "[geometry]\nlength = \"30 um\"\n");
+  EXPECT_EQ(e.key(), "geometry.length");
+  expect_message_has(e, "no room");
+  // A cell that does not fit the channel.
+  e = error_of(kMinimal + "[membrane]\nradius = \"5 um\"\n");
+  EXPECT_EQ(e.key(), "membrane.radius");
+  expect_message_has(e, "does not fit");
+  e = error_of(kMinimal + "[geometry]\nshape = \"straight\"\nr1 = \"3 um\"\n");
+  expect_message_has(e, "no meaning");
+}
+
+TEST(Reader, SyntaxErrorNamesTheLine) {
+  const CaseError e = error_of(kMinimal + "[fluid]\nviscosity = = 3\n");
+  EXPECT_EQ(e.line(), 4);
+  expect_message_has(e, "bad.toml:4");
+  expect_message_has(e, "syntax error");
+}
+
+TEST(Reader, StudyValuesAreCheckedUpFront) {
+  const Scene s = read_case_text(kMinimal + "[membrane]\n[study]\nparameter = \"membrane.kb\"\nvalues = [5e-9, \"5e-10 J/m\"]\n", "s.toml");
+  ASSERT_TRUE(s.study.has_value());
+  EXPECT_EQ(s.study->values.size(), 2u);
+  expect_message_has(error_of(kMinimal + "[membrane]\n[study]\nparameter = \"membrane.kb\"\nvalues = [\"1 s\"]\n"),
+                     "value \"1 s\" of membrane.kb is invalid");
+  expect_message_has(error_of(kMinimal + "[study]\nparameter = \"membrane.kbx\"\nvalues = [1]\n"), "not a case key");
+}
+
+TEST(Reader, UsedCaseReadsBackToTheSameScene) {
+  const Scene a = read_case_text(kMinimal + "[membrane]\nkb = \"5e-9 J/m\"\n[geometry]\nthroat_height = \"5 um\"\n", "a.toml");
+  const std::string text = to_case_toml(a);
+  const Scene b = read_case_text(text, "case.used.toml");
+  EXPECT_EQ(to_case_toml(b), text);
+  EXPECT_NEAR(b.membrane->kb, 5e-9, 1e-22);
+  EXPECT_NEAR(*b.channel.throat_height, 5e-6, 1e-19);
+}
+
+TEST(Reader, ShippedCasesReadAndTheCellFits) {
+  for (const char* name : {"stenosis_45um.toml", "stenosis_35um.toml", "poiseuille.toml"}) {
+    const std::string path = std::string(RBC_SOURCE_DIR) + "/cases/" + name;
+    Scene s;
+    ASSERT_NO_THROW(s = read_case(path)) << path;
+    const ChannelGeometry g(s.channel);
+    if (s.membrane) {
+      EXPECT_NO_THROW((void)placed_cell(s, g, s.sph.spacing)) << path;
+    }
+  }
+  const Scene b = read_case(std::string(RBC_SOURCE_DIR) + "/cases/stenosis_35um.toml");
+  ASSERT_TRUE(b.study.has_value());
+  EXPECT_EQ(b.study->parameter, "membrane.kb");
+  EXPECT_EQ(b.study->values.size(), 3u);
+}
+
+TEST(Reader, DocsAreGeneratedFromTheKeyTable) {
+  std::ifstream in(std::string(RBC_SOURCE_DIR) + "/docs/CASE_FILE.md");
+  ASSERT_TRUE(in.good()) << "docs/CASE_FILE.md is missing: run `rbcflow keys > docs/CASE_FILE.md`";
+  std::stringstream ss;
+  ss << in.rdbuf();
+  EXPECT_EQ(ss.str(), case_reference_markdown()) << "docs/CASE_FILE.md is stale: run `rbcflow keys > docs/CASE_FILE.md`";
+}
+
+}  // namespace
+}  // namespace rbc::cases
