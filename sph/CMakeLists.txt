@@ -1,1 +1,13 @@
-# Filled in by later issues.
+# rbc_sph: the SPH solver (core: particles, neighbours, kernel, simulation;
+# run.cpp drives a simulation and writes the shared output contract).
+add_library(rbc_sph
+  src/particles.cpp
+  src/neighbours.cpp
+  src/setup.cpp
+  src/simulation.cpp
+  src/run.cpp)
+add_library(rbc::sph ALIAS rbc_sph)
+target_include_directories(rbc_sph PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(rbc_sph PUBLIC rbc_cases rbc_membrane Eigen3::Eigen OpenMP::OpenMP_CXX
+                      PRIVATE rbc_io nlohmann_json::nlohmann_json rbc_warnings)
+target_compile_options(rbc_sph PRIVATE -O3)

@@ -18,3 +18,6 @@ target_link_libraries(test_cases PRIVATE rbc_cases rbc_membrane)
 rbc_test(test_cli test_cli.cpp)
 target_link_libraries(test_cli PRIVATE rbc_io nlohmann_json::nlohmann_json)
 add_dependencies(test_cli rbcflow)
+
+rbc_test(test_sph test_sph.cpp)
+target_link_libraries(test_sph PRIVATE rbc_sph rbc_cases)

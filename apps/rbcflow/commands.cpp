@@ -9,6 +9,12 @@
 
 #include <nlohmann/json.hpp>
 
+#ifdef RBC_HAVE_SPH
+#include <rbc/sph/run.hpp>
+#include <rbc/sph/simulation.hpp>
+#endif
+
+#include <cctype>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -65,6 +71,19 @@ int cmd_check(const CaseArgs& a) {
     std::printf("  K_l, K_b, K_s            %.3g, %.3g, %.3g J/m\n", m.kl, m.kb, m.ks);
   }
   std::printf("time: end %.4g ms, samples every %.4g ms\n", s.time.end * 1e3, s.time.sample_interval * 1e3);
+#ifdef RBC_HAVE_SPH
+  {
+    const sph::SphNumbers n = sph::sph_numbers(s);
+    std::printf("sph\n");
+    std::printf("  spacing dx, h, support   %.4g um, %.4g um, %.4g um\n", n.spacing * 1e6, n.h * 1e6, n.support * 1e6);
+    std::printf("  particles                %d fluid + %d wall\n", n.fluid_particles, n.wall_particles);
+    std::printf("  sound speed c0           %.4g m/s\n", n.c0);
+    std::printf("  dt limits                viscous %.4g s, acoustic %.4g s (at rest)\n", n.dt_viscous, n.dt_acoustic0);
+    const double dt = std::min(n.dt_viscous, n.dt_acoustic0);
+    std::printf("  estimated steps          %.3g (%.3g particle-steps)\n", s.time.end / dt,
+                s.time.end / dt * n.fluid_particles);
+  }
+#endif
   if (s.study) {
     std::printf("study: %s over", s.study->parameter.c_str());
     for (const auto& v : s.study->values) std::printf(" %s", v.c_str());
@@ -130,6 +149,81 @@ int cmd_membrane_rest(const CaseArgs& a, const std::filesystem::path& out, bool 
     if (plots) run_plot_script("plot_rest_shape.py", {out.string()});
     std::printf("wrote %s\n", out.string().c_str());
     return r.converged ? ok : failure;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "error: %s\n", e.what());
+    return failure;
+  }
+}
+
+namespace {
+
+std::string sanitize(const std::string& v) {
+  std::string out;
+  for (const char ch : v) out += (std::isalnum(static_cast<unsigned char>(ch)) || ch == '.' || ch == '-' || ch == '+') ? ch : '_';
+  return out;
+}
+
+// One method on one scene; the exit code of the run.
+int run_one(const cases::Scene& scene, const RunArgs& a, const std::filesystem::path& out) {
+  if (a.method == "sph") {
+#ifdef RBC_HAVE_SPH
+    sph::RunOptions opt;
+    opt.out = out;
+    opt.progress = a.progress;
+    if (a.plots) opt.plot = [](const std::filesystem::path& d) { run_plot_script("plot_run.py", {d.string()}); };
+    const sph::RunResult r = sph::run(scene, opt);
+    std::printf("[sph] %s: %s in %.2f s, %ld steps, %d particles, %.3g particle-steps/s -> %s\n", scene.name.c_str(),
+                r.status.c_str(), r.wall_time_s, r.steps, r.particles, r.particle_steps_per_s, out.string().c_str());
+    if (r.status != "completed") {
+      std::fprintf(stderr, "error: the run went unstable: %s\n  last good state: %s\n", r.message.c_str(),
+                   (out / "last_good.xdmf").string().c_str());
+      return unstable;
+    }
+    return ok;
+#else
+    std::fprintf(stderr, "error: this rbcflow was built without the SPH solver\n");
+    return failure;
+#endif
+  }
+  std::fprintf(stderr, "error: --method %s is not available in this build (known: sph%s)\n", a.method.c_str(),
+#ifdef RBC_HAVE_IB
+               ", ib"
+#else
+               ""
+#endif
+  );
+  return bad_input;
+}
+
+}  // namespace
+
+int cmd_run(const RunArgs& a) {
+  auto scene = load(a.input);
+  if (!scene) return bad_input;
+  try {
+    if (!scene->study) return run_one(*scene, a, a.out);
+    // A one-parameter study: one subfolder per value, then the combined plots.
+    const auto& st = *scene->study;
+    std::vector<std::string> dirs;
+    int worst = ok;
+    for (const auto& v : st.values) {
+      auto overrides = a.input.overrides;
+      overrides.push_back(st.parameter + "=" + v);
+      const cases::Scene sv = cases::read_case(a.input.file, overrides);
+      const auto dir = a.out / (sanitize(st.parameter) + "=" + sanitize(v));
+      dirs.push_back(dir.string());
+      worst = std::max(worst, run_one(sv, a, dir));
+    }
+    nlohmann::json j{{"parameter", st.parameter}, {"values", st.values}, {"runs", dirs}};
+    io::write_json_atomic(a.out / "study.json", j);
+    if (a.plots) {
+      std::vector<std::string> args{a.out.string()};
+      run_plot_script("plot_study.py", args);
+    }
+    return worst;
+  } catch (const cases::CaseError& e) {
+    std::fprintf(stderr, "error: %s\n", e.what());
+    return bad_input;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "error: %s\n", e.what());
     return failure;

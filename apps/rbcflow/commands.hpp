@@ -19,6 +19,15 @@ int cmd_check(const CaseArgs& a);
 int cmd_membrane_rest(const CaseArgs& a, const std::filesystem::path& out, bool plots);
 int cmd_keys();
 
+struct RunArgs {
+  CaseArgs input;
+  std::string method = "sph";
+  std::filesystem::path out;
+  bool plots = true;
+  bool progress = true;
+};
+int cmd_run(const RunArgs& a);
+
 /// Runs tools/<script> with the plotting Python; false (with a warning) if none.
 bool run_plot_script(const std::string& script, const std::vector<std::string>& args);
 

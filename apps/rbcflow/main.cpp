@@ -26,6 +26,16 @@ int main(int argc, char** argv) {
   rest->add_option("--out", rest_out, "output folder")->capture_default_str();
   rest->add_flag("--no-plots", rest_no_plots, "skip the PNG");
 
+  RunArgs run_args;
+  bool run_no_plots = false, run_quiet = false;
+  auto* run = app.add_subcommand("run", "run a case (one folder of results; a [study] runs one per value)");
+  run->add_option("case", run_args.input.file, "case file (TOML)")->required();
+  run->add_option("--set", run_args.input.overrides, "override a key (repeatable)");
+  run->add_option("--method", run_args.method, "sph or ib")->capture_default_str();
+  run->add_option("--out", run_args.out, "output folder")->required();
+  run->add_flag("--no-plots", run_no_plots, "skip the PNG plots");
+  run->add_flag("--quiet", run_quiet, "no progress line");
+
   app.add_subcommand("keys", "print the case-file reference (Markdown) generated from the key table");
 
   try {
@@ -37,5 +47,10 @@ int main(int argc, char** argv) {
   if (check->parsed()) return cmd_check(check_args);
   if (rest->parsed()) return cmd_membrane_rest(rest_args, rest_out, !rest_no_plots);
   if (app.got_subcommand("keys")) return cmd_keys();
+  if (run->parsed()) {
+    run_args.plots = !run_no_plots;
+    run_args.progress = !run_quiet;
+    return cmd_run(run_args);
+  }
   return bad_input;
 }

@@ -70,7 +70,7 @@ struct OutputParams {
 /// \brief SPH numerical settings.
 struct SphParams {
   double spacing = 0.2e-6;          ///< initial lattice spacing dx, m
-  double smoothing_ratio = 1.3;     ///< h / dx (cubic spline, support 2h)
+  double smoothing_ratio = 1.5;     ///< h / dx (cubic spline, support 2h = 3 dx)
   std::optional<double> sound_speed;  ///< c0, m/s; default 10× the expected peak speed
   double cfl_acoustic = 0.25;
   double cfl_viscous = 0.125;

@@ -1,0 +1,30 @@
+#pragma once
+/// \file
+/// \brief Particle storage: structure of arrays, moving particles first, walls after.
+
+#include <cstdint>
+#include <vector>
+
+namespace rbc::sph {
+
+/// \brief What a particle is. Walls are never integrated.
+enum class Kind : std::uint8_t { plasma = 0, cytoplasm = 1, membrane = 2, wall = 3 };
+
+/// \brief Structure of arrays. Indices [0, n_moving) are fluid and membrane
+/// particles, sorted by cell at every neighbour-list rebuild; [n_moving, n)
+/// are wall particles, fixed in place and in order.
+struct ParticleArrays {
+  std::vector<double> x, y;    ///< position (x wrapped into [0, L))
+  std::vector<double> vx, vy;  ///< velocity; for walls the extrapolated (ghost) velocity
+  std::vector<double> ax, ay;  ///< acceleration (moving particles)
+  std::vector<double> rho, p;  ///< density and pressure
+  std::vector<Kind> kind;
+  std::vector<int> id;         ///< identity at creation, stable under sorting
+
+  [[nodiscard]] int size() const { return static_cast<int>(x.size()); }
+  void resize(int n);
+  /// \brief Reorders [0, order.size()) so that new index k holds old index order[k].
+  void permute_prefix(const std::vector<int>& order);
+};
+
+}  // namespace rbc::sph

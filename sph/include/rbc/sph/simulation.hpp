@@ -1,0 +1,128 @@
+#pragma once
+/// \file
+/// \brief Weakly compressible SPH in a periodic channel (MODEL.md §2–4, §7).
+///
+/// Summation density, linear equation of state p = c0² (ρ − ρ0), the
+/// momentum equation of Adami, Hu & Adams (JCP 231, 2012; "Adami 2012"):
+///
+///   dv_i/dt = 1/m_i Σ_j (V_i² + V_j²) [ −p̃_ij ∇_i W_ij + η̃_ij v_ij (1/r_ij) ∂W/∂r ] + g      (A12 eq. 8)
+///   p̃_ij = (ρ_j p_i + ρ_i p_j)/(ρ_i + ρ_j),  η̃_ij = 2 η_i η_j/(η_i + η_j)
+///
+/// and their generalised wall boundary condition: wall particles carry a
+/// pressure extrapolated from the fluid including the body force, and the
+/// mirrored velocity 2 u_wall − ũ for no slip (A12 eqs. 22–23). Time
+/// integration: kick–drift–kick velocity Verlet with an adaptive step.
+
+#include <rbc/cases/channel.hpp>
+#include <rbc/cases/scene.hpp>
+#include <rbc/sph/kernel.hpp>
+#include <rbc/sph/neighbours.hpp>
+#include <rbc/sph/particles.hpp>
+
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace rbc::sph {
+
+/// \brief Which bound set the time step.
+enum class StepLimit { acoustic, viscous, force };
+[[nodiscard]] std::string_view to_string(StepLimit l);
+
+/// \brief The step limits of the last step (s) and the one that was taken.
+struct TimeStep {
+  double dt = 0.0;
+  StepLimit limit = StepLimit::viscous;
+  double acoustic = 0.0;  ///< cfl_acoustic · h / (c0 + |v|max)
+  double viscous = 0.0;   ///< cfl_viscous · ρ0 h² / μ_max
+  double force = 0.0;     ///< cfl_force · sqrt(h / |a|max)
+};
+
+/// \brief Bulk flow numbers of the moving fluid.
+struct FlowDiagnostics {
+  double u_max = 0.0;           ///< largest x-velocity of a fluid particle, m/s
+  double u_mean = 0.0;          ///< mean x-velocity of the fluid particles, m/s
+  double kinetic_energy = 0.0;  ///< Σ ½ m v², J/m
+  double max_density_error = 0.0;  ///< max |ρ/ρ0 − 1|
+};
+
+/// \brief A detected numerical failure: what, where, when.
+struct Blowup {
+  std::string what;
+  int particle = -1;  ///< particle id
+  double x = 0.0, y = 0.0;
+  double time = 0.0;
+  long step = 0;
+  [[nodiscard]] std::string message() const;
+};
+
+/// \brief Derived numerical parameters (SI), reported by `check` and in summaries.
+struct SphNumbers {
+  double spacing = 0.0, h = 0.0, support = 0.0, skin = 0.0;
+  double rho0 = 0.0, c0 = 0.0, mass = 0.0;
+  double body_force = 0.0;       ///< g = G/ρ, m/s²
+  double dt_viscous = 0.0;       ///< the viscous step bound (constant)
+  double dt_acoustic0 = 0.0;     ///< the acoustic bound at rest
+  int fluid_particles = 0, wall_particles = 0;
+};
+
+/// \brief Derives the numbers above from a scene without building particles
+/// beyond counting them (for `rbcflow check`).
+[[nodiscard]] SphNumbers sph_numbers(const cases::Scene& scene);
+
+/// \brief One SPH simulation of a scene.
+class Simulation {
+ public:
+  explicit Simulation(const cases::Scene& scene);
+
+  /// \brief Advances by one adaptive step.
+  void step();
+  /// \brief Advances until time() ≥ t (the last step is shortened to land on t).
+  void advance_to(double t);
+
+  [[nodiscard]] double time() const { return t_; }
+  [[nodiscard]] long steps() const { return steps_; }
+  [[nodiscard]] const ParticleArrays& particles() const { return p_; }
+  [[nodiscard]] int moving_count() const { return n_moving_; }
+  [[nodiscard]] int wall_count() const { return p_.size() - n_moving_; }
+  [[nodiscard]] const TimeStep& last_step() const { return dt_; }
+  [[nodiscard]] const SphNumbers& numbers() const { return num_; }
+  [[nodiscard]] const cases::ChannelGeometry& channel() const { return channel_; }
+  [[nodiscard]] int neighbour_rebuilds() const { return rebuilds_; }
+
+  [[nodiscard]] FlowDiagnostics diagnostics() const;
+  /// \brief Checks the state for NaN/Inf, supersonic particles, density far
+  /// off ρ0 and fluid inside a wall. Returns the first failure found.
+  [[nodiscard]] std::optional<Blowup> check() const;
+
+ private:
+  void rebuild_lists();
+  void compute_density();
+  void extrapolate_walls();
+  template <bool UniformViscosity, bool Repulsion>
+  void accelerations_impl();
+  void compute_accelerations();
+  void choose_dt(double limit_to);
+  [[nodiscard]] double viscosity_of(Kind k) const;
+
+  cases::ChannelGeometry channel_;
+  CubicSpline2D kernel_;
+  SphNumbers num_;
+  double mu_plasma_, mu_cytoplasm_;
+  double cfl_acoustic_, cfl_viscous_, cfl_force_;
+  bool wall_repulsion_;
+  ParticleArrays p_;
+  int n_moving_ = 0;
+  std::vector<double> wall_u_;  ///< prescribed wall x-velocity, by wall index
+  NeighbourLists lists_;
+  std::vector<double> pair_rx_, pair_ry_, pair_f_;  ///< per neighbour entry: r_ij and (1/r) dW/dr
+  double t_ = 0.0;
+  long steps_ = 0;
+  int rebuilds_ = 0;
+  double displacement_bound_ = 0.0;
+  double v2max_ = 0.0, a2max_ = 0.0;
+  TimeStep dt_;
+};
+
+}  // namespace rbc::sph

@@ -1,0 +1,91 @@
+#include <rbc/sph/neighbours.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+#include <stdexcept>
+
+namespace rbc::sph {
+
+NeighbourLists::NeighbourLists(double length, double cutoff, double y_min, double y_max)
+    : length_(length), cutoff_(cutoff), y_min_(y_min) {
+  ncx_ = std::max(1, static_cast<int>(std::floor(length / cutoff)));
+  if (ncx_ < 3) throw std::invalid_argument("periodic length shorter than three kernel supports");
+  csx_ = length / ncx_;
+  csy_ = cutoff;
+  ncy_ = std::max(1, static_cast<int>(std::ceil((y_max - y_min) / csy_)) + 1);
+}
+
+int NeighbourLists::cell_x(double x) const { return std::clamp(static_cast<int>(x / csx_), 0, ncx_ - 1); }
+int NeighbourLists::cell_y(double y) const { return std::clamp(static_cast<int>((y - y_min_) / csy_), 0, ncy_ - 1); }
+
+// Counting sort of particles [first, last) into cells: items of cell c are
+// items[cstart[c] .. cstart[c+1]).
+void NeighbourLists::bin(const ParticleArrays& p, int first, int last, std::vector<int>& cstart,
+                         std::vector<int>& items) const {
+  const int nc = ncx_ * ncy_;
+  cstart.assign(static_cast<std::size_t>(nc) + 1, 0);
+  for (int i = first; i < last; ++i) ++cstart[static_cast<std::size_t>(cell_y(p.y[i]) * ncx_ + cell_x(p.x[i])) + 1];
+  std::partial_sum(cstart.begin(), cstart.end(), cstart.begin());
+  items.resize(static_cast<std::size_t>(last - first));
+  std::vector<int> fill(cstart.begin(), cstart.end() - 1);
+  for (int i = first; i < last; ++i) items[static_cast<std::size_t>(fill[static_cast<std::size_t>(cell_y(p.y[i]) * ncx_ + cell_x(p.x[i]))]++)] = i;
+}
+
+void NeighbourLists::rebuild(ParticleArrays& p, int n_moving) {
+  const int n = p.size();
+  // Sort the moving particles by cell: neighbours then sit close in memory.
+  bin(p, 0, n_moving, moving_start_, moving_items_);
+  p.permute_prefix(moving_items_);
+  bin(p, 0, n_moving, moving_start_, moving_items_);
+  if (wall_items_.empty() && n > n_moving) bin(p, n_moving, n, wall_cstart_, wall_items_);  // walls never move
+
+  const double rc2 = cutoff_ * cutoff_;
+  // Visits every candidate j of a point (xi, yi) in the 3×3 cells around it.
+  auto visit = [&](double xi, double yi, const std::vector<int>& cstart, const std::vector<int>& items, auto&& fn) {
+    const int cx = cell_x(xi), cy = cell_y(yi);
+    for (int dy = -1; dy <= 1; ++dy) {
+      const int yy = cy + dy;
+      if (yy < 0 || yy >= ncy_) continue;
+      for (int dxc = -1; dxc <= 1; ++dxc) {
+        const int xx = (cx + dxc + ncx_) % ncx_;
+        const int c = yy * ncx_ + xx;
+        for (int k = cstart[c]; k < cstart[c + 1]; ++k) {
+          const int j = items[static_cast<std::size_t>(k)];
+          const double rx = min_image(xi - p.x[j], length_);
+          const double ry = yi - p.y[j];
+          if (rx * rx + ry * ry < rc2) fn(j);
+        }
+      }
+    }
+  };
+
+  // Two passes (count, then fill) give CSR arrays without locks.
+  auto build = [&](int first, int last, bool include_walls, std::vector<int>& st, std::vector<int>& idx) {
+    const int m = last - first;
+    st.assign(static_cast<std::size_t>(m) + 1, 0);
+#pragma omp parallel for schedule(static)
+    for (int a = 0; a < m; ++a) {
+      const int i = first + a;
+      int count = 0;
+      visit(p.x[i], p.y[i], moving_start_, moving_items_, [&](int j) { count += (j != i); });
+      if (include_walls) visit(p.x[i], p.y[i], wall_cstart_, wall_items_, [&](int) { ++count; });
+      st[static_cast<std::size_t>(a) + 1] = count;
+    }
+    std::partial_sum(st.begin(), st.end(), st.begin());
+    idx.resize(static_cast<std::size_t>(st.back()));
+#pragma omp parallel for schedule(static)
+    for (int a = 0; a < m; ++a) {
+      const int i = first + a;
+      int k = st[static_cast<std::size_t>(a)];
+      visit(p.x[i], p.y[i], moving_start_, moving_items_, [&](int j) {
+        if (j != i) idx[static_cast<std::size_t>(k++)] = j;
+      });
+      if (include_walls) visit(p.x[i], p.y[i], wall_cstart_, wall_items_, [&](int j) { idx[static_cast<std::size_t>(k++)] = j; });
+    }
+  };
+  build(0, n_moving, n > n_moving, start, index);
+  build(n_moving, n, false, wall_start, wall_index);
+}
+
+}  // namespace rbc::sph

@@ -1,0 +1,30 @@
+#include <rbc/sph/particles.hpp>
+
+namespace rbc::sph {
+
+void ParticleArrays::resize(int n) {
+  const auto s = static_cast<std::size_t>(n);
+  for (auto* v : {&x, &y, &vx, &vy, &ax, &ay, &rho, &p}) v->resize(s, 0.0);
+  kind.resize(s, Kind::plasma);
+  id.resize(s, 0);
+}
+
+namespace {
+template <class T>
+void permute(std::vector<T>& v, const std::vector<int>& order, std::vector<T>& scratch) {
+  scratch.resize(order.size());
+  for (std::size_t k = 0; k < order.size(); ++k) scratch[k] = v[static_cast<std::size_t>(order[k])];
+  std::copy(scratch.begin(), scratch.end(), v.begin());
+}
+}  // namespace
+
+void ParticleArrays::permute_prefix(const std::vector<int>& order) {
+  std::vector<double> sd;
+  for (auto* v : {&x, &y, &vx, &vy, &ax, &ay, &rho, &p}) permute(*v, order, sd);
+  std::vector<Kind> sk;
+  permute(kind, order, sk);
+  std::vector<int> si;
+  permute(id, order, si);
+}
+
+}  // namespace rbc::sph

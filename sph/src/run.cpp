@@ -1,0 +1,236 @@
+#include <rbc/cases/analytic.hpp>
+#include <rbc/cases/reader.hpp>
+#include <rbc/io/atomic_file.hpp>
+#include <rbc/io/contract.hpp>
+#include <rbc/io/csv.hpp>
+#include <rbc/io/hdf5_fields.hpp>
+#include <rbc/sph/run.hpp>
+#include <rbc/sph/simulation.hpp>
+
+#include <nlohmann/json.hpp>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <unistd.h>
+
+#ifdef _OPENMP
+#include <omp.h>
+#endif
+
+namespace rbc::sph {
+
+namespace {
+
+namespace c = io::contract;
+using Clock = std::chrono::steady_clock;
+
+std::string path_of(std::string_view name) { return std::string(name); }
+
+// Writes the particle fields of the current state as one snapshot.
+void write_fields(io::ParticleFieldWriter& writer, const ParticleArrays& p, double t) {
+  const int n = p.size();
+  Eigen::Matrix2Xd pos(2, n), vel(2, n);
+  Eigen::VectorXd pressure(n), density(n), kind(n), id(n);
+  for (int i = 0; i < n; ++i) {
+    pos(0, i) = p.x[i];
+    pos(1, i) = p.y[i];
+    vel(0, i) = p.vx[i];
+    vel(1, i) = p.vy[i];
+    pressure(i) = p.p[i];
+    density(i) = p.rho[i];
+    kind(i) = static_cast<double>(p.kind[i]);
+    id(i) = p.id[i];
+  }
+  writer.write({t, &pos, {{"pressure", &pressure}, {"density", &density}, {"kind", &kind}, {"id", &id}},
+                {{"velocity", &vel}}});
+}
+
+// Shepard-normalised SPH interpolation of the velocity at a point.
+Eigen::Vector2d probe_velocity(const Simulation& sim, const Eigen::Vector2d& q) {
+  const ParticleArrays& p = sim.particles();
+  const CubicSpline2D k(sim.numbers().h);
+  const double length = sim.channel().length();
+  double sw = 0.0;
+  Eigen::Vector2d su = Eigen::Vector2d::Zero();
+  for (int i = 0; i < sim.moving_count(); ++i) {
+    const double rx = min_image(q.x() - p.x[i], length);
+    const double ry = q.y() - p.y[i];
+    const double r = std::hypot(rx, ry);
+    if (r >= k.support()) continue;
+    const double w = k.w(r) / p.rho[i];
+    sw += w;
+    su += w * Eigen::Vector2d(p.vx[i], p.vy[i]);
+  }
+  return sw > 0.0 ? Eigen::Vector2d(su / sw) : Eigen::Vector2d::Zero();
+}
+
+// The vertical lines of the velocity profile: mid-channel for a straight one;
+// upstream and in the throat for a stenosis.
+std::vector<double> profile_lines(const cases::ChannelGeometry& g) {
+  if (!g.is_stenosed()) return {0.5 * g.length()};
+  return {0.5 * g.stenosis_start(), 0.5 * (g.throat_start() + g.throat_end())};
+}
+
+void write_profile(const Simulation& sim, const cases::Scene& scene, const std::filesystem::path& file) {
+  const auto& g = sim.channel();
+  const bool straight = !g.is_stenosed();
+  std::vector<std::string> cols{"x_m", "y_m", "u_mps", "v_mps"};
+  if (straight) cols.emplace_back("u_analytic_mps");
+  io::CsvWriter csv(file, cols);
+  for (const double x : profile_lines(g)) {
+    const double half = g.half_height(x);
+    const int n = 101;
+    for (int k = 0; k < n; ++k) {
+      const double y = -half + 2.0 * half * k / (n - 1);
+      const Eigen::Vector2d u = probe_velocity(sim, {x, y});
+      std::vector<double> row{x, y, u.x(), u.y()};
+      if (straight) {
+        row.push_back(scene.driving.top_wall_velocity != 0.0
+                          ? cases::analytic::couette_startup(y, sim.time(), scene.driving.top_wall_velocity, 2 * half,
+                                                             scene.fluid.viscosity, scene.fluid.density)
+                          : cases::analytic::poiseuille_startup(y, sim.time(), scene.driving.pressure_gradient,
+                                                                2 * half, scene.fluid.viscosity, scene.fluid.density));
+      }
+      csv.row(row);
+    }
+  }
+}
+
+std::string format_duration(double s) {
+  char buf[32];
+  if (s >= 3600) std::snprintf(buf, sizeof buf, "%dh%02dm", static_cast<int>(s / 3600), static_cast<int>(s / 60) % 60);
+  else if (s >= 60) std::snprintf(buf, sizeof buf, "%dm%02ds", static_cast<int>(s / 60), static_cast<int>(s) % 60);
+  else std::snprintf(buf, sizeof buf, "%.0fs", s);
+  return buf;
+}
+
+}  // namespace
+
+RunResult run(const cases::Scene& scene, const RunOptions& opt) {
+  std::filesystem::create_directories(opt.out);
+  io::write_text_atomic(opt.out / c::case_used, cases::to_case_toml(scene));
+
+  const auto t_start = Clock::now();
+  Simulation sim(scene);
+  const double setup_s = std::chrono::duration<double>(Clock::now() - t_start).count();
+  const double t_end = scene.time.end;
+  const int n_moving = sim.moving_count();
+
+  std::vector<std::string> cols{path_of(c::col::t), path_of(c::col::dt), path_of(c::col::u_max),
+                                path_of(c::col::u_mean), path_of(c::col::kinetic_energy), "density_error_max"};
+  io::CsvWriter ts(opt.out / c::timeseries, cols);
+  std::optional<io::ParticleFieldWriter> fields;
+  if (scene.output.fields) fields.emplace(opt.out, "fields");
+
+  auto sample = [&] {
+    const FlowDiagnostics d = sim.diagnostics();
+    ts.row({sim.time(), sim.last_step().dt, d.u_max, d.u_mean, d.kinetic_energy, d.max_density_error});
+  };
+
+  RunResult res;
+  res.status = "completed";
+  ParticleArrays last_good = sim.particles();
+  double last_good_t = 0.0;
+  sample();
+  if (fields) write_fields(*fields, sim.particles(), 0.0);
+  double next_sample = scene.time.sample_interval;
+  double next_field = scene.time.field_interval;
+  bool profile_done = false;
+  const bool tty = isatty(fileno(stderr)) != 0;
+  auto last_print = Clock::now();
+  int last_decile = 0;
+  const auto t_loop = Clock::now();
+
+  while (sim.time() < t_end * (1 - 1e-12)) {
+    const double target = std::min({next_sample, next_field, t_end, profile_done ? t_end : scene.output.profile_time});
+    sim.advance_to(target);
+    const double t = sim.time();
+    if (const auto bad = sim.check()) {
+      res.status = "unstable";
+      res.message = bad->message();
+      io::ParticleFieldWriter lg(opt.out, "last_good");
+      write_fields(lg, last_good, last_good_t);
+      break;
+    }
+    if (t >= next_sample * (1 - 1e-9)) {
+      sample();
+      last_good = sim.particles();
+      last_good_t = t;
+      next_sample += scene.time.sample_interval;
+    }
+    if (t >= next_field * (1 - 1e-9)) {
+      if (fields) write_fields(*fields, sim.particles(), t);
+      next_field += scene.time.field_interval;
+    }
+    if (!profile_done && t >= scene.output.profile_time * (1 - 1e-9)) {
+      write_profile(sim, scene, opt.out / c::profile);
+      profile_done = true;
+    }
+    if (opt.progress) {
+      const auto now = Clock::now();
+      const double elapsed = std::chrono::duration<double>(now - t_loop).count();
+      const double frac = t / t_end;
+      const int decile = static_cast<int>(frac * 10);
+      if ((tty && now - last_print > std::chrono::milliseconds(500)) || (!tty && decile > last_decile)) {
+        const double eta = frac > 0 ? elapsed * (1 - frac) / frac : 0.0;
+        std::fprintf(stderr, "%s[sph] t = %.4f / %.4f ms (%5.1f %%)  step %ld  dt %.3g s (%s)  %.2f M particle-steps/s  ETA %s%s",
+                     tty ? "\r" : "", t * 1e3, t_end * 1e3, 100 * frac, sim.steps(), sim.last_step().dt,
+                     std::string(to_string(sim.last_step().limit)).c_str(),
+                     elapsed > 0 ? n_moving * static_cast<double>(sim.steps()) / elapsed * 1e-6 : 0.0,
+                     format_duration(eta).c_str(), tty ? "   " : "\n");
+        last_print = now;
+        last_decile = decile;
+      }
+    }
+  }
+  if (opt.progress && tty) std::fputc('\n', stderr);
+  if (res.status == "completed" && !profile_done) write_profile(sim, scene, opt.out / c::profile);
+
+  const double loop_s = std::chrono::duration<double>(Clock::now() - t_loop).count();
+  res.wall_time_s = std::chrono::duration<double>(Clock::now() - t_start).count();
+  res.steps = sim.steps();
+  res.particles = n_moving;
+  res.particle_steps_per_s = loop_s > 0 ? n_moving * static_cast<double>(sim.steps()) / loop_s : 0.0;
+
+  const FlowDiagnostics d = sim.diagnostics();
+  const SphNumbers& num = sim.numbers();
+  int threads = 1;
+#ifdef _OPENMP
+  threads = omp_get_max_threads();
+#endif
+  nlohmann::json j{{c::key::status, res.status},
+                   {c::key::method, "sph"},
+                   {"case", scene.name},
+                   {c::key::wall_time, res.wall_time_s},
+                   {"setup_time_s", setup_s},
+                   {c::key::steps, res.steps},
+                   {c::key::particles, n_moving},
+                   {"wall_particles", sim.wall_count()},
+                   {c::key::particle_steps_per_s, res.particle_steps_per_s},
+                   {c::key::u_max, d.u_max},
+                   {"u_mean_mps", d.u_mean},
+                   {"max_density_error", d.max_density_error},
+                   {c::key::t_end, sim.time()},
+                   {"threads", threads},
+                   {"neighbour_rebuilds", sim.neighbour_rebuilds()},
+                   {"numerics",
+                    {{"spacing_m", num.spacing},
+                     {"smoothing_length_m", num.h},
+                     {"sound_speed_mps", num.c0},
+                     {"particle_mass_kg_per_m", num.mass},
+                     {"dt_viscous_s", num.dt_viscous},
+                     {"dt_acoustic_s", sim.last_step().acoustic},
+                     {"dt_force_s", sim.last_step().force},
+                     {"dt_limit", to_string(sim.last_step().limit)}}}};
+  if (!sim.channel().is_stenosed() && scene.driving.top_wall_velocity == 0.0) {
+    j["u_max_poiseuille_mps"] = cases::poiseuille_u_max(scene.driving.pressure_gradient, sim.channel().inlet_height(),
+                                                        scene.fluid.viscosity);
+  }
+  if (!res.message.empty()) j["message"] = res.message;
+  io::write_json_atomic(opt.out / c::summary, j);
+  if (res.status == "completed" && scene.output.plots && opt.plot) opt.plot(opt.out);
+  return res;
+}
+
+}  // namespace rbc::sph

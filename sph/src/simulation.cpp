@@ -1,0 +1,391 @@
+#include <rbc/sph/setup.hpp>
+#include <rbc/sph/simulation.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <limits>
+
+#ifdef _OPENMP
+#include <omp.h>
+#endif
+
+namespace rbc::sph {
+
+std::string_view to_string(StepLimit l) {
+  switch (l) {
+    case StepLimit::acoustic: return "acoustic";
+    case StepLimit::viscous: return "viscous";
+    case StepLimit::force: return "force";
+  }
+  return "?";
+}
+
+std::string Blowup::message() const {
+  char buf[512];
+  std::snprintf(buf, sizeof buf, "%s at particle %d, position (%.4g, %.4g) um, t = %.6g ms, step %ld", what.c_str(),
+                particle, x * 1e6, y * 1e6, time * 1e3, step);
+  return buf;
+}
+
+namespace {
+
+constexpr double kSkinFraction = 0.1;  // Verlet skin as a fraction of the kernel support
+
+// The expected peak speed: Poiseuille at the inlet, raised by continuity in the
+// throat, or the moving wall; the sound speed is 10 times it (Mach 0.1).
+double reference_speed(const cases::Scene& s, const cases::ChannelGeometry& g) {
+  const double u_pois = cases::poiseuille_u_max(std::abs(s.driving.pressure_gradient), g.inlet_height(), s.fluid.viscosity);
+  const double u = std::max(u_pois * g.inlet_height() / g.min_height(), std::abs(s.driving.top_wall_velocity));
+  return u > 0.0 ? u : 0.1;  // a fluid at rest still needs a sound speed: 1 m/s
+}
+
+SphNumbers derive_numbers(const cases::Scene& s, const cases::ChannelGeometry& g) {
+  SphNumbers n;
+  n.spacing = s.sph.spacing;
+  n.h = s.sph.smoothing_ratio * s.sph.spacing;
+  n.support = 2.0 * n.h;
+  n.skin = kSkinFraction * n.support;
+  n.rho0 = s.fluid.density;
+  n.c0 = s.sph.sound_speed.value_or(10.0 * reference_speed(s, g));
+  n.body_force = s.driving.pressure_gradient / s.fluid.density;
+  const double mu_max = std::max(s.fluid.viscosity, s.fluid.cytoplasm_viscosity);
+  n.dt_viscous = s.sph.cfl_viscous * n.rho0 * n.h * n.h / mu_max;
+  n.dt_acoustic0 = s.sph.cfl_acoustic * n.h / n.c0;
+  return n;
+}
+
+}  // namespace
+
+SphNumbers sph_numbers(const cases::Scene& scene) {
+  const cases::ChannelGeometry g(scene.channel);
+  SphNumbers n = derive_numbers(scene, g);
+  const ChannelLattice lat = fill_channel(g, n.spacing, n.support, scene.driving.top_wall_velocity);
+  n.mass = n.rho0 / lattice_kernel_sum(lat.dx, lat.dy, n.h);
+  n.fluid_particles = static_cast<int>(lat.fluid.size());
+  n.wall_particles = static_cast<int>(lat.wall.size());
+  return n;
+}
+
+Simulation::Simulation(const cases::Scene& scene)
+    : channel_(scene.channel),
+      kernel_(scene.sph.smoothing_ratio * scene.sph.spacing),
+      num_(derive_numbers(scene, channel_)),
+      mu_plasma_(scene.fluid.viscosity),
+      mu_cytoplasm_(scene.fluid.cytoplasm_viscosity),
+      cfl_acoustic_(scene.sph.cfl_acoustic),
+      cfl_viscous_(scene.sph.cfl_viscous),
+      cfl_force_(scene.sph.cfl_force),
+      wall_repulsion_(scene.sph.wall_repulsion),
+      lists_(channel_.length(), num_.support + num_.skin, -0.5 * channel_.inlet_height() - 2.0 * num_.support,
+             0.5 * channel_.inlet_height() + 2.0 * num_.support) {
+#ifdef _OPENMP
+  if (scene.sph.threads > 0) omp_set_num_threads(scene.sph.threads);
+#endif
+  const ChannelLattice lat = fill_channel(channel_, num_.spacing, num_.support, scene.driving.top_wall_velocity);
+  // Mass such that the summation density of the full lattice is exactly ρ0.
+  num_.mass = num_.rho0 / lattice_kernel_sum(lat.dx, lat.dy, num_.h);
+  num_.fluid_particles = static_cast<int>(lat.fluid.size());
+  num_.wall_particles = static_cast<int>(lat.wall.size());
+
+  n_moving_ = num_.fluid_particles;
+  p_.resize(n_moving_ + num_.wall_particles);
+  for (int i = 0; i < n_moving_; ++i) {
+    p_.x[i] = lat.fluid[i].x();
+    p_.y[i] = lat.fluid[i].y();
+    p_.kind[i] = Kind::plasma;
+    p_.id[i] = i;
+  }
+  wall_u_ = lat.wall_velocity_x;
+  for (int w = 0; w < num_.wall_particles; ++w) {
+    const int i = n_moving_ + w;
+    p_.x[i] = lat.wall[w].x();
+    p_.y[i] = lat.wall[w].y();
+    p_.vx[i] = wall_u_[w];
+    p_.kind[i] = Kind::wall;
+    p_.id[i] = i;
+  }
+  for (int i = 0; i < p_.size(); ++i) p_.rho[i] = num_.rho0;
+
+  rebuild_lists();
+  compute_density();
+  extrapolate_walls();
+  compute_accelerations();
+  choose_dt(std::numeric_limits<double>::infinity());
+}
+
+double Simulation::viscosity_of(Kind k) const { return k == Kind::cytoplasm ? mu_cytoplasm_ : mu_plasma_; }
+
+void Simulation::rebuild_lists() {
+  lists_.rebuild(p_, n_moving_);
+  const std::size_t pairs = lists_.index.size();
+  pair_rx_.resize(pairs);
+  pair_ry_.resize(pairs);
+  pair_f_.resize(pairs);
+  displacement_bound_ = 0.0;
+  ++rebuilds_;
+}
+
+// Summation density ρ_i = m Σ_j W_ij (self included), and the pair cache used
+// by the force pass: r_ij and (1/r) dW/dr.
+void Simulation::compute_density() {
+  const double m = num_.mass;
+  const double rho0 = num_.rho0;
+  const double c2 = num_.c0 * num_.c0;
+  const double w0 = kernel_.w(0.0);
+  const double s2 = kernel_.support() * kernel_.support();
+  const double length = channel_.length();
+  const int* start = lists_.start.data();
+  const int* index = lists_.index.data();
+  const double* x = p_.x.data();
+  const double* y = p_.y.data();
+#pragma omp parallel for schedule(static)
+  for (int i = 0; i < n_moving_; ++i) {
+    double sum = w0;
+    const double xi = x[i], yi = y[i];
+    for (int k = start[i]; k < start[i + 1]; ++k) {
+      const int j = index[k];
+      const double rx = min_image(xi - x[j], length);
+      const double ry = yi - y[j];
+      const double r2 = rx * rx + ry * ry;
+      double w = 0.0, f = 0.0;
+      if (r2 < s2) kernel_.both(std::sqrt(r2), w, f);
+      pair_rx_[k] = rx;
+      pair_ry_[k] = ry;
+      pair_f_[k] = f;
+      sum += w;
+    }
+    p_.rho[i] = m * sum;
+    p_.p[i] = c2 * (p_.rho[i] - rho0);  // linear equation of state
+  }
+}
+
+// Adami 2012 eqs. 22–23: p_w = (Σ_f p_f W + g·Σ_f ρ_f r_wf W) / Σ_f W, and the
+// no-slip ghost velocity v_w = 2 u_wall − Σ_f v_f W / Σ_f W.
+void Simulation::extrapolate_walls() {
+  const int n_wall = wall_count();
+  const double gx = num_.body_force;
+  const double rho0 = num_.rho0;
+  const double inv_c2 = 1.0 / (num_.c0 * num_.c0);
+  const double length = channel_.length();
+  const double s2 = kernel_.support() * kernel_.support();
+  const int* start = lists_.wall_start.data();
+  const int* index = lists_.wall_index.data();
+#pragma omp parallel for schedule(static)
+  for (int a = 0; a < n_wall; ++a) {
+    const int w = n_moving_ + a;
+    double sw = 0.0, sp = 0.0, svx = 0.0, svy = 0.0;
+    for (int k = start[a]; k < start[a + 1]; ++k) {
+      const int j = index[k];
+      const double rx = min_image(p_.x[w] - p_.x[j], length);
+      const double ry = p_.y[w] - p_.y[j];
+      const double r2 = rx * rx + ry * ry;
+      if (r2 >= s2) continue;
+      const double wk = kernel_.w(std::sqrt(r2));
+      sw += wk;
+      sp += (p_.p[j] + p_.rho[j] * gx * rx) * wk;
+      svx += p_.vx[j] * wk;
+      svy += p_.vy[j] * wk;
+    }
+    if (sw > 0.0) {
+      p_.p[w] = sp / sw;
+      p_.vx[w] = 2.0 * wall_u_[a] - svx / sw;
+      p_.vy[w] = -svy / sw;
+    } else {
+      p_.p[w] = 0.0;
+      p_.vx[w] = wall_u_[a];
+      p_.vy[w] = 0.0;
+    }
+    p_.rho[w] = rho0 + p_.p[w] * inv_c2;
+  }
+}
+
+template <bool UniformViscosity, bool Repulsion>
+void Simulation::accelerations_impl() {
+  const double m = num_.mass;
+  const double inv_m = 1.0 / m;
+  const double gx = num_.body_force;
+  const int* start = lists_.start.data();
+  const int* index = lists_.index.data();
+  const double* rho = p_.rho.data();
+  const double* pr = p_.p.data();
+  const double* vx = p_.vx.data();
+  const double* vy = p_.vy.data();
+  const int n_moving = n_moving_;
+  // Repulsion (the source's penetration control): Lennard-Jones-like, acting
+  // between a fluid particle and a wall particle closer than r0 = dx.
+  const double r0 = num_.spacing;
+  const double d_rep = num_.c0 * num_.c0;
+  double a2max = 0.0;
+#pragma omp parallel for schedule(static) reduction(max : a2max)
+  for (int i = 0; i < n_moving; ++i) {
+    const double rhoi = rho[i];
+    const double vi = m / rhoi;
+    const double vi2 = vi * vi;
+    const double pi = pr[i];
+    const double etai = viscosity_of(p_.kind[i]);
+    const double vxi = vx[i], vyi = vy[i];
+    double axi = 0.0, ayi = 0.0, rxi = 0.0, ryi = 0.0;
+    for (int k = start[i]; k < start[i + 1]; ++k) {
+      const double f = pair_f_[k];
+      if (f == 0.0) continue;
+      const int j = index[k];
+      const double rhoj = rho[j];
+      const double vj = m / rhoj;
+      const double pij = (rhoj * pi + rhoi * pr[j]) / (rhoi + rhoj);
+      double eta = etai;
+      if constexpr (!UniformViscosity) {
+        const double etaj = j >= n_moving ? etai : viscosity_of(p_.kind[j]);
+        eta = 2.0 * etai * etaj / (etai + etaj);
+      }
+      const double c = (vi2 + vj * vj) * f;
+      const double rx = pair_rx_[k], ry = pair_ry_[k];
+      axi += c * (-pij * rx + eta * (vxi - vx[j]));
+      ayi += c * (-pij * ry + eta * (vyi - vy[j]));
+      if constexpr (Repulsion) {
+        if (j >= n_moving) {
+          const double r2 = rx * rx + ry * ry;
+          if (r2 < r0 * r0) {
+            const double q2 = r0 * r0 / r2;  // (r0/r)^2
+            const double mag = d_rep * (q2 * q2 - q2) / r2;
+            rxi += mag * rx;
+            ryi += mag * ry;
+          }
+        }
+      }
+    }
+    const double ax = axi * inv_m + gx + rxi;
+    const double ay = ayi * inv_m + ryi;
+    p_.ax[i] = ax;
+    p_.ay[i] = ay;
+    a2max = std::max(a2max, ax * ax + ay * ay);
+  }
+  a2max_ = a2max;
+}
+
+void Simulation::compute_accelerations() {
+  const bool uniform = mu_plasma_ == mu_cytoplasm_;
+  if (uniform && !wall_repulsion_) accelerations_impl<true, false>();
+  else if (uniform) accelerations_impl<true, true>();
+  else if (!wall_repulsion_) accelerations_impl<false, false>();
+  else accelerations_impl<false, true>();
+}
+
+void Simulation::choose_dt(double limit_to) {
+  dt_.acoustic = cfl_acoustic_ * kernel_.h() / (num_.c0 + std::sqrt(v2max_));
+  dt_.viscous = num_.dt_viscous;
+  dt_.force = a2max_ > 0.0 ? cfl_force_ * std::sqrt(kernel_.h() / std::sqrt(a2max_))
+                           : std::numeric_limits<double>::infinity();
+  dt_.dt = dt_.viscous;
+  dt_.limit = StepLimit::viscous;
+  if (dt_.acoustic < dt_.dt) {
+    dt_.dt = dt_.acoustic;
+    dt_.limit = StepLimit::acoustic;
+  }
+  if (dt_.force < dt_.dt) {
+    dt_.dt = dt_.force;
+    dt_.limit = StepLimit::force;
+  }
+  dt_.dt = std::min(dt_.dt, limit_to);
+}
+
+void Simulation::step() {
+  const double dt = dt_.dt;
+  const double half = 0.5 * dt;
+  const double length = channel_.length();
+  double v2max = 0.0;
+  // Kick and drift.
+#pragma omp parallel for schedule(static) reduction(max : v2max)
+  for (int i = 0; i < n_moving_; ++i) {
+    p_.vx[i] += half * p_.ax[i];
+    p_.vy[i] += half * p_.ay[i];
+    double x = p_.x[i] + dt * p_.vx[i];
+    if (x >= length) x -= length;
+    else if (x < 0.0) x += length;
+    p_.x[i] = x;
+    p_.y[i] += dt * p_.vy[i];
+    v2max = std::max(v2max, p_.vx[i] * p_.vx[i] + p_.vy[i] * p_.vy[i]);
+  }
+  displacement_bound_ += std::sqrt(v2max) * dt;
+  if (2.0 * displacement_bound_ > num_.skin) rebuild_lists();
+  compute_density();
+  extrapolate_walls();
+  compute_accelerations();
+  // Second kick.
+  v2max = 0.0;
+#pragma omp parallel for schedule(static) reduction(max : v2max)
+  for (int i = 0; i < n_moving_; ++i) {
+    p_.vx[i] += half * p_.ax[i];
+    p_.vy[i] += half * p_.ay[i];
+    v2max = std::max(v2max, p_.vx[i] * p_.vx[i] + p_.vy[i] * p_.vy[i]);
+  }
+  v2max_ = v2max;
+  t_ += dt;
+  ++steps_;
+  choose_dt(std::numeric_limits<double>::infinity());
+}
+
+void Simulation::advance_to(double t) {
+  while (t_ < t * (1.0 - 1e-12)) {
+    choose_dt(t - t_);
+    step();
+  }
+}
+
+FlowDiagnostics Simulation::diagnostics() const {
+  FlowDiagnostics d;
+  double umax = -std::numeric_limits<double>::infinity(), usum = 0.0, ke = 0.0, derr = 0.0;
+  int nf = 0;
+#pragma omp parallel for schedule(static) reduction(max : umax, derr) reduction(+ : usum, ke, nf)
+  for (int i = 0; i < n_moving_; ++i) {
+    ke += 0.5 * num_.mass * (p_.vx[i] * p_.vx[i] + p_.vy[i] * p_.vy[i]);
+    derr = std::max(derr, std::abs(p_.rho[i] / num_.rho0 - 1.0));
+    if (p_.kind[i] == Kind::membrane) continue;
+    umax = std::max(umax, p_.vx[i]);
+    usum += p_.vx[i];
+    ++nf;
+  }
+  d.u_max = umax;
+  d.u_mean = nf > 0 ? usum / nf : 0.0;
+  d.kinetic_energy = ke;
+  d.max_density_error = derr;
+  return d;
+}
+
+std::optional<Blowup> Simulation::check() const {
+  auto at = [&](int i, std::string what) {
+    return Blowup{std::move(what), p_.id[i], p_.x[i], p_.y[i], t_, steps_};
+  };
+  for (int i = 0; i < n_moving_; ++i) {
+    if (!std::isfinite(p_.x[i]) || !std::isfinite(p_.y[i]) || !std::isfinite(p_.vx[i]) || !std::isfinite(p_.vy[i]) ||
+        !std::isfinite(p_.rho[i])) {
+      return at(i, "non-finite position, velocity or density");
+    }
+  }
+  for (int i = 0; i < n_moving_; ++i) {
+    const double v = std::hypot(p_.vx[i], p_.vy[i]);
+    if (v > num_.c0) {
+      char buf[128];
+      std::snprintf(buf, sizeof buf, "particle speed %.3g m/s exceeds the sound speed %.3g m/s", v, num_.c0);
+      return at(i, buf);
+    }
+    const double dev = p_.rho[i] / num_.rho0 - 1.0;
+    // Weakly compressible means |Δρ/ρ0| ~ Ma² = 1 %; 20 % is a failed run.
+    if (std::abs(dev) > 0.2) {
+      char buf[128];
+      std::snprintf(buf, sizeof buf, "density %.4g kg/m^3 is %.0f %% off rho0", p_.rho[i], 100 * dev);
+      return at(i, buf);
+    }
+  }
+  for (int i = 0; i < n_moving_; ++i) {
+    const double sd = channel_.signed_distance({p_.x[i], p_.y[i]});
+    if (sd < 0.0) {
+      char buf[128];
+      std::snprintf(buf, sizeof buf, "fluid particle %.3g um inside the wall", -sd * 1e6);
+      return at(i, buf);
+    }
+  }
+  return std::nullopt;
+}
+
+}  // namespace rbc::sph

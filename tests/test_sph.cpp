@@ -1,0 +1,215 @@
+// SPH flow solver: kernel, analytic channel flows, rest, flux through the stenosis.
+#include <rbc/cases/analytic.hpp>
+#include <rbc/cases/reader.hpp>
+#include <rbc/sph/kernel.hpp>
+#include <rbc/sph/setup.hpp>
+#include <rbc/sph/simulation.hpp>
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <numbers>
+#include <sstream>
+
+namespace rbc::sph {
+namespace {
+
+using cases::analytic::couette_startup;
+using cases::analytic::poiseuille_startup;
+
+constexpr double kUmax = 0.12005;  // MODEL.md §2
+
+// ---- kernel -------------------------------------------------------------------
+
+TEST(Kernel, IsNormalised) {
+  const CubicSpline2D k(0.3e-6);
+  // ∫ W dA = ∫ 2π r W(r) dr by the midpoint rule on 20000 intervals: error ~1e-9.
+  const int n = 20000;
+  const double dr = k.support() / n;
+  double s = 0.0;
+  for (int i = 0; i < n; ++i) {
+    const double r = (i + 0.5) * dr;
+    s += 2 * std::numbers::pi * r * k.w(r) * dr;
+  }
+  EXPECT_NEAR(s, 1.0, 1e-8);
+  EXPECT_EQ(k.w(k.support()), 0.0);
+}
+
+TEST(Kernel, GradientIsTheDerivativeOfTheKernel) {
+  const CubicSpline2D k(0.3e-6);
+  for (double q : {0.05, 0.5, 0.99, 1.01, 1.5, 1.95}) {
+    const double r = q * k.h();
+    const double e = 1e-6 * k.h();
+    const double fd = (k.w(r + e) - k.w(r - e)) / (2 * e);
+    EXPECT_NEAR(k.grad_factor(r) * r, fd, 1e-7 * std::abs(fd) + 1e-6 * k.w(0) / k.h()) << "q = " << q;
+    double w = 0, f = 0;
+    k.both(r, w, f);
+    EXPECT_DOUBLE_EQ(w, k.w(r));
+    EXPECT_DOUBLE_EQ(f, k.grad_factor(r));
+  }
+}
+
+TEST(Kernel, LatticeSumsAreConsistent) {
+  // On the default lattice (h = 1.5 dx) the discrete zeroth moment Σ V W and
+  // the gradient moment Σ V (x_j − x_i) ⊗ ∇_i W approximate 1 and the identity:
+  // 1 % is the accuracy a 28-neighbour cubic spline is known to give.
+  const double dx = 0.2e-6;
+  const CubicSpline2D k(1.5 * dx);
+  const double v = dx * dx;
+  EXPECT_NEAR(v * lattice_kernel_sum(dx, dx, k.h()), 1.0, 0.01);
+  Eigen::Matrix2d m = Eigen::Matrix2d::Zero();
+  for (int j = -5; j <= 5; ++j) {
+    for (int i = -5; i <= 5; ++i) {
+      const Eigen::Vector2d r(i * dx, j * dx);  // x_j − x_i
+      if (r.norm() == 0.0) continue;
+      const Eigen::Vector2d grad = -r * k.grad_factor(r.norm());  // ∇_i W_ij, x_i − x_j = −r
+      m += v * r * grad.transpose();
+    }
+  }
+  EXPECT_NEAR((m - Eigen::Matrix2d::Identity()).norm(), 0.0, 0.01);
+}
+
+// ---- analytic flows -----------------------------------------------------------
+
+cases::Scene straight_channel(double spacing_um, double end_ms, const std::string& extra = "") {
+  std::ostringstream t;
+  t << "[geometry]\nshape = \"straight\"\nlength = \"" << std::max(4.0, 18 * spacing_um) << " um\"\n"
+    << "[time]\nend = \"" << end_ms << " ms\"\n[sph]\nspacing = \"" << spacing_um << " um\"\n" << extra;
+  return cases::read_case_text(t.str(), "test");
+}
+
+// Largest and RMS deviation from a reference profile, relative to `scale`.
+template <class Exact>
+std::pair<double, double> profile_error(const Simulation& sim, Exact exact, double scale) {
+  const auto& p = sim.particles();
+  double emax = 0.0, se = 0.0;
+  for (int i = 0; i < sim.moving_count(); ++i) {
+    const double e = p.vx[i] - exact(p.y[i], sim.time());
+    emax = std::max(emax, std::abs(e));
+    se += e * e;
+  }
+  return {emax / scale, std::sqrt(se / sim.moving_count()) / scale};
+}
+
+TEST(Poiseuille, StartUpFollowsTheSeriesSolutionAndReachesUmax) {
+  const cases::Scene s = straight_channel(0.2, 0.1);
+  Simulation sim(s);
+  auto exact = [&](double y, double t) { return poiseuille_startup(y, t, 1e7, 9.8e-6, 1e-3, 1000.0); };
+  // The bar for the steady peak, 1 % of u_max, applied at every time.
+  for (double t : {0.005e-3, 0.02e-3, 0.1e-3}) {
+    sim.advance_to(t);
+    const auto [emax, erms] = profile_error(sim, exact, kUmax);
+    EXPECT_LT(emax, 0.01) << "t = " << t;
+    EXPECT_LT(erms, 0.005) << "t = " << t;
+  }
+  // At 0.1 ms the flow is steady to 4e-5 (ten viscous times): the peak is u_max.
+  EXPECT_NEAR(sim.diagnostics().u_max / kUmax, 1.0, 0.01);
+  EXPECT_FALSE(sim.check().has_value());
+}
+
+TEST(Poiseuille, ConvergesUnderRefinement) {
+  // RMS error of the start-up profile at 0.02 ms for dx = 0.8, 0.4, 0.2 um at
+  // h = 1.5 dx. WCSPH with a consistent wall condition is at least first order
+  // until the fixed-h/dx floor of the kernel sums (~0.05 %) is reached.
+  std::vector<double> err;
+  for (double dx : {0.8, 0.4, 0.2}) {
+    Simulation sim(straight_channel(dx, 0.02));
+    sim.advance_to(0.02e-3);
+    err.push_back(profile_error(sim, [](double y, double t) { return poiseuille_startup(y, t, 1e7, 9.8e-6, 1e-3, 1000.0); },
+                                kUmax)
+                      .second);
+  }
+  const double order = std::log(err[0] / err[2]) / std::log(4.0);
+  EXPECT_GE(order, 1.0) << "errors " << err[0] << " " << err[1] << " " << err[2];
+  EXPECT_LT(err[1], err[0]);
+  EXPECT_LT(err[2], err[1]);
+}
+
+TEST(Couette, StartUpAndSteadyLinearProfile) {
+  const double u_wall = 0.05;
+  const cases::Scene s = straight_channel(0.2, 0.1, "[driving]\npressure_gradient = 0\ntop_wall_velocity = \"0.05 m/s\"\n");
+  Simulation sim(s);
+  auto exact = [&](double y, double t) { return couette_startup(y, t, u_wall, 9.8e-6, 1e-3, 1000.0); };
+  for (double t : {0.01e-3, 0.1e-3}) {
+    sim.advance_to(t);
+    const auto [emax, erms] = profile_error(sim, exact, u_wall);
+    EXPECT_LT(emax, 0.01) << "t = " << t;
+    EXPECT_LT(erms, 0.005) << "t = " << t;
+  }
+}
+
+// ---- the stenosed channel -----------------------------------------------------
+
+cases::Scene stenosis(double gradient, double end_ms) {
+  std::ostringstream t;
+  t << "[time]\nend = \"" << end_ms << " ms\"\n[driving]\npressure_gradient = " << gradient << "\n";
+  return cases::read_case_text(t.str(), "test");
+}
+
+TEST(Stenosis, FluidAtRestStaysAtRest) {
+  // The lattice cut by curved walls starts with small density errors; the
+  // acoustic transient they cause must stay far below the flow's velocity
+  // scale: bound 1 % of u_max (1.2 mm/s), and decaying.
+  Simulation sim(stenosis(0.0, 0.02));
+  double vmax_early = 0.0;
+  auto vmax = [&] {
+    const auto& p = sim.particles();
+    double v = 0.0;
+    for (int i = 0; i < sim.moving_count(); ++i) v = std::max(v, std::hypot(p.vx[i], p.vy[i]));
+    return v;
+  };
+  for (int k = 1; k <= 10; ++k) {
+    sim.advance_to(k * 1e-6);
+    vmax_early = std::max(vmax_early, vmax());
+  }
+  EXPECT_LT(vmax_early, 0.01 * kUmax);
+  sim.advance_to(0.02e-3);
+  EXPECT_LT(vmax(), 0.5 * vmax_early);
+  EXPECT_FALSE(sim.check().has_value());
+}
+
+TEST(Stenosis, VolumeFluxIsTheSameThroughEveryCrossSectionAndNoParticleCrossesAWall) {
+  Simulation sim(stenosis(1e7, 0.04));
+  const auto& g = sim.channel();
+  // Flux through x = x_s: Q = Σ_i V_i u_i K(x_i − x_s), K a normalised 1D
+  // cubic spline of half-width 2h, i.e. a section average over ~4h.
+  auto flux = [&](double xs) {
+    const auto& p = sim.particles();
+    const double h = sim.numbers().h;
+    double q = 0.0;
+    for (int i = 0; i < sim.moving_count(); ++i) {
+      const double d = std::abs(min_image(p.x[i] - xs, g.length())) / h;
+      if (d >= 2.0) continue;
+      const double k = d < 1.0 ? (2.0 / 3.0 - d * d + 0.5 * d * d * d) : (2.0 - d) * (2.0 - d) * (2.0 - d) / 6.0;
+      q += sim.numbers().mass / p.rho[i] * p.vx[i] * k / h;
+    }
+    return q;
+  };
+  const std::vector<double> sections{5e-6, 15e-6, 24.5e-6, 27e-6, 29.9e-6, 33e-6, 40e-6};
+  std::vector<double> q(sections.size(), 0.0);
+  // Average over the last 0.01 ms, sampled every 1 us, when the flow is developed.
+  int samples = 0;
+  double t = 0.02e-3;
+  while (t <= 0.04e-3 + 1e-12) {
+    sim.advance_to(t);
+    ASSERT_FALSE(sim.check().has_value()) << sim.check()->message();
+    double min_sd = 1.0;
+    const auto& p = sim.particles();
+    for (int i = 0; i < sim.moving_count(); ++i) min_sd = std::min(min_sd, g.signed_distance({p.x[i], p.y[i]}));
+    EXPECT_GT(min_sd, 0.0) << "a fluid particle is inside a wall at t = " << t;
+    if (t >= 0.03e-3) {
+      for (std::size_t k = 0; k < sections.size(); ++k) q[k] += flux(sections[k]);
+      ++samples;
+    }
+    t += 1e-6;
+  }
+  double mean = 0.0;
+  for (double& v : q) mean += (v /= samples) / q.size();
+  // The flux is positive, and the same through the throat as through the inlet
+  // to 1 %: the particles' volume is only known to O(Δρ/ρ) ≈ Ma² = 1 %.
+  EXPECT_GT(mean, 0.0);
+  for (std::size_t k = 0; k < q.size(); ++k) EXPECT_NEAR(q[k] / mean, 1.0, 0.01) << "x = " << sections[k];
+}
+
+}  // namespace
+}  // namespace rbc::sph
