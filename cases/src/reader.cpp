@@ -238,7 +238,7 @@ const std::vector<KeySpec>& key_table() {
     }
     {
       KeySpec k{"sph.sound_speed", ValueType::quantity, velocity, "m/s", false,
-                "artificial sound speed c0; default: 10x the expected peak speed (Mach 0.1)"};
+                "artificial sound speed c0; default: the smallest that keeps density variations to 1 % (flow speed, viscous stress, obstructed body force; see sph/src/simulation.cpp)"};
       k.min = 0.0;
       k.min_exclusive = true;
       k.set = [](Scene& s, const Value& v) { s.sph.sound_speed = std::get<double>(v); };

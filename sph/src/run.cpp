@@ -46,25 +46,6 @@ void write_fields(io::ParticleFieldWriter& writer, const ParticleArrays& p, doub
                 {{"velocity", &vel}}});
 }
 
-// Shepard-normalised SPH interpolation of the velocity at a point.
-Eigen::Vector2d probe_velocity(const Simulation& sim, const Eigen::Vector2d& q) {
-  const ParticleArrays& p = sim.particles();
-  const CubicSpline2D k(sim.numbers().h);
-  const double length = sim.channel().length();
-  double sw = 0.0;
-  Eigen::Vector2d su = Eigen::Vector2d::Zero();
-  for (int i = 0; i < sim.moving_count(); ++i) {
-    const double rx = min_image(q.x() - p.x[i], length);
-    const double ry = q.y() - p.y[i];
-    const double r = std::hypot(rx, ry);
-    if (r >= k.support()) continue;
-    const double w = k.w(r) / p.rho[i];
-    sw += w;
-    su += w * Eigen::Vector2d(p.vx[i], p.vy[i]);
-  }
-  return sw > 0.0 ? Eigen::Vector2d(su / sw) : Eigen::Vector2d::Zero();
-}
-
 // The vertical lines of the velocity profile: mid-channel for a straight one;
 // upstream and in the throat for a stenosis.
 std::vector<double> profile_lines(const cases::ChannelGeometry& g) {
@@ -83,7 +64,7 @@ void write_profile(const Simulation& sim, const cases::Scene& scene, const std::
     const int n = 101;
     for (int k = 0; k < n; ++k) {
       const double y = -half + 2.0 * half * k / (n - 1);
-      const Eigen::Vector2d u = probe_velocity(sim, {x, y});
+      const Eigen::Vector2d u = sim.probe_velocity({x, y});
       std::vector<double> row{x, y, u.x(), u.y()};
       if (straight) {
         row.push_back(scene.driving.top_wall_velocity != 0.0

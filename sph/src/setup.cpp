@@ -5,6 +5,44 @@
 
 namespace rbc::sph {
 
+namespace {
+
+// Points every ~`spacing` of arc length along the curve at distance `d` behind
+// the upper wall (outside the fluid), over one period.
+std::vector<Eigen::Vector2d> offset_layer(const cases::ChannelGeometry& g, double d, double spacing) {
+  const double length = g.length();
+  const int m = std::max(4000, static_cast<int>(100 * length / spacing));
+  const double fd = 1e-3 * spacing;
+  auto point = [&](double x) -> Eigen::Vector2d {
+    const double slope = (g.half_height(x + fd) - g.half_height(x - fd)) / (2 * fd);
+    const Eigen::Vector2d n = Eigen::Vector2d(-slope, 1.0).normalized();  // outward normal of the upper wall
+    return Eigen::Vector2d(x, g.half_height(x)) + d * n;
+  };
+  std::vector<double> xs(m + 1), s(m + 1, 0.0);
+  Eigen::Vector2d prev = point(0.0);
+  for (int k = 0; k <= m; ++k) {
+    xs[k] = length * k / m;
+    const Eigen::Vector2d q = point(xs[k]);
+    if (k > 0) s[k] = s[k - 1] + (q - prev).norm();
+    prev = q;
+  }
+  const int n = std::max(1, static_cast<int>(std::lround(s[m] / spacing)));
+  std::vector<Eigen::Vector2d> out;
+  out.reserve(n);
+  int k = 0;
+  for (int i = 0; i < n; ++i) {
+    const double target = (i + 0.5) * s[m] / n;
+    while (s[k + 1] < target) ++k;
+    const double a = (target - s[k]) / (s[k + 1] - s[k]);
+    Eigen::Vector2d q = point(xs[k] + a * (xs[k + 1] - xs[k]));
+    q.x() = g.wrap_x(q.x());
+    out.push_back(q);
+  }
+  return out;
+}
+
+}  // namespace
+
 ChannelLattice fill_channel(const cases::ChannelGeometry& g, double spacing, double wall_depth,
                             double top_wall_velocity) {
   ChannelLattice lat;
@@ -16,17 +54,34 @@ ChannelLattice fill_channel(const cases::ChannelGeometry& g, double spacing, dou
   const double half = 0.5 * g.inlet_height();
   const int ny = std::max(1, static_cast<int>(std::lround(g.inlet_height() / spacing)));
   lat.dy = g.inlet_height() / ny;
-  const int jmax = ny + static_cast<int>(std::ceil(wall_depth / lat.dy)) + 1;
+  const int layers = static_cast<int>(std::ceil(wall_depth / lat.dy - 1e-9));
+  const bool fitted = g.is_stenosed();
+  // With body-fitted walls, fluid keeps half a spacing from the wall, as the
+  // lattice does in the straight parts.
+  const double fluid_margin = fitted ? 0.5 * lat.dy * (1.0 - 1e-9) : 0.0;
+  const int jmax = ny + layers + 1;
   for (int j = -jmax; j <= jmax; ++j) {
     const double y = -half + (j + 0.5) * lat.dy;
     for (int i = 0; i < nx; ++i) {
       const Eigen::Vector2d p((i + 0.5) * lat.dx, y);
       const double sd = g.signed_distance(p);
-      if (sd > 0.0) {
+      if (sd > fluid_margin) {
         lat.fluid.push_back(p);
-      } else if (sd >= -wall_depth) {
+      } else if (!fitted && sd >= -wall_depth) {
         lat.wall.push_back(p);
         lat.wall_velocity_x.push_back(y > 0.0 ? top_wall_velocity : 0.0);
+      }
+    }
+  }
+  if (fitted) {
+    // Body-fitted wall layers at (k + 1/2) dy behind each wall: a smooth wall,
+    // not a staircase of lattice points.
+    for (int k = 0; k < layers; ++k) {
+      for (const Eigen::Vector2d& q : offset_layer(g, (k + 0.5) * lat.dy, lat.dx)) {
+        lat.wall.push_back(q);
+        lat.wall_velocity_x.push_back(top_wall_velocity);
+        lat.wall.emplace_back(q.x(), -q.y());
+        lat.wall_velocity_x.push_back(0.0);
       }
     }
   }

@@ -33,11 +33,26 @@ namespace {
 constexpr double kSkinFraction = 0.1;  // Verlet skin as a fraction of the kernel support
 
 // The expected peak speed: Poiseuille at the inlet, raised by continuity in the
-// throat, or the moving wall; the sound speed is 10 times it (Mach 0.1).
+// throat, or the moving wall.
 double reference_speed(const cases::Scene& s, const cases::ChannelGeometry& g) {
   const double u_pois = cases::poiseuille_u_max(std::abs(s.driving.pressure_gradient), g.inlet_height(), s.fluid.viscosity);
   const double u = std::max(u_pois * g.inlet_height() / g.min_height(), std::abs(s.driving.top_wall_velocity));
   return u > 0.0 ? u : 0.1;  // a fluid at rest still needs a sound speed: 1 m/s
+}
+
+// Weakly compressible: density may vary by δ = 1 %. Following Morris et al.
+// (JCP 136, 1997), c0² ≥ max(U²/δ, ν U/(L δ), |g| L_p/δ): the flow speed, the
+// viscous stresses across the narrowest height, and the pressure the body
+// force builds up along L_p when the flow is obstructed (by a stenosis or a
+// cell; L_p = 0 in a plain channel, where the pressure stays uniform).
+double default_sound_speed(const cases::Scene& s, const cases::ChannelGeometry& g) {
+  constexpr double delta = 0.01;
+  const double u = reference_speed(s, g);
+  const double nu = std::max(s.fluid.viscosity, s.fluid.cytoplasm_viscosity) / s.fluid.density;
+  const double lp = (g.is_stenosed() || s.membrane) ? g.length() : 0.0;
+  const double gbody = std::abs(s.driving.pressure_gradient) / s.fluid.density;
+  const double c2 = std::max({u * u / delta, nu * u / (g.min_height() * delta), gbody * lp / delta});
+  return std::sqrt(c2);
 }
 
 SphNumbers derive_numbers(const cases::Scene& s, const cases::ChannelGeometry& g) {
@@ -47,7 +62,7 @@ SphNumbers derive_numbers(const cases::Scene& s, const cases::ChannelGeometry& g
   n.support = 2.0 * n.h;
   n.skin = kSkinFraction * n.support;
   n.rho0 = s.fluid.density;
-  n.c0 = s.sph.sound_speed.value_or(10.0 * reference_speed(s, g));
+  n.c0 = s.sph.sound_speed.value_or(default_sound_speed(s, g));
   n.body_force = s.driving.pressure_gradient / s.fluid.density;
   const double mu_max = std::max(s.fluid.viscosity, s.fluid.cytoplasm_viscosity);
   n.dt_viscous = s.sph.cfl_viscous * n.rho0 * n.h * n.h / mu_max;
@@ -61,7 +76,7 @@ SphNumbers sph_numbers(const cases::Scene& scene) {
   const cases::ChannelGeometry g(scene.channel);
   SphNumbers n = derive_numbers(scene, g);
   const ChannelLattice lat = fill_channel(g, n.spacing, n.support, scene.driving.top_wall_velocity);
-  n.mass = n.rho0 / lattice_kernel_sum(lat.dx, lat.dy, n.h);
+  n.mass = n.rho0 * lat.dx * lat.dy;
   n.fluid_particles = static_cast<int>(lat.fluid.size());
   n.wall_particles = static_cast<int>(lat.wall.size());
   return n;
@@ -83,10 +98,11 @@ Simulation::Simulation(const cases::Scene& scene)
   if (scene.sph.threads > 0) omp_set_num_threads(scene.sph.threads);
 #endif
   const ChannelLattice lat = fill_channel(channel_, num_.spacing, num_.support, scene.driving.top_wall_velocity);
-  // Mass such that the summation density of the full lattice is exactly ρ0.
-  num_.mass = num_.rho0 / lattice_kernel_sum(lat.dx, lat.dy, num_.h);
+  // Every particle carries the volume of one lattice cell at ρ0.
+  num_.mass = num_.rho0 * lat.dx * lat.dy;
   num_.fluid_particles = static_cast<int>(lat.fluid.size());
   num_.wall_particles = static_cast<int>(lat.wall.size());
+  w_dx_ = kernel_.w(num_.spacing);
 
   n_moving_ = num_.fluid_particles;
   p_.resize(n_moving_ + num_.wall_particles);
@@ -106,58 +122,30 @@ Simulation::Simulation(const cases::Scene& scene)
     p_.id[i] = i;
   }
   for (int i = 0; i < p_.size(); ++i) p_.rho[i] = num_.rho0;
+  grad_cx_.assign(static_cast<std::size_t>(n_moving_), 0.0);
+  grad_cy_.assign(static_cast<std::size_t>(n_moving_), 0.0);
 
   rebuild_lists();
-  compute_density();
+  equation_of_state();
   extrapolate_walls();
-  compute_accelerations();
+  compute_interactions();
   choose_dt(std::numeric_limits<double>::infinity());
 }
 
 double Simulation::viscosity_of(Kind k) const { return k == Kind::cytoplasm ? mu_cytoplasm_ : mu_plasma_; }
 
 void Simulation::rebuild_lists() {
+  // Sorting permutes the moving particles; the shift gradients follow them.
   lists_.rebuild(p_, n_moving_);
-  const std::size_t pairs = lists_.index.size();
-  pair_rx_.resize(pairs);
-  pair_ry_.resize(pairs);
-  pair_f_.resize(pairs);
   displacement_bound_ = 0.0;
   ++rebuilds_;
 }
 
-// Summation density ρ_i = m Σ_j W_ij (self included), and the pair cache used
-// by the force pass: r_ij and (1/r) dW/dr.
-void Simulation::compute_density() {
-  const double m = num_.mass;
-  const double rho0 = num_.rho0;
+void Simulation::equation_of_state() {
   const double c2 = num_.c0 * num_.c0;
-  const double w0 = kernel_.w(0.0);
-  const double s2 = kernel_.support() * kernel_.support();
-  const double length = channel_.length();
-  const int* start = lists_.start.data();
-  const int* index = lists_.index.data();
-  const double* x = p_.x.data();
-  const double* y = p_.y.data();
+  const double rho0 = num_.rho0;
 #pragma omp parallel for schedule(static)
-  for (int i = 0; i < n_moving_; ++i) {
-    double sum = w0;
-    const double xi = x[i], yi = y[i];
-    for (int k = start[i]; k < start[i + 1]; ++k) {
-      const int j = index[k];
-      const double rx = min_image(xi - x[j], length);
-      const double ry = yi - y[j];
-      const double r2 = rx * rx + ry * ry;
-      double w = 0.0, f = 0.0;
-      if (r2 < s2) kernel_.both(std::sqrt(r2), w, f);
-      pair_rx_[k] = rx;
-      pair_ry_[k] = ry;
-      pair_f_[k] = f;
-      sum += w;
-    }
-    p_.rho[i] = m * sum;
-    p_.p[i] = c2 * (p_.rho[i] - rho0);  // linear equation of state
-  }
+  for (int i = 0; i < n_moving_; ++i) p_.p[i] = c2 * (p_.rho[i] - rho0);  // linear equation of state
 }
 
 // Adami 2012 eqs. 22–23: p_w = (Σ_f p_f W + g·Σ_f ρ_f r_wf W) / Σ_f W, and the
@@ -201,12 +189,18 @@ void Simulation::extrapolate_walls() {
 }
 
 template <bool UniformViscosity, bool Repulsion>
-void Simulation::accelerations_impl() {
+void Simulation::interactions_impl() {
   const double m = num_.mass;
   const double inv_m = 1.0 / m;
   const double gx = num_.body_force;
+  const double length = channel_.length();
+  const double s2 = kernel_.support() * kernel_.support();
+  const double delta_term = 2.0 * 0.1 * kernel_.h() * num_.c0;  // 2 δ h c0, δ = 0.1
+  const double inv_wdx = 1.0 / w_dx_;
   const int* start = lists_.start.data();
   const int* index = lists_.index.data();
+  const double* x = p_.x.data();
+  const double* y = p_.y.data();
   const double* rho = p_.rho.data();
   const double* pr = p_.p.data();
   const double* vx = p_.vx.data();
@@ -219,19 +213,28 @@ void Simulation::accelerations_impl() {
   double a2max = 0.0;
 #pragma omp parallel for schedule(static) reduction(max : a2max)
   for (int i = 0; i < n_moving; ++i) {
+    const double xi = x[i], yi = y[i];
     const double rhoi = rho[i];
     const double vi = m / rhoi;
     const double vi2 = vi * vi;
     const double pi = pr[i];
     const double etai = viscosity_of(p_.kind[i]);
     const double vxi = vx[i], vyi = vy[i];
-    double axi = 0.0, ayi = 0.0, rxi = 0.0, ryi = 0.0;
+    double axi = 0.0, ayi = 0.0, rep_x = 0.0, rep_y = 0.0, div = 0.0, diff = 0.0, gcx = 0.0, gcy = 0.0;
     for (int k = start[i]; k < start[i + 1]; ++k) {
-      const double f = pair_f_[k];
-      if (f == 0.0) continue;
       const int j = index[k];
+      const double rx = min_image(xi - x[j], length);
+      const double ry = yi - y[j];
+      const double r2 = rx * rx + ry * ry;
+      if (r2 >= s2) continue;
+      double w, f;
+      kernel_.both(std::sqrt(r2), w, f);
       const double rhoj = rho[j];
       const double vj = m / rhoj;
+      const double dvx = vxi - vx[j], dvy = vyi - vy[j];
+      // Continuity: v_ij · ∇_i W_ij V_j.
+      div += vj * f * (dvx * rx + dvy * ry);
+      // Momentum (Adami 2012 eq. 8).
       const double pij = (rhoj * pi + rhoi * pr[j]) / (rhoi + rhoj);
       double eta = etai;
       if constexpr (!UniformViscosity) {
@@ -239,36 +242,65 @@ void Simulation::accelerations_impl() {
         eta = 2.0 * etai * etaj / (etai + etaj);
       }
       const double c = (vi2 + vj * vj) * f;
-      const double rx = pair_rx_[k], ry = pair_ry_[k];
-      axi += c * (-pij * rx + eta * (vxi - vx[j]));
-      ayi += c * (-pij * ry + eta * (vyi - vy[j]));
-      if constexpr (Repulsion) {
-        if (j >= n_moving) {
-          const double r2 = rx * rx + ry * ry;
-          if (r2 < r0 * r0) {
-            const double q2 = r0 * r0 / r2;  // (r0/r)^2
-            const double mag = d_rep * (q2 * q2 - q2) / r2;
-            rxi += mag * rx;
-            ryi += mag * ry;
-          }
+      axi += c * (-pij * rx + eta * dvx);
+      ayi += c * (-pij * ry + eta * dvy);
+      // Concentration gradient with the anti-clumping weight.
+      const double q = w * inv_wdx;
+      const double weight = vj * f * (1.0 + 0.2 * q * q * q * q);
+      gcx += weight * rx;
+      gcy += weight * ry;
+      if (j < n_moving) {
+        diff += (rhoi - rhoj) * vj * f;  // δ-SPH density diffusion, fluid pairs only
+      } else if constexpr (Repulsion) {
+        if (r2 < r0 * r0) {
+          const double q2 = r0 * r0 / r2;  // (r0/r)^2
+          const double mag = d_rep * (q2 * q2 - q2) / r2;
+          rep_x += mag * rx;
+          rep_y += mag * ry;
         }
       }
     }
-    const double ax = axi * inv_m + gx + rxi;
-    const double ay = ayi * inv_m + ryi;
+    p_.drho[i] = rhoi * div + delta_term * diff;
+    const double ax = axi * inv_m + gx + rep_x;
+    const double ay = ayi * inv_m + rep_y;
     p_.ax[i] = ax;
     p_.ay[i] = ay;
+    grad_cx_[i] = gcx;
+    grad_cy_[i] = gcy;
     a2max = std::max(a2max, ax * ax + ay * ay);
   }
   a2max_ = a2max;
 }
 
-void Simulation::compute_accelerations() {
+void Simulation::compute_interactions() {
   const bool uniform = mu_plasma_ == mu_cytoplasm_;
-  if (uniform && !wall_repulsion_) accelerations_impl<true, false>();
-  else if (uniform) accelerations_impl<true, true>();
-  else if (!wall_repulsion_) accelerations_impl<false, false>();
-  else accelerations_impl<false, true>();
+  if (uniform && !wall_repulsion_) interactions_impl<true, false>();
+  else if (uniform) interactions_impl<true, true>();
+  else if (!wall_repulsion_) interactions_impl<false, false>();
+  else interactions_impl<false, true>();
+}
+
+// Particle shifting: δr_i = −A h |v_i| Δt ∇C_i (A = 2), at most 5 % of dx per step.
+void Simulation::compute_shift(double dt) {
+  constexpr double a_shift = 2.0;
+  const double cap = 0.05 * num_.spacing;
+  const double k = a_shift * kernel_.h() * dt;
+  double smax = 0.0;
+#pragma omp parallel for schedule(static) reduction(max : smax)
+  for (int i = 0; i < n_moving_; ++i) {
+    const double speed = std::hypot(p_.vx[i], p_.vy[i]);
+    double sx = -k * speed * grad_cx_[i];
+    double sy = -k * speed * grad_cy_[i];
+    const double s = std::hypot(sx, sy);
+    if (s > cap) {
+      sx *= cap / s;
+      sy *= cap / s;
+    }
+    p_.sx[i] = sx;
+    p_.sy[i] = sy;
+    smax = std::max(smax, std::min(s, cap));
+  }
+  shift_max_ = smax;
 }
 
 void Simulation::choose_dt(double limit_to) {
@@ -294,35 +326,38 @@ void Simulation::step() {
   const double half = 0.5 * dt;
   const double length = channel_.length();
   double v2max = 0.0;
-  // Kick and drift.
+  // Kick (velocity and density to the half step) and drift (with the shift).
 #pragma omp parallel for schedule(static) reduction(max : v2max)
   for (int i = 0; i < n_moving_; ++i) {
     p_.vx[i] += half * p_.ax[i];
     p_.vy[i] += half * p_.ay[i];
-    double x = p_.x[i] + dt * p_.vx[i];
+    p_.rho[i] += half * p_.drho[i];
+    double x = p_.x[i] + dt * p_.vx[i] + p_.sx[i];
     if (x >= length) x -= length;
     else if (x < 0.0) x += length;
     p_.x[i] = x;
-    p_.y[i] += dt * p_.vy[i];
+    p_.y[i] += dt * p_.vy[i] + p_.sy[i];
     v2max = std::max(v2max, p_.vx[i] * p_.vx[i] + p_.vy[i] * p_.vy[i]);
   }
-  displacement_bound_ += std::sqrt(v2max) * dt;
+  displacement_bound_ += std::sqrt(v2max) * dt + shift_max_;
   if (2.0 * displacement_bound_ > num_.skin) rebuild_lists();
-  compute_density();
+  equation_of_state();
   extrapolate_walls();
-  compute_accelerations();
+  compute_interactions();
   // Second kick.
   v2max = 0.0;
 #pragma omp parallel for schedule(static) reduction(max : v2max)
   for (int i = 0; i < n_moving_; ++i) {
     p_.vx[i] += half * p_.ax[i];
     p_.vy[i] += half * p_.ay[i];
+    p_.rho[i] += half * p_.drho[i];
     v2max = std::max(v2max, p_.vx[i] * p_.vx[i] + p_.vy[i] * p_.vy[i]);
   }
   v2max_ = v2max;
   t_ += dt;
   ++steps_;
   choose_dt(std::numeric_limits<double>::infinity());
+  compute_shift(dt_.dt);
 }
 
 void Simulation::advance_to(double t) {
@@ -350,6 +385,30 @@ FlowDiagnostics Simulation::diagnostics() const {
   d.kinetic_energy = ke;
   d.max_density_error = derr;
   return d;
+}
+
+Eigen::Vector2d Simulation::probe_velocity(const Eigen::Vector2d& q) const {
+  const double length = channel_.length();
+  double sw = 0.0, sx = 0.0, sy = 0.0;
+  for (int i = 0; i < p_.size(); ++i) {
+    const double rx = min_image(q.x() - p_.x[i], length);
+    const double ry = q.y() - p_.y[i];
+    const double r = std::hypot(rx, ry);
+    if (r >= kernel_.support()) continue;
+    const double w = kernel_.w(r) * num_.mass / p_.rho[i];
+    sw += w;
+    sx += w * p_.vx[i];
+    sy += w * p_.vy[i];
+  }
+  return sw > 0.0 ? Eigen::Vector2d(sx / sw, sy / sw) : Eigen::Vector2d::Zero();
+}
+
+double Simulation::volume_flux(double x, int n) const {
+  const double half = channel_.half_height(x);
+  const double dy = 2.0 * half / n;
+  double q = 0.0;
+  for (int k = 0; k < n; ++k) q += probe_velocity({x, -half + (k + 0.5) * dy}).x() * dy;  // midpoint rule
+  return q;
 }
 
 std::optional<Blowup> Simulation::check() const {

@@ -18,6 +18,8 @@ struct ParticleArrays {
   std::vector<double> vx, vy;  ///< velocity; for walls the extrapolated (ghost) velocity
   std::vector<double> ax, ay;  ///< acceleration (moving particles)
   std::vector<double> rho, p;  ///< density and pressure
+  std::vector<double> drho;    ///< dρ/dt (moving particles)
+  std::vector<double> sx, sy;  ///< particle-shifting displacement applied at the next drift
   std::vector<Kind> kind;
   std::vector<int> id;         ///< identity at creation, stable under sorting
 

@@ -2,22 +2,32 @@
 /// \file
 /// \brief Weakly compressible SPH in a periodic channel (MODEL.md §2–4, §7).
 ///
-/// Summation density, linear equation of state p = c0² (ρ − ρ0), the
-/// momentum equation of Adami, Hu & Adams (JCP 231, 2012; "Adami 2012"):
+/// Continuity density with δ-SPH diffusion (Molteni & Colagrossi 2009),
+///
+///   dρ_i/dt = ρ_i Σ_j V_j v_ij·∇_i W_ij + 2 δ h c0 Σ_{j fluid} (ρ_i − ρ_j) V_j (1/r) ∂W/∂r,
+///
+/// linear equation of state p = c0² (ρ − ρ0), the momentum equation of Adami,
+/// Hu & Adams (JCP 231, 2012; "Adami 2012"):
 ///
 ///   dv_i/dt = 1/m_i Σ_j (V_i² + V_j²) [ −p̃_ij ∇_i W_ij + η̃_ij v_ij (1/r_ij) ∂W/∂r ] + g      (A12 eq. 8)
 ///   p̃_ij = (ρ_j p_i + ρ_i p_j)/(ρ_i + ρ_j),  η̃_ij = 2 η_i η_j/(η_i + η_j)
 ///
 /// and their generalised wall boundary condition: wall particles carry a
 /// pressure extrapolated from the fluid including the body force, and the
-/// mirrored velocity 2 u_wall − ũ for no slip (A12 eqs. 22–23). Time
-/// integration: kick–drift–kick velocity Verlet with an adaptive step.
+/// mirrored velocity 2 u_wall − ũ for no slip (A12 eqs. 22–23), which also
+/// enters the continuity equation and so resists penetration. Particles are
+/// kept evenly spread by particle shifting (Skillen et al., CMAME 265, 2013):
+/// δr_i = −A h |v_i| Δt ∇C_i with the anti-clumping weight 1 + 0.2 (W_ij/W(dx))⁴;
+/// a particle at rest is never shifted. Time integration: kick–drift–kick with
+/// density advanced at the half steps, adaptive step.
 
 #include <rbc/cases/channel.hpp>
 #include <rbc/cases/scene.hpp>
 #include <rbc/sph/kernel.hpp>
 #include <rbc/sph/neighbours.hpp>
 #include <rbc/sph/particles.hpp>
+
+#include <Eigen/Core>
 
 #include <optional>
 #include <string>
@@ -92,17 +102,25 @@ class Simulation {
   [[nodiscard]] int neighbour_rebuilds() const { return rebuilds_; }
 
   [[nodiscard]] FlowDiagnostics diagnostics() const;
+  /// \brief Velocity at a point by Shepard-normalised SPH interpolation over
+  /// fluid and wall particles (walls carry their no-slip ghost velocity, so
+  /// the interpolant vanishes at a fixed wall). O(N): for probes, not for loops.
+  [[nodiscard]] Eigen::Vector2d probe_velocity(const Eigen::Vector2d& q) const;
+  /// \brief Volume flux ∫ u dy through the section at x (n probe points).
+  [[nodiscard]] double volume_flux(double x, int n = 200) const;
   /// \brief Checks the state for NaN/Inf, supersonic particles, density far
   /// off ρ0 and fluid inside a wall. Returns the first failure found.
   [[nodiscard]] std::optional<Blowup> check() const;
 
  private:
   void rebuild_lists();
-  void compute_density();
+  void equation_of_state();
   void extrapolate_walls();
   template <bool UniformViscosity, bool Repulsion>
-  void accelerations_impl();
-  void compute_accelerations();
+  void interactions_impl();
+  /// One pass over all pairs: dv/dt, dρ/dt and the concentration gradient.
+  void compute_interactions();
+  void compute_shift(double dt);
   void choose_dt(double limit_to);
   [[nodiscard]] double viscosity_of(Kind k) const;
 
@@ -116,12 +134,13 @@ class Simulation {
   int n_moving_ = 0;
   std::vector<double> wall_u_;  ///< prescribed wall x-velocity, by wall index
   NeighbourLists lists_;
-  std::vector<double> pair_rx_, pair_ry_, pair_f_;  ///< per neighbour entry: r_ij and (1/r) dW/dr
+  std::vector<double> grad_cx_, grad_cy_;  ///< ∇C_i of the last interaction pass
+  double w_dx_ = 0.0;                      ///< W(dx), for the anti-clumping weight
   double t_ = 0.0;
   long steps_ = 0;
   int rebuilds_ = 0;
   double displacement_bound_ = 0.0;
-  double v2max_ = 0.0, a2max_ = 0.0;
+  double v2max_ = 0.0, a2max_ = 0.0, shift_max_ = 0.0;
   TimeStep dt_;
 };
 
