@@ -260,6 +260,18 @@ const std::vector<KeySpec>& key_table() {
       k.get = [member](const Scene& s) { return some(s.sph.*member); };
       t.push_back(k);
     }
+    {
+      KeySpec k = RBC_Q("sph.shifting", none, "", "particle-shifting coefficient A in dr = -A h |v| dt grad C; 0 turns it off",
+                        sph.shifting, 0.0, false);
+      k.type = ValueType::number;
+      k.max = 10.0;
+      t.push_back(k);
+      KeySpec d = RBC_Q("sph.density_diffusion", none, "", "delta of the delta-SPH density diffusion; 0 turns it off",
+                        sph.density_diffusion, 0.0, false);
+      d.type = ValueType::number;
+      d.max = 1.0;
+      t.push_back(d);
+    }
     t.push_back(flag("sph.wall_repulsion", "add the source's pairwise repulsive wall force (penetration control)",
                      [](Scene& s) -> bool& { return s.sph.wall_repulsion; },
                      [](const Scene& s) { return s.sph.wall_repulsion; }));

@@ -76,7 +76,7 @@ SphNumbers sph_numbers(const cases::Scene& scene) {
   const cases::ChannelGeometry g(scene.channel);
   SphNumbers n = derive_numbers(scene, g);
   const ChannelLattice lat = fill_channel(g, n.spacing, n.support, scene.driving.top_wall_velocity);
-  n.mass = n.rho0 * lat.dx * lat.dy;
+  n.mass = n.rho0 / lattice_kernel_sum(lat.dx, lat.dy, n.h);
   n.fluid_particles = static_cast<int>(lat.fluid.size());
   n.wall_particles = static_cast<int>(lat.wall.size());
   return n;
@@ -92,14 +92,18 @@ Simulation::Simulation(const cases::Scene& scene)
       cfl_viscous_(scene.sph.cfl_viscous),
       cfl_force_(scene.sph.cfl_force),
       wall_repulsion_(scene.sph.wall_repulsion),
+      shifting_(scene.sph.shifting),
+      density_diffusion_(scene.sph.density_diffusion),
       lists_(channel_.length(), num_.support + num_.skin, -0.5 * channel_.inlet_height() - 2.0 * num_.support,
              0.5 * channel_.inlet_height() + 2.0 * num_.support) {
 #ifdef _OPENMP
   if (scene.sph.threads > 0) omp_set_num_threads(scene.sph.threads);
 #endif
   const ChannelLattice lat = fill_channel(channel_, num_.spacing, num_.support, scene.driving.top_wall_velocity);
-  // Every particle carries the volume of one lattice cell at ρ0.
-  num_.mass = num_.rho0 * lat.dx * lat.dy;
+  // Particle volume V = m/ρ0 such that Σ_j V W_ij = 1 on the full lattice
+  // (zeroth-order consistency; V = dx dy would leave the kernel-sum error of
+  // h/dx, 0.3 % at h = 1.5 dx, in every sum, the viscous term included).
+  num_.mass = num_.rho0 / lattice_kernel_sum(lat.dx, lat.dy, num_.h);
   num_.fluid_particles = static_cast<int>(lat.fluid.size());
   num_.wall_particles = static_cast<int>(lat.wall.size());
   w_dx_ = kernel_.w(num_.spacing);
@@ -195,7 +199,7 @@ void Simulation::interactions_impl() {
   const double gx = num_.body_force;
   const double length = channel_.length();
   const double s2 = kernel_.support() * kernel_.support();
-  const double delta_term = 2.0 * 0.1 * kernel_.h() * num_.c0;  // 2 δ h c0, δ = 0.1
+  const double delta_term = 2.0 * density_diffusion_ * kernel_.h() * num_.c0;  // 2 δ h c0
   const double inv_wdx = 1.0 / w_dx_;
   const int* start = lists_.start.data();
   const int* index = lists_.index.data();
@@ -280,9 +284,10 @@ void Simulation::compute_interactions() {
   else interactions_impl<false, true>();
 }
 
-// Particle shifting: δr_i = −A h |v_i| Δt ∇C_i (A = 2), at most 5 % of dx per step.
+// Particle shifting: δr_i = −A h |v_i| Δt ∇C_i, at most 5 % of dx per step.
 void Simulation::compute_shift(double dt) {
-  constexpr double a_shift = 2.0;
+  if (shifting_ == 0.0) return;
+  const double a_shift = shifting_;
   const double cap = 0.05 * num_.spacing;
   const double k = a_shift * kernel_.h() * dt;
   double smax = 0.0;

@@ -1,7 +1,7 @@
 // Plane Poiseuille start-up with SPH: error against the series solution and
 // cost, over spacing and smoothing ratio. Prints one table row per run.
 //
-//   bench_sph_poiseuille [t_end_ms=0.1] [spacings_um=0.4,0.2,0.1] [ratios=1.3,1.5]
+//   bench_sph_poiseuille [t_end_ms=0.1] [spacings_um=0.4,0.2,0.1] [ratios=1.5] [extra [sph] TOML lines]
 #include <rbc/cases/analytic.hpp>
 #include <rbc/cases/reader.hpp>
 #include <rbc/sph/simulation.hpp>
@@ -50,14 +50,15 @@ Errors errors(const rbc::sph::Simulation& sim, const rbc::cases::Scene& s) {
 int main(int argc, char** argv) {
   const double t_end = (argc > 1 ? std::stod(argv[1]) : 0.1) * 1e-3;
   const auto spacings = parse_list(argc > 2 ? argv[2] : "0.4,0.2,0.1");
-  const auto ratios = parse_list(argc > 3 ? argv[3] : "1.3,1.5");
+  const auto ratios = parse_list(argc > 3 ? argv[3] : "1.5");
+  const std::string extra = argc > 4 ? argv[4] : "";
   std::printf("%8s %6s %9s %8s %12s %12s %12s %10s %14s\n", "dx_um", "h/dx", "particles", "steps", "umax_err_%",
               "L2_err_%", "Linf_err_%", "wall_s", "Mpart-steps/s");
   for (const double ratio : ratios) {
     for (const double dx : spacings) {
       std::ostringstream text;
       text << "[geometry]\nshape = \"straight\"\nlength = \"" << std::max(4.0, 12 * ratio * dx) << " um\"\n"
-           << "[time]\nend = " << t_end << "\n[sph]\nspacing = \"" << dx << " um\"\nsmoothing_ratio = " << ratio << "\n";
+           << "[time]\nend = " << t_end << "\n[sph]\nspacing = \"" << dx << " um\"\nsmoothing_ratio = " << ratio << "\n" << extra << "\n";
       const rbc::cases::Scene s = rbc::cases::read_case_text(text.str(), "bench");
       rbc::sph::Simulation sim(s);
       const auto t0 = std::chrono::steady_clock::now();

@@ -76,6 +76,8 @@ struct SphParams {
   double cfl_viscous = 0.125;
   double cfl_force = 0.25;
   bool wall_repulsion = false;      ///< the source's pairwise wall repulsion
+  double shifting = 2.0;            ///< particle-shifting coefficient A (0: off)
+  double density_diffusion = 0.1;   ///< δ of the δ-SPH density diffusion (0: off)
   int threads = 0;                  ///< 0: all cores
 };
 

@@ -130,6 +130,7 @@ class Simulation {
   double mu_plasma_, mu_cytoplasm_;
   double cfl_acoustic_, cfl_viscous_, cfl_force_;
   bool wall_repulsion_;
+  double shifting_, density_diffusion_;
   ParticleArrays p_;
   int n_moving_ = 0;
   std::vector<double> wall_u_;  ///< prescribed wall x-velocity, by wall index
