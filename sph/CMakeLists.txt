@@ -4,6 +4,7 @@ add_library(rbc_sph
   src/particles.cpp
   src/neighbours.cpp
   src/setup.cpp
+  src/cell.cpp
   src/simulation.cpp
   src/run.cpp)
 add_library(rbc::sph ALIAS rbc_sph)

@@ -36,6 +36,9 @@ def main(folder: Path) -> None:
     fig.savefig(folder / "timeseries.png", dpi=150)
     plt.close(fig)
 
+    if "di" in ts:
+        plot_cell(folder, summary, ts)
+
     if (folder / "profile.csv").exists():
         pr = read_csv(folder / "profile.csv")
         fig, ax = plt.subplots(figsize=(5, 4))
@@ -51,6 +54,58 @@ def main(folder: Path) -> None:
         ax.legend(fontsize=8)
         fig.tight_layout()
         fig.savefig(folder / "profile.png", dpi=150)
+        plt.close(fig)
+
+
+def plot_cell(folder: Path, summary: dict, ts: dict) -> None:
+    t_ms = [t * 1e3 for t in ts["t_s"]]
+    cx_um = [x * 1e6 for x in ts["centroid_x_m"]]
+    fig, axes = plt.subplots(2, 2, figsize=(9, 6.5))
+    axes[0, 0].plot(t_ms, ts["di"])
+    axes[0, 0].set(xlabel="t (ms)", ylabel="DI = l / d", title="deformation index")
+    axes[0, 1].plot(cx_um, ts["di"])
+    axes[0, 1].set(xlabel="centroid x (µm, unwrapped)", ylabel="DI", title="DI against position")
+    axes[1, 0].plot(t_ms, cx_um)
+    axes[1, 0].set(xlabel="t (ms)", ylabel="centroid x (µm)", title="centroid")
+    axes[1, 1].plot(t_ms, ts["u_cell_mps"])
+    axes[1, 1].set(xlabel="t (ms)", ylabel="u_cell (m/s)", title="cell velocity")
+    for ax in axes.flat:
+        ax.grid(alpha=0.3)
+    fig.suptitle(f"{summary.get('case', '')} ({summary['method']})", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(folder / "cell.png", dpi=150)
+    plt.close(fig)
+
+    shapes = folder / "shapes.csv"
+    outline = folder / "channel.csv"
+    if shapes.exists() and outline.exists():
+        ch = read_csv(outline)
+        length = ch["x_m"][-1]
+        sh = read_csv(shapes)
+        times = sorted(set(sh["t_s"]))
+        fig, ax = plt.subplots(figsize=(12, 3.6))
+        xs = [x * 1e6 for x in ch["x_m"]]
+        ax.plot(xs, [y * 1e6 for y in ch["y_top_m"]], "k", lw=1)
+        ax.plot(xs, [-y * 1e6 for y in ch["y_top_m"]], "k", lw=1)
+        cmap = plt.get_cmap("viridis")
+        for n, t in enumerate(times):
+            idx = [i for i, tv in enumerate(sh["t_s"]) if tv == t]
+            x = [sh["x_m"][i] for i in idx]
+            y = [sh["y_m"][i] * 1e6 for i in idx]
+            shift = (sum(x) / len(x)) // length * length  # draw in the periodic cell [0, L)
+            x = [(v - shift) * 1e6 for v in x]
+            colour = cmap(n / max(1, len(times) - 1))
+            for image in (-length * 1e6, 0.0, length * 1e6):
+                ax.fill([v + image for v in x], y, color=colour, alpha=0.35, lw=0)
+                ax.plot([v + image for v in x] + [x[0] + image], y + [y[0]], color=colour, lw=0.8,
+                        label=f"{t*1e3:.2f} ms" if image == 0.0 else None)
+        ax.set_xlim(0, length * 1e6)
+        ax.set_aspect("equal")
+        ax.set_xlabel("x (µm)")
+        ax.set_ylabel("y (µm)")
+        ax.legend(fontsize=7, ncol=6, loc="upper center", bbox_to_anchor=(0.5, -0.25))
+        fig.tight_layout()
+        fig.savefig(folder / "shapes.png", dpi=150, bbox_inches="tight")
         plt.close(fig)
 
 

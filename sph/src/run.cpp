@@ -46,21 +46,27 @@ void write_fields(io::ParticleFieldWriter& writer, const ParticleArrays& p, doub
                 {{"velocity", &vel}}});
 }
 
-// The vertical lines of the velocity profile: mid-channel for a straight one;
-// upstream and in the throat for a stenosis.
-std::vector<double> profile_lines(const cases::ChannelGeometry& g) {
+// The vertical lines of the velocity profile: through the cell's centroid and
+// 10 um upstream of it when there is a cell; otherwise mid-channel (straight)
+// or upstream and in the throat (stenosis).
+std::vector<double> profile_lines(const Simulation& sim) {
+  const auto& g = sim.channel();
+  if (const auto c = sim.cell_diagnostics()) {
+    return {g.wrap_x(c->centroid.x()), g.wrap_x(c->centroid.x() - 10e-6)};
+  }
   if (!g.is_stenosed()) return {0.5 * g.length()};
   return {0.5 * g.stenosis_start(), 0.5 * (g.throat_start() + g.throat_end())};
 }
 
 void write_profile(const Simulation& sim, const cases::Scene& scene, const std::filesystem::path& file) {
   const auto& g = sim.channel();
-  const bool straight = !g.is_stenosed();
+  const bool straight = !g.is_stenosed() && sim.cell() == nullptr;
   std::vector<std::string> cols{"x_m", "y_m", "u_mps", "v_mps"};
   if (straight) cols.emplace_back("u_analytic_mps");
   io::CsvWriter csv(file, cols);
-  for (const double x : profile_lines(g)) {
+  for (const double x : profile_lines(sim)) {
     const double half = g.half_height(x);
+    (void)scene;
     const int n = 101;
     for (int k = 0; k < n; ++k) {
       const double y = -half + 2.0 * half * k / (n - 1);
@@ -100,13 +106,37 @@ RunResult run(const cases::Scene& scene, const RunOptions& opt) {
 
   std::vector<std::string> cols{path_of(c::col::t), path_of(c::col::dt), path_of(c::col::u_max),
                                 path_of(c::col::u_mean), path_of(c::col::kinetic_energy), "density_error_max"};
+  const bool has_cell = sim.cell() != nullptr;
+  if (has_cell) {
+    for (auto k : {c::col::centroid_x, c::col::centroid_y, c::col::di, c::col::length, c::col::height, c::col::u_cell,
+                   c::col::area, c::col::perimeter, c::col::gap}) {
+      cols.emplace_back(k);
+    }
+  }
   io::CsvWriter ts(opt.out / c::timeseries, cols);
   std::optional<io::ParticleFieldWriter> fields;
   if (scene.output.fields) fields.emplace(opt.out, "fields");
 
   auto sample = [&] {
     const FlowDiagnostics d = sim.diagnostics();
-    ts.row({sim.time(), sim.last_step().dt, d.u_max, d.u_mean, d.kinetic_energy, d.max_density_error});
+    std::vector<double> row{sim.time(), sim.last_step().dt, d.u_max, d.u_mean, d.kinetic_energy, d.max_density_error};
+    if (const auto cd = sim.cell_diagnostics()) {
+      row.insert(row.end(), {cd->centroid.x(), cd->centroid.y(), cd->di, cd->length, cd->height, cd->u_cell, cd->area,
+                             cd->perimeter, cd->gap});
+    }
+    ts.row(row);
+  };
+  // Cell outlines at the requested times, and the channel outline to draw them in.
+  std::optional<io::CsvWriter> shapes;
+  std::size_t next_shape = 0;
+  if (has_cell) {
+    shapes.emplace(opt.out / c::shapes, std::vector<std::string>{"t_s", "node", "x_m", "y_m"});
+    io::CsvWriter outline(opt.out / "channel.csv", {"x_m", "y_top_m"});
+    for (const auto& q : sim.channel().upper_outline(901)) outline.row({q.x(), q.y()});
+  }
+  auto keep_shape = [&] {
+    const auto& x = sim.cell()->positions();
+    for (Eigen::Index k = 0; k < x.cols(); ++k) shapes->row({sim.time(), static_cast<double>(k), x(0, k), x(1, k)});
   };
 
   RunResult res;
@@ -115,6 +145,11 @@ RunResult run(const cases::Scene& scene, const RunOptions& opt) {
   double last_good_t = 0.0;
   sample();
   if (fields) write_fields(*fields, sim.particles(), 0.0);
+  const std::vector<double>& shape_times = scene.output.shape_times;
+  while (has_cell && next_shape < shape_times.size() && shape_times[next_shape] <= 0.0) {
+    keep_shape();
+    ++next_shape;
+  }
   double next_sample = scene.time.sample_interval;
   double next_field = scene.time.field_interval;
   bool profile_done = false;
@@ -124,7 +159,9 @@ RunResult run(const cases::Scene& scene, const RunOptions& opt) {
   const auto t_loop = Clock::now();
 
   while (sim.time() < t_end * (1 - 1e-12)) {
-    const double target = std::min({next_sample, next_field, t_end, profile_done ? t_end : scene.output.profile_time});
+    const double next_shape_t = has_cell && next_shape < shape_times.size() ? shape_times[next_shape] : t_end;
+    const double target =
+        std::min({next_sample, next_field, t_end, next_shape_t, profile_done ? t_end : scene.output.profile_time});
     sim.advance_to(target);
     const double t = sim.time();
     if (const auto bad = sim.check()) {
@@ -143,6 +180,10 @@ RunResult run(const cases::Scene& scene, const RunOptions& opt) {
     if (t >= next_field * (1 - 1e-9)) {
       if (fields) write_fields(*fields, sim.particles(), t);
       next_field += scene.time.field_interval;
+    }
+    while (has_cell && next_shape < shape_times.size() && t >= shape_times[next_shape] * (1 - 1e-9)) {
+      keep_shape();
+      ++next_shape;
     }
     if (!profile_done && t >= scene.output.profile_time * (1 - 1e-9)) {
       write_profile(sim, scene, opt.out / c::profile);
@@ -203,7 +244,21 @@ RunResult run(const cases::Scene& scene, const RunOptions& opt) {
                      {"dt_viscous_s", num.dt_viscous},
                      {"dt_acoustic_s", sim.last_step().acoustic},
                      {"dt_force_s", sim.last_step().force},
-                     {"dt_limit", to_string(sim.last_step().limit)}}}};
+                     {"dt_limit", to_string(sim.last_step().limit)},
+                     {"dt_membrane_s", sim.last_step().membrane},
+                     {"membrane_substeps", sim.last_step().substeps}}}};
+  if (const auto cd = sim.cell_diagnostics()) {
+    const auto& m = *scene.membrane;
+    j["cell"] = {{"di", cd->di},
+                 {"centroid_x_m", cd->centroid.x()},
+                 {"centroid_y_m", cd->centroid.y()},
+                 {"u_cell_mps", cd->u_cell},
+                 {"area_m2", cd->area},
+                 {"area_target_m2", m.area_target()},
+                 {"perimeter_m", cd->perimeter},
+                 {"perimeter_rest_m", m.nodes * m.l0},
+                 {"gap_m", cd->gap}};
+  }
   if (!sim.channel().is_stenosed() && scene.driving.top_wall_velocity == 0.0) {
     j["u_max_poiseuille_mps"] = cases::poiseuille_u_max(scene.driving.pressure_gradient, sim.channel().inlet_height(),
                                                         scene.fluid.viscosity);

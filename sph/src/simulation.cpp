@@ -1,3 +1,5 @@
+#include <rbc/cases/cell.hpp>
+#include <rbc/membrane/metrics.hpp>
 #include <rbc/sph/setup.hpp>
 #include <rbc/sph/simulation.hpp>
 
@@ -5,6 +7,7 @@
 #include <cmath>
 #include <cstdio>
 #include <limits>
+#include <numbers>
 
 #ifdef _OPENMP
 #include <omp.h>
@@ -108,17 +111,61 @@ Simulation::Simulation(const cases::Scene& scene)
   num_.wall_particles = static_cast<int>(lat.wall.size());
   w_dx_ = kernel_.w(num_.spacing);
 
-  n_moving_ = num_.fluid_particles;
+  // The cell: its relaxed rest shape placed in the channel. Lattice points
+  // closer than half a spacing to the membrane are dropped (the membrane
+  // nodes take their place); inside is cytoplasm, outside plasma.
+  std::vector<Eigen::Vector2d> fluid;
+  std::vector<Kind> kinds;
+  membrane::Nodes nodes;
+  if (scene.membrane) {
+    nodes = cases::placed_cell(scene, channel_, num_.spacing);
+    const double margin = 0.5 * num_.spacing;
+    const CellCoupling probe(*scene.membrane, nodes, num_.mass, channel_.length(), 0);
+    const Eigen::Vector4d box = probe.bounds();
+    const int n = static_cast<int>(nodes.cols());
+    for (const Eigen::Vector2d& q : lat.fluid) {
+      const double xs = q.x() - channel_.length() * std::round((q.x() - 0.5 * (box(0) + box(2))) / channel_.length());
+      if (xs > box(0) - margin && xs < box(2) + margin && q.y() > box(1) - margin && q.y() < box(3) + margin) {
+        double d = std::numeric_limits<double>::infinity();
+        for (int k = 0; k < n; ++k) {
+          const Eigen::Vector2d a = nodes.col(k), b = nodes.col((k + 1) % n);
+          const Eigen::Vector2d pq(xs, q.y());
+          const double t = std::clamp((pq - a).dot(b - a) / (b - a).squaredNorm(), 0.0, 1.0);
+          d = std::min(d, (pq - (a + t * (b - a))).norm());
+        }
+        if (d < margin) continue;
+        fluid.push_back(q);
+        kinds.push_back(probe.contains(q.x(), q.y()) ? Kind::cytoplasm : Kind::plasma);
+      } else {
+        fluid.push_back(q);
+        kinds.push_back(Kind::plasma);
+      }
+    }
+  } else {
+    fluid = lat.fluid;
+    kinds.assign(fluid.size(), Kind::plasma);
+  }
+  num_.fluid_particles = static_cast<int>(fluid.size());
+  const int n_nodes = static_cast<int>(nodes.cols());
+  n_moving_ = num_.fluid_particles + n_nodes;
   p_.resize(n_moving_ + num_.wall_particles);
-  for (int i = 0; i < n_moving_; ++i) {
-    p_.x[i] = lat.fluid[i].x();
-    p_.y[i] = lat.fluid[i].y();
-    p_.kind[i] = Kind::plasma;
+  for (int i = 0; i < num_.fluid_particles; ++i) {
+    p_.x[i] = fluid[i].x();
+    p_.y[i] = fluid[i].y();
+    p_.kind[i] = kinds[i];
     p_.id[i] = i;
   }
+  for (int k = 0; k < n_nodes; ++k) {
+    const int i = num_.fluid_particles + k;
+    p_.x[i] = channel_.wrap_x(nodes(0, k));
+    p_.y[i] = nodes(1, k);
+    p_.kind[i] = Kind::membrane;
+    p_.id[i] = i;
+  }
+  if (scene.membrane) cell_.emplace(*scene.membrane, nodes, num_.mass, channel_.length(), num_.fluid_particles);
   wall_u_ = lat.wall_velocity_x;
   for (int w = 0; w < num_.wall_particles; ++w) {
-    const int i = n_moving_ + w;
+    const int i = n_moving_ + w;  // ids follow the moving particles
     p_.x[i] = lat.wall[w].x();
     p_.y[i] = lat.wall[w].y();
     p_.vx[i] = wall_u_[w];
@@ -141,6 +188,7 @@ double Simulation::viscosity_of(Kind k) const { return k == Kind::cytoplasm ? mu
 void Simulation::rebuild_lists() {
   // Sorting permutes the moving particles; the shift gradients follow them.
   lists_.rebuild(p_, n_moving_);
+  if (cell_) cell_->map_particles(p_, n_moving_);
   displacement_bound_ = 0.0;
   ++rebuilds_;
 }
@@ -293,6 +341,7 @@ void Simulation::compute_shift(double dt) {
   double smax = 0.0;
 #pragma omp parallel for schedule(static) reduction(max : smax)
   for (int i = 0; i < n_moving_; ++i) {
+    if (p_.kind[i] == Kind::membrane) continue;  // the membrane is a Lagrangian structure: never shifted
     const double speed = std::hypot(p_.vx[i], p_.vy[i]);
     double sx = -k * speed * grad_cx_[i];
     double sy = -k * speed * grad_cy_[i];
@@ -324,6 +373,10 @@ void Simulation::choose_dt(double limit_to) {
     dt_.limit = StepLimit::force;
   }
   dt_.dt = std::min(dt_.dt, limit_to);
+  if (cell_) {
+    dt_.membrane = cell_->dt_limit();
+    dt_.substeps = std::max(1, static_cast<int>(std::ceil(dt_.dt / dt_.membrane)));
+  }
 }
 
 void Simulation::step() {
@@ -337,6 +390,7 @@ void Simulation::step() {
     p_.vx[i] += half * p_.ax[i];
     p_.vy[i] += half * p_.ay[i];
     p_.rho[i] += half * p_.drho[i];
+    if (p_.kind[i] == Kind::membrane) continue;  // drifted by the membrane substeps below
     double x = p_.x[i] + dt * p_.vx[i] + p_.sx[i];
     if (x >= length) x -= length;
     else if (x < 0.0) x += length;
@@ -344,7 +398,9 @@ void Simulation::step() {
     p_.y[i] += dt * p_.vy[i] + p_.sy[i];
     v2max = std::max(v2max, p_.vx[i] * p_.vx[i] + p_.vy[i] * p_.vy[i]);
   }
-  displacement_bound_ += std::sqrt(v2max) * dt + shift_max_;
+  double vmax = std::sqrt(v2max);
+  if (cell_) vmax = std::max(vmax, cell_->advance(p_, dt, dt_.substeps));
+  displacement_bound_ += vmax * dt + shift_max_;
   if (2.0 * displacement_bound_ > num_.skin) rebuild_lists();
   equation_of_state();
   extrapolate_walls();
@@ -390,6 +446,11 @@ FlowDiagnostics Simulation::diagnostics() const {
   d.kinetic_energy = ke;
   d.max_density_error = derr;
   return d;
+}
+
+std::optional<CellDiagnostics> Simulation::cell_diagnostics() const {
+  if (!cell_) return std::nullopt;
+  return cell_->diagnostics(p_, channel_);
 }
 
 Eigen::Vector2d Simulation::probe_velocity(const Eigen::Vector2d& q) const {
@@ -445,8 +506,30 @@ std::optional<Blowup> Simulation::check() const {
     const double sd = channel_.signed_distance({p_.x[i], p_.y[i]});
     if (sd < 0.0) {
       char buf[128];
-      std::snprintf(buf, sizeof buf, "fluid particle %.3g um inside the wall", -sd * 1e6);
+      std::snprintf(buf, sizeof buf, "%s particle %.3g um inside the wall",
+                    p_.kind[i] == Kind::membrane ? "membrane" : "fluid", -sd * 1e6);
       return at(i, buf);
+    }
+  }
+  if (cell_) {
+    if (const auto& f = cell_->fold()) {
+      const auto& x = cell_->positions();
+      char buf[128];
+      std::snprintf(buf, sizeof buf, "membrane fold: turning angle %.1f deg at node %d", f->angle * 180 / std::numbers::pi,
+                    f->node);
+      return Blowup{buf, cell_->first_id() + f->node, x(0, f->node), x(1, f->node), t_, steps_};
+    }
+    // Plasma inside the cell or cytoplasm outside it: a particle crossed the membrane.
+    const Eigen::Vector4d box = cell_->bounds();
+    const double cx = 0.5 * (box(0) + box(2));
+    for (int i = 0; i < n_moving_; ++i) {
+      const Kind k = p_.kind[i];
+      if (k == Kind::membrane) continue;
+      const double xs = p_.x[i] - channel_.length() * std::round((p_.x[i] - cx) / channel_.length());
+      const bool near = xs > box(0) && xs < box(2) && p_.y[i] > box(1) && p_.y[i] < box(3);
+      const bool inside = near && cell_->contains(p_.x[i], p_.y[i]);
+      if (k == Kind::plasma && inside) return at(i, "a plasma particle crossed the membrane into the cell");
+      if (k == Kind::cytoplasm && !inside) return at(i, "a cytoplasm particle crossed the membrane out of the cell");
     }
   }
   return std::nullopt;

@@ -23,6 +23,7 @@
 
 #include <rbc/cases/channel.hpp>
 #include <rbc/cases/scene.hpp>
+#include <rbc/sph/cell.hpp>
 #include <rbc/sph/kernel.hpp>
 #include <rbc/sph/neighbours.hpp>
 #include <rbc/sph/particles.hpp>
@@ -47,6 +48,8 @@ struct TimeStep {
   double acoustic = 0.0;  ///< cfl_acoustic · h / (c0 + |v|max)
   double viscous = 0.0;   ///< cfl_viscous · ρ0 h² / μ_max
   double force = 0.0;     ///< cfl_force · sqrt(h / |a|max)
+  double membrane = 0.0;  ///< the membrane's own bound 1/ω_max (0 without a cell)
+  int substeps = 1;       ///< membrane substeps per fluid step (multiple time stepping)
 };
 
 /// \brief Bulk flow numbers of the moving fluid.
@@ -100,6 +103,9 @@ class Simulation {
   [[nodiscard]] const SphNumbers& numbers() const { return num_; }
   [[nodiscard]] const cases::ChannelGeometry& channel() const { return channel_; }
   [[nodiscard]] int neighbour_rebuilds() const { return rebuilds_; }
+  /// \brief The cell, or nullptr in a scene without one.
+  [[nodiscard]] const CellCoupling* cell() const { return cell_ ? &*cell_ : nullptr; }
+  [[nodiscard]] std::optional<CellDiagnostics> cell_diagnostics() const;
 
   [[nodiscard]] FlowDiagnostics diagnostics() const;
   /// \brief Velocity at a point by Shepard-normalised SPH interpolation over
@@ -109,7 +115,8 @@ class Simulation {
   /// \brief Volume flux ∫ u dy through the section at x (n probe points).
   [[nodiscard]] double volume_flux(double x, int n = 200) const;
   /// \brief Checks the state for NaN/Inf, supersonic particles, density far
-  /// off ρ0 and fluid inside a wall. Returns the first failure found.
+  /// off ρ0, fluid or membrane inside a wall, plasma inside the cell or
+  /// cytoplasm outside it, and a folded membrane. Returns the first failure.
   [[nodiscard]] std::optional<Blowup> check() const;
 
  private:
@@ -134,6 +141,7 @@ class Simulation {
   ParticleArrays p_;
   int n_moving_ = 0;
   std::vector<double> wall_u_;  ///< prescribed wall x-velocity, by wall index
+  std::optional<CellCoupling> cell_;
   NeighbourLists lists_;
   std::vector<double> grad_cx_, grad_cy_;  ///< ∇C_i of the last interaction pass
   double w_dx_ = 0.0;                      ///< W(dx), for the anti-clumping weight

@@ -1,0 +1,77 @@
+#pragma once
+/// \file
+/// \brief The red blood cell inside the SPH fluid: membrane nodes are SPH
+/// particles that also carry the forces of the shared membrane library.
+///
+/// The spring forces are far stiffer than anything in the fluid (the stretching
+/// zigzag mode has ω² = 4 K_l / (m l0²), a period of ~1e-8 s for the source's
+/// constants), so they are integrated with multiple time stepping (r-RESPA,
+/// Tuckerman et al., JCP 97, 1992): the fluid step Δt kicks every particle with
+/// its SPH force; inside it, the membrane nodes take n substeps of velocity
+/// Verlet with the membrane force alone. The fluid pays nothing for the
+/// membrane's stiffness; 88 nodes cost a few microseconds per substep.
+
+#include <rbc/cases/channel.hpp>
+#include <rbc/cases/scene.hpp>
+#include <rbc/membrane/membrane.hpp>
+#include <rbc/sph/particles.hpp>
+
+#include <Eigen/Core>
+
+#include <optional>
+#include <vector>
+
+namespace rbc::sph {
+
+/// \brief Shape and motion of the cell (MODEL.md §5).
+struct CellDiagnostics {
+  Eigen::Vector2d centroid{0.0, 0.0};  ///< area centroid, x unwrapped (can exceed L)
+  double di = 0.0, length = 0.0, height = 0.0;
+  double u_cell = 0.0;  ///< mean x-velocity of the membrane nodes
+  double area = 0.0, perimeter = 0.0;
+  double gap = 0.0;     ///< smallest distance from a membrane node to a wall
+};
+
+/// \brief The membrane and its nodes' place among the SPH particles.
+class CellCoupling {
+ public:
+  /// \param nodes the placed rest shape (unwrapped coordinates)
+  /// \param first_id particle id of node 0 (node k has id first_id + k)
+  CellCoupling(const cases::MembraneSpec& spec, membrane::Nodes nodes, double particle_mass, double length,
+               int first_id);
+
+  [[nodiscard]] int node_count() const { return static_cast<int>(x_.cols()); }
+  [[nodiscard]] int first_id() const { return first_id_; }
+  /// \brief Unwrapped node positions.
+  [[nodiscard]] const membrane::Nodes& positions() const { return x_; }
+  /// \brief The step bound of the membrane alone: 1/ω_max (half the leapfrog limit 2/ω).
+  [[nodiscard]] double dt_limit() const { return dt_limit_; }
+  /// \brief A fold found at the last force evaluation, if any.
+  [[nodiscard]] const std::optional<membrane::FoldReport>& fold() const { return fold_; }
+
+  /// \brief Finds each node's particle index after the particles were sorted.
+  void map_particles(const ParticleArrays& p, int n_moving);
+  /// \brief The inner loop of r-RESPA: `substeps` velocity-Verlet steps of Δt/substeps
+  /// with the membrane force, moving the node particles (x wrapped into [0, L)).
+  /// Returns the largest node speed met.
+  double advance(ParticleArrays& p, double dt, int substeps);
+
+  [[nodiscard]] CellDiagnostics diagnostics(const ParticleArrays& p, const cases::ChannelGeometry& g) const;
+  /// \brief True if (x, y) (any periodic image) is inside the membrane polygon.
+  [[nodiscard]] bool contains(double x, double y) const;
+  /// \brief Bounding box of the nodes, unwrapped: (xmin, ymin, xmax, ymax).
+  [[nodiscard]] Eigen::Vector4d bounds() const;
+
+ private:
+  void update_forces();
+
+  membrane::Membrane membrane_;
+  membrane::Nodes x_;      ///< unwrapped positions
+  membrane::Nodes force_;  ///< membrane force at x_
+  std::optional<membrane::FoldReport> fold_;
+  std::vector<int> index_;  ///< node → particle index
+  double mass_, length_, dt_limit_;
+  int first_id_;
+};
+
+}  // namespace rbc::sph

@@ -1,0 +1,105 @@
+#include <rbc/cases/cell.hpp>
+#include <rbc/membrane/metrics.hpp>
+#include <rbc/sph/cell.hpp>
+
+#include <cmath>
+
+namespace rbc::sph {
+
+CellCoupling::CellCoupling(const cases::MembraneSpec& spec, membrane::Nodes nodes, double particle_mass,
+                           double length, int first_id)
+    : membrane_(cases::membrane_parameters(spec)),
+      x_(std::move(nodes)),
+      mass_(particle_mass),
+      length_(length),
+      first_id_(first_id) {
+  index_.assign(static_cast<std::size_t>(x_.cols()), -1);
+  // Largest membrane frequency: the stretching and bending zigzag modes,
+  // ω² = 4 (K_l + K_b) / (m l0²), and the collective area mode,
+  // ω² = N K_s l0² / (m s_e²). Velocity Verlet is stable for Δt < 2/ω.
+  const double l0 = spec.l0;
+  const double se = spec.area_target();
+  const double w2 = 4.0 * (spec.kl + spec.kb) / (mass_ * l0 * l0) + spec.nodes * spec.ks * l0 * l0 / (mass_ * se * se);
+  dt_limit_ = 1.0 / std::sqrt(w2);
+  update_forces();
+}
+
+void CellCoupling::update_forces() {
+  const membrane::ForceEvaluation ev = membrane_.forces(x_, force_);
+  fold_ = ev.fold;
+}
+
+void CellCoupling::map_particles(const ParticleArrays& p, int n_moving) {
+  for (int i = 0; i < n_moving; ++i) {
+    if (p.kind[i] == Kind::membrane) index_[static_cast<std::size_t>(p.id[i] - first_id_)] = i;
+  }
+}
+
+double CellCoupling::advance(ParticleArrays& p, double dt, int substeps) {
+  const double h = dt / substeps;
+  const double half = 0.5 * h / mass_;
+  const int n = node_count();
+  double v2max = 0.0;
+  for (int s = 0; s < substeps; ++s) {
+    for (int k = 0; k < n; ++k) {
+      const int i = index_[static_cast<std::size_t>(k)];
+      p.vx[i] += half * force_(0, k);
+      p.vy[i] += half * force_(1, k);
+      x_(0, k) += h * p.vx[i];
+      x_(1, k) += h * p.vy[i];
+    }
+    update_forces();
+    for (int k = 0; k < n; ++k) {
+      const int i = index_[static_cast<std::size_t>(k)];
+      p.vx[i] += half * force_(0, k);
+      p.vy[i] += half * force_(1, k);
+      v2max = std::max(v2max, p.vx[i] * p.vx[i] + p.vy[i] * p.vy[i]);
+    }
+  }
+  for (int k = 0; k < n; ++k) {
+    const int i = index_[static_cast<std::size_t>(k)];
+    double xw = std::fmod(x_(0, k), length_);
+    if (xw < 0.0) xw += length_;
+    p.x[i] = xw;
+    p.y[i] = x_(1, k);
+  }
+  return std::sqrt(v2max);
+}
+
+CellDiagnostics CellCoupling::diagnostics(const ParticleArrays& p, const cases::ChannelGeometry& g) const {
+  CellDiagnostics d;
+  d.centroid = membrane::centroid(x_);
+  d.length = membrane::length_x(x_);
+  d.height = membrane::height_y(x_);
+  d.di = d.length / d.height;
+  d.area = membrane::area(x_);
+  d.perimeter = membrane::perimeter(x_);
+  double u = 0.0;
+  for (const int i : index_) u += p.vx[i];
+  d.u_cell = u / node_count();
+  d.gap = membrane::min_wall_distance(x_, [&](const Eigen::Vector2d& q) { return g.signed_distance(q); });
+  return d;
+}
+
+Eigen::Vector4d CellCoupling::bounds() const {
+  return {x_.row(0).minCoeff(), x_.row(1).minCoeff(), x_.row(0).maxCoeff(), x_.row(1).maxCoeff()};
+}
+
+bool CellCoupling::contains(double x, double y) const {
+  // Bring x to the periodic image nearest the cell's centre, then count the
+  // crossings of a ray towards +x (even–odd rule).
+  const double cx = 0.5 * (x_.row(0).minCoeff() + x_.row(0).maxCoeff());
+  x -= length_ * std::round((x - cx) / length_);
+  const int n = node_count();
+  bool inside = false;
+  for (int i = 0, j = n - 1; i < n; j = i++) {
+    const double yi = x_(1, i), yj = x_(1, j);
+    if ((yi > y) != (yj > y)) {
+      const double xc = x_(0, i) + (y - yi) / (yj - yi) * (x_(0, j) - x_(0, i));
+      if (x < xc) inside = !inside;
+    }
+  }
+  return inside;
+}
+
+}  // namespace rbc::sph
