@@ -21,3 +21,6 @@ add_dependencies(test_cli rbcflow)
 
 rbc_test(test_sph test_sph.cpp)
 target_link_libraries(test_sph PRIVATE rbc_sph rbc_cases)
+
+rbc_test(test_sph_cell test_sph_cell.cpp)
+target_link_libraries(test_sph_cell PRIVATE rbc_sph rbc_cases rbc_membrane)

@@ -248,6 +248,14 @@ const std::vector<KeySpec>& key_table() {
       };
       t.push_back(k);
     }
+    {
+      KeySpec k = RBC_Q("sph.background_pressure", pressure, "Pa",
+                        "background pressure p_b added to the equation of state (positive pressure everywhere); "
+                        "0 by default: with the wall repulsion on it is not needed, and it makes the fluid press "
+                        "into the wall margin",
+                        sph.background_pressure, 0.0, false);
+      t.push_back(k);
+    }
     for (auto [key, member, meaning] :
          {std::tuple{"sph.cfl_acoustic", &SphParams::cfl_acoustic, "time-step factor on h/(c0 + |u|max)"},
           std::tuple{"sph.cfl_viscous", &SphParams::cfl_viscous, "time-step factor on rho h^2 / mu"},
@@ -272,7 +280,7 @@ const std::vector<KeySpec>& key_table() {
       d.max = 1.0;
       t.push_back(d);
     }
-    t.push_back(flag("sph.wall_repulsion", "add the source's pairwise repulsive wall force (penetration control)",
+    t.push_back(flag("sph.wall_repulsion", "the source's pairwise repulsive force between fluid and wall particles closer than dx (penetration control; zero at the lattice spacing, so it leaves straight-wall flows unchanged)",
                      [](Scene& s) -> bool& { return s.sph.wall_repulsion; },
                      [](const Scene& s) { return s.sph.wall_repulsion; }));
     t.push_back(integer("sph.threads", "threads; 0 uses every core", [](Scene& s) -> int& { return s.sph.threads; },

@@ -134,6 +134,18 @@ RunResult run(const cases::Scene& scene, const RunOptions& opt) {
     io::CsvWriter outline(opt.out / "channel.csv", {"x_m", "y_top_m"});
     for (const auto& q : sim.channel().upper_outline(901)) outline.row({q.x(), q.y()});
   }
+  // The outline as the centroid first passes the middle of the throat (study B's "shape in the throat").
+  bool throat_done = !has_cell || !sim.channel().is_stenosed();
+  const double x_throat = 0.5 * (sim.channel().throat_start() + sim.channel().throat_end());
+  auto keep_throat_shape = [&] {
+    if (throat_done) return;
+    const double cx = sim.cell_diagnostics()->centroid.x();
+    if (cx - sim.channel().length() * std::floor(cx / sim.channel().length()) < x_throat) return;
+    io::CsvWriter th(opt.out / "throat_shape.csv", {"t_s", "node", "x_m", "y_m"});
+    const auto& x = sim.cell()->positions();
+    for (Eigen::Index k = 0; k < x.cols(); ++k) th.row({sim.time(), static_cast<double>(k), x(0, k), x(1, k)});
+    throat_done = true;
+  };
   auto keep_shape = [&] {
     const auto& x = sim.cell()->positions();
     for (Eigen::Index k = 0; k < x.cols(); ++k) shapes->row({sim.time(), static_cast<double>(k), x(0, k), x(1, k)});
@@ -173,6 +185,7 @@ RunResult run(const cases::Scene& scene, const RunOptions& opt) {
     }
     if (t >= next_sample * (1 - 1e-9)) {
       sample();
+      keep_throat_shape();
       last_good = sim.particles();
       last_good_t = t;
       next_sample += scene.time.sample_interval;

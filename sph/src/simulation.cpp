@@ -66,6 +66,7 @@ SphNumbers derive_numbers(const cases::Scene& s, const cases::ChannelGeometry& g
   n.skin = kSkinFraction * n.support;
   n.rho0 = s.fluid.density;
   n.c0 = s.sph.sound_speed.value_or(default_sound_speed(s, g));
+  n.background_pressure = s.sph.background_pressure;
   n.body_force = s.driving.pressure_gradient / s.fluid.density;
   const double mu_max = std::max(s.fluid.viscosity, s.fluid.cytoplasm_viscosity);
   n.dt_viscous = s.sph.cfl_viscous * n.rho0 * n.h * n.h / mu_max;
@@ -196,8 +197,9 @@ void Simulation::rebuild_lists() {
 void Simulation::equation_of_state() {
   const double c2 = num_.c0 * num_.c0;
   const double rho0 = num_.rho0;
+  const double pb = num_.background_pressure;
 #pragma omp parallel for schedule(static)
-  for (int i = 0; i < n_moving_; ++i) p_.p[i] = c2 * (p_.rho[i] - rho0);  // linear equation of state
+  for (int i = 0; i < n_moving_; ++i) p_.p[i] = c2 * (p_.rho[i] - rho0) + pb;  // linear equation of state
 }
 
 // Adami 2012 eqs. 22–23: p_w = (Σ_f p_f W + g·Σ_f ρ_f r_wf W) / Σ_f W, and the
@@ -232,11 +234,11 @@ void Simulation::extrapolate_walls() {
       p_.vx[w] = 2.0 * wall_u_[a] - svx / sw;
       p_.vy[w] = -svy / sw;
     } else {
-      p_.p[w] = 0.0;
+      p_.p[w] = num_.background_pressure;
       p_.vx[w] = wall_u_[a];
       p_.vy[w] = 0.0;
     }
-    p_.rho[w] = rho0 + p_.p[w] * inv_c2;
+    p_.rho[w] = rho0 + (p_.p[w] - num_.background_pressure) * inv_c2;
   }
 }
 

@@ -71,11 +71,12 @@ struct OutputParams {
 struct SphParams {
   double spacing = 0.2e-6;          ///< initial lattice spacing dx, m
   double smoothing_ratio = 1.5;     ///< h / dx (cubic spline, support 2h = 3 dx)
-  std::optional<double> sound_speed;  ///< c0, m/s; default 10× the expected peak speed
+  std::optional<double> sound_speed;  ///< c0, m/s; default from the 1 % density-variation criterion
+  double background_pressure = 0.0;  ///< p_b, Pa, added to the equation of state
   double cfl_acoustic = 0.25;
   double cfl_viscous = 0.125;
   double cfl_force = 0.25;
-  bool wall_repulsion = false;      ///< the source's pairwise wall repulsion
+  bool wall_repulsion = true;       ///< the source's pairwise wall repulsion (penetration control)
   double shifting = 2.0;            ///< particle-shifting coefficient A (0: off)
   double density_diffusion = 0.1;   ///< δ of the δ-SPH density diffusion (0: off)
   int threads = 0;                  ///< 0: all cores

@@ -6,7 +6,7 @@
 ///
 ///   dρ_i/dt = ρ_i Σ_j V_j v_ij·∇_i W_ij + 2 δ h c0 Σ_{j fluid} (ρ_i − ρ_j) V_j (1/r) ∂W/∂r,
 ///
-/// linear equation of state p = c0² (ρ − ρ0), the momentum equation of Adami,
+/// linear equation of state p = c0² (ρ − ρ0) + p_b, the momentum equation of Adami,
 /// Hu & Adams (JCP 231, 2012; "Adami 2012"):
 ///
 ///   dv_i/dt = 1/m_i Σ_j (V_i² + V_j²) [ −p̃_ij ∇_i W_ij + η̃_ij v_ij (1/r_ij) ∂W/∂r ] + g      (A12 eq. 8)
@@ -74,6 +74,7 @@ struct Blowup {
 struct SphNumbers {
   double spacing = 0.0, h = 0.0, support = 0.0, skin = 0.0;
   double rho0 = 0.0, c0 = 0.0, mass = 0.0;
+  double background_pressure = 0.0;  ///< p_b in p = c0² (ρ − ρ0) + p_b
   double body_force = 0.0;       ///< g = G/ρ, m/s²
   double dt_viscous = 0.0;       ///< the viscous step bound (constant)
   double dt_acoustic0 = 0.0;     ///< the acoustic bound at rest

@@ -1,0 +1,99 @@
+// The red blood cell in SPH: conservation, rest, transport in a straight
+// channel, and a passage into a stenosis on a reduced case.
+#include <rbc/cases/reader.hpp>
+#include <rbc/membrane/metrics.hpp>
+#include <rbc/sph/simulation.hpp>
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <string>
+
+namespace rbc::sph {
+namespace {
+
+constexpr double kSe = 0.55 * 3.14159265358979323846 * 2.8e-6 * 2.8e-6;  // s_e
+constexpr double kPerimeter = 88 * 0.2e-6;                                // N l0
+
+TEST(SphCell, ParticlesAreLaidOutAroundTheMembrane) {
+  const auto s = cases::read_case_text("[time]\nend = \"0.01 ms\"\n[membrane]\n", "cell");
+  const Simulation sim(s);
+  ASSERT_NE(sim.cell(), nullptr);
+  const auto& p = sim.particles();
+  int membrane = 0, cytoplasm = 0;
+  double closest = 1.0;
+  const auto& nodes = sim.cell()->positions();
+  for (int i = 0; i < sim.moving_count(); ++i) {
+    if (p.kind[i] == Kind::membrane) {
+      ++membrane;
+      continue;
+    }
+    if (p.kind[i] == Kind::cytoplasm) ++cytoplasm;
+    for (Eigen::Index k = 0; k < nodes.cols(); ++k) closest = std::min(closest, std::hypot(p.x[i] - nodes(0, k), p.y[i] - nodes(1, k)));
+  }
+  EXPECT_EQ(membrane, 88);
+  // Cytoplasm fills the cell: its particles' lattice volume is the cell area
+  // less the half-spacing band along the membrane (perimeter × dx/2), to 10 %.
+  const double dx = 0.2e-6;
+  EXPECT_NEAR(cytoplasm * dx * dx, kSe - kPerimeter * 0.5 * dx * 0.5, 0.1 * kSe);
+  EXPECT_GE(closest, 0.5 * dx * 0.999);  // no fluid particle overlaps a membrane node
+  EXPECT_FALSE(sim.check().has_value());
+}
+
+TEST(SphCell, CellAtRestInFluidAtRestKeepsItsShape) {
+  const auto s = cases::read_case_text("[time]\nend = \"0.02 ms\"\n[driving]\npressure_gradient = 0\n[membrane]\n", "rest");
+  Simulation sim(s);
+  const membrane::Nodes x0 = sim.cell()->positions();
+  sim.advance_to(0.02e-3);
+  const membrane::Nodes& x1 = sim.cell()->positions();
+  // The rest shape is converged to max|F| < 1e-9 K_l/l0 and the fluid starts
+  // exactly at ρ0, so nothing should move: bound 1 nm (0.5 % of l0).
+  EXPECT_LT((x1 - x0).colwise().norm().maxCoeff(), 1e-9);
+  EXPECT_LT((membrane::centroid(x1) - membrane::centroid(x0)).norm(), 1e-10);
+  EXPECT_FALSE(sim.check().has_value());
+}
+
+TEST(SphCell, InAStraightChannelTheCellMovesBetweenMeanAndPeakSpeedOnTheAxis) {
+  const auto s = cases::read_case_text(
+      "[geometry]\nshape = \"straight\"\nlength = \"20 um\"\n[time]\nend = \"0.06 ms\"\n[membrane]\nx0 = \"10 um\"\n",
+      "straight");
+  Simulation sim(s);
+  sim.advance_to(0.06e-3);
+  const auto c = sim.cell_diagnostics().value();
+  const auto f = sim.diagnostics();
+  EXPECT_GT(c.u_cell, f.u_mean);
+  EXPECT_LT(c.u_cell, f.u_max);
+  // Symmetric flow keeps a symmetric cell on the axis: 1 % of a spacing.
+  EXPECT_LT(std::abs(c.centroid.y()), 0.002e-6);
+  EXPECT_NEAR(c.area / kSe, 1.0, 0.02);
+  EXPECT_NEAR(c.perimeter / kPerimeter, 1.0, 0.01);
+  EXPECT_FALSE(sim.check().has_value());
+}
+
+TEST(SphCell, IntoTheStenosisAreaAndPerimeterAreConservedAndNothingCrosses) {
+  // Reduced study B geometry (35 um), the cell starting 4.5 um before the
+  // stenosis, 0.2 ms: it enters the converging part and deforms.
+  const auto s = cases::read_case(std::string(RBC_SOURCE_DIR) + "/cases/stenosis_35um.toml",
+                                  {"membrane.x0=10 um", "time.end=0.2 ms", "output.shape_times=[]"});
+  Simulation sim(s);
+  double worst_area = 0.0, worst_perimeter = 0.0, di_max = 0.0;
+  for (int k = 1; k <= 40; ++k) {
+    sim.advance_to(k * 5e-6);
+    const auto bad = sim.check();
+    ASSERT_FALSE(bad.has_value()) << bad->message();
+    const auto c = sim.cell_diagnostics().value();
+    worst_area = std::max(worst_area, std::abs(c.area / kSe - 1.0));
+    worst_perimeter = std::max(worst_perimeter, std::abs(c.perimeter / kPerimeter - 1.0));
+    di_max = std::max(di_max, c.di);
+    EXPECT_GT(c.gap, 0.0);
+  }
+  // The bounds: area within 2 % of s_e, perimeter within 1 %.
+  EXPECT_LT(worst_area, 0.02);
+  EXPECT_LT(worst_perimeter, 0.01);
+  const auto c = sim.cell_diagnostics().value();
+  EXPECT_GT(c.centroid.x(), 14.5e-6) << "the cell should have reached the stenosis";
+  EXPECT_GT(di_max, 0.5) << "the cell should have deformed from its rest DI of 0.28";
+}
+
+}  // namespace
+}  // namespace rbc::sph
