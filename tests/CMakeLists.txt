@@ -24,3 +24,7 @@ target_link_libraries(test_sph PRIVATE rbc_sph rbc_cases)
 
 rbc_test(test_sph_cell test_sph_cell.cpp)
 target_link_libraries(test_sph_cell PRIVATE rbc_sph rbc_cases rbc_membrane)
+
+rbc_test(test_resume test_resume.cpp)
+target_link_libraries(test_resume PRIVATE rbc_io nlohmann_json::nlohmann_json)
+add_dependencies(test_resume rbcflow)

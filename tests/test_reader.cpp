@@ -139,6 +139,9 @@ TEST(Reader, UsedCaseReadsBackToTheSameScene) {
   EXPECT_EQ(to_case_toml(b), text);
   EXPECT_NEAR(b.membrane->kb, 5e-9, 1e-22);
   EXPECT_NEAR(*b.channel.throat_height, 5e-6, 1e-19);
+  // A straight channel with a cell and a study reads back too.
+  const Scene c = read_case_text(kMinimal + "[geometry]\nshape = \"straight\"\n[membrane]\n[study]\nparameter = \"membrane.kb\"\nvalues = [1e-9]\n", "c.toml");
+  EXPECT_EQ(to_case_toml(read_case_text(to_case_toml(c), "c.used.toml")), to_case_toml(c));
 }
 
 TEST(Reader, ShippedCasesReadAndTheCellFits) {

@@ -44,6 +44,7 @@ case "${1:-run}" in
     out="${2:-$here/runs/default}"
     "$rbcflow" check "$here/cases/stenosis_45um.toml"
     "$rbcflow" membrane-rest "$here/cases/stenosis_45um.toml" --out "$out/rest_shape"
+    "$rbcflow" run "$here/cases/stenosis_45um.toml" --method sph --out "$out/stenosis_45um_sph"
     ;;
   test)
     ctest --test-dir "$build" --output-on-failure -j "$jobs" --timeout 1200

@@ -170,13 +170,19 @@ int run_one(const cases::Scene& scene, const RunArgs& a, const std::filesystem::
     sph::RunOptions opt;
     opt.out = out;
     opt.progress = a.progress;
+    opt.resume = a.resume;
     if (a.plots) opt.plot = [](const std::filesystem::path& d) { run_plot_script("plot_run.py", {d.string()}); };
     const sph::RunResult r = sph::run(scene, opt);
     std::printf("[sph] %s: %s in %.2f s, %ld steps, %d particles, %.3g particle-steps/s -> %s\n", scene.name.c_str(),
                 r.status.c_str(), r.wall_time_s, r.steps, r.particles, r.particle_steps_per_s, out.string().c_str());
+    if (r.status == "interrupted") {
+      std::fprintf(stderr, "stopped: %s\n", r.message.c_str());
+      return 128 + r.signal;
+    }
     if (r.status != "completed") {
-      std::fprintf(stderr, "error: the run went unstable: %s\n  last good state: %s\n", r.message.c_str(),
-                   (out / "last_good.xdmf").string().c_str());
+      std::fprintf(stderr, "error: the run went unstable: %s\n  last good state: %s (checkpoint %s)\n",
+                   r.message.c_str(), (out / "last_good.xdmf").string().c_str(),
+                   (out / "last_good_checkpoint.h5").string().c_str());
       return unstable;
     }
     return ok;
@@ -201,7 +207,7 @@ int cmd_run(const RunArgs& a) {
   auto scene = load(a.input);
   if (!scene) return bad_input;
   try {
-    if (!scene->study) return run_one(*scene, a, a.out);
+    if (!scene->study || a.resume) return run_one(*scene, a, a.out);
     // A one-parameter study: one subfolder per value, then the combined plots.
     const auto& st = *scene->study;
     std::vector<std::string> dirs;

@@ -25,6 +25,7 @@ struct RunArgs {
   std::filesystem::path out;
   bool plots = true;
   bool progress = true;
+  bool resume = false;
 };
 int cmd_run(const RunArgs& a);
 

@@ -5,6 +5,7 @@
 #include <CLI/CLI.hpp>
 
 #include <cstdio>
+#include <filesystem>
 
 int main(int argc, char** argv) {
   using namespace rbc::app;
@@ -29,10 +30,12 @@ int main(int argc, char** argv) {
   RunArgs run_args;
   bool run_no_plots = false, run_quiet = false;
   auto* run = app.add_subcommand("run", "run a case (one folder of results; a [study] runs one per value)");
-  run->add_option("case", run_args.input.file, "case file (TOML)")->required();
+  std::string resume_dir;
+  run->add_option("case", run_args.input.file, "case file (TOML); not with --resume");
+  run->add_option("--resume", resume_dir, "continue the run in this folder from its checkpoint.h5");
   run->add_option("--set", run_args.input.overrides, "override a key (repeatable)");
   run->add_option("--method", run_args.method, "sph or ib")->capture_default_str();
-  run->add_option("--out", run_args.out, "output folder")->required();
+  run->add_option("--out", run_args.out, "output folder (required unless --resume)");
   run->add_flag("--no-plots", run_no_plots, "skip the PNG plots");
   run->add_flag("--quiet", run_quiet, "no progress line");
 
@@ -50,6 +53,19 @@ int main(int argc, char** argv) {
   if (run->parsed()) {
     run_args.plots = !run_no_plots;
     run_args.progress = !run_quiet;
+    if (!resume_dir.empty()) {
+      if (!run_args.input.file.empty() || !run_args.input.overrides.empty()) {
+        std::fprintf(stderr, "error: --resume continues a run with the parameters in its case.used.toml; "
+                             "give no case file and no --set\n");
+        return bad_input;
+      }
+      run_args.input.file = (std::filesystem::path(resume_dir) / "case.used.toml").string();
+      run_args.out = resume_dir;
+      run_args.resume = true;
+    } else if (run_args.input.file.empty() || run_args.out.empty()) {
+      std::fprintf(stderr, "error: run needs a case file and --out DIR (or --resume DIR)\n");
+      return bad_input;
+    }
     return cmd_run(run_args);
   }
   return bad_input;

@@ -226,6 +226,9 @@ const std::vector<KeySpec>& key_table() {
     }
     t.push_back(RBC_Q("output.profile_time", dim::time, "ms", "time of the velocity profile u(y); 0: the end time",
                       output.profile_time, 0.0, false));
+    t.push_back(RBC_Q("output.checkpoint_interval", dim::time, "ms",
+                      "time between checkpoints (checkpoint.h5, for --resume); 0: only at the end and on SIGINT/SIGTERM",
+                      output.checkpoint_interval, 0.0, false));
     // ---- [sph]
     t.push_back(RBC_Q("sph.spacing", length, "um", "initial particle spacing dx", sph.spacing));
     {
@@ -817,8 +820,14 @@ std::string to_case_toml(const Scene& scene) {
       out += "\n[" + sec + "]\n";
       section = sec;
     }
-    // A given throat height replaces the radii (they are derived from it).
+    // A given throat height replaces the radii (they are derived from it); a
+    // straight channel has no stenosis keys.
     if (scene.channel.throat_height && k.key.starts_with("geometry.r")) continue;
+    if (scene.channel.shape == ChannelShape::straight &&
+        (k.key.starts_with("geometry.r") || k.key == "geometry.l2" || k.key == "geometry.l3" || k.key == "geometry.l4" ||
+         k.key == "geometry.throat_height")) {
+      continue;
+    }
     const auto v = k.get(scene);
     const std::string leaf = k.key.substr(k.key.find('.') + 1);
     if (!v) continue;  // optional and absent (derived)

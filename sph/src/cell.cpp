@@ -24,6 +24,11 @@ CellCoupling::CellCoupling(const cases::MembraneSpec& spec, membrane::Nodes node
   update_forces();
 }
 
+void CellCoupling::set_positions(const membrane::Nodes& x) {
+  x_ = x;
+  update_forces();
+}
+
 void CellCoupling::update_forces() {
   const membrane::ForceEvaluation ev = membrane_.forces(x_, force_);
   fold_ = ev.fold;

@@ -332,6 +332,46 @@ void Simulation::compute_interactions() {
   else if (uniform) interactions_impl<true, true>();
   else if (!wall_repulsion_) interactions_impl<false, false>();
   else interactions_impl<false, true>();
+  if (cell_) membrane_repulsion();
+}
+
+// The membrane nodes are l0 apart, so a fluid particle could in principle slip
+// between two of them under a strong pressure difference. A Lennard-Jones-like
+// repulsion from the segment (the source's wall force applied to the membrane
+// line) prevents it: it acts only closer than d0 = 0.4 dx, below the initial
+// half-spacing margin, and its reaction is shared by the segment's two nodes
+// in the ratio of the foot point, so momentum is conserved.
+void Simulation::membrane_repulsion() {
+  const double d0 = 0.4 * num_.spacing;
+  const double d_rep = num_.c0 * num_.c0;
+  const double length = channel_.length();
+  const int n = cell_->node_count();
+  const int* start = lists_.start.data();
+  const int* index = lists_.index.data();
+  for (int k = 0; k < n; ++k) {
+    const int a = cell_->particle_index(k);
+    const int b = cell_->particle_index((k + 1) % n);
+    const double ax = p_.x[a], ay = p_.y[a];
+    const double ex = min_image(p_.x[b] - ax, length), ey = p_.y[b] - ay;
+    const double e2 = ex * ex + ey * ey;
+    for (int q = start[a]; q < start[a + 1]; ++q) {
+      const int j = index[q];
+      if (j >= n_moving_ || p_.kind[j] == Kind::membrane) continue;
+      const double rx = min_image(p_.x[j] - ax, length), ry = p_.y[j] - ay;
+      const double t = std::clamp((rx * ex + ry * ey) / e2, 0.0, 1.0);
+      const double dx = rx - t * ex, dy = ry - t * ey;
+      const double d2 = dx * dx + dy * dy;
+      if (d2 >= d0 * d0 || d2 == 0.0) continue;
+      const double q2 = d0 * d0 / d2;
+      const double mag = d_rep * (q2 * q2 - q2) / d2;  // acceleration per unit offset
+      p_.ax[j] += mag * dx;
+      p_.ay[j] += mag * dy;
+      p_.ax[a] -= (1.0 - t) * mag * dx;
+      p_.ay[a] -= (1.0 - t) * mag * dy;
+      p_.ax[b] -= t * mag * dx;
+      p_.ay[b] -= t * mag * dy;
+    }
+  }
 }
 
 // Particle shifting: δr_i = −A h |v_i| Δt ∇C_i, at most 5 % of dx per step.
@@ -448,6 +488,58 @@ FlowDiagnostics Simulation::diagnostics() const {
   d.kinetic_energy = ke;
   d.max_density_error = derr;
   return d;
+}
+
+SimulationState Simulation::state() const {
+  SimulationState s;
+  s.time = t_;
+  s.steps = steps_;
+  s.rebuilds = rebuilds_;
+  s.displacement_bound = displacement_bound_;
+  s.v2max = v2max_;
+  s.a2max = a2max_;
+  s.shift_max = shift_max_;
+  s.dt = dt_;
+  s.particles = p_;
+  s.start = lists_.start;
+  s.index = lists_.index;
+  s.wall_start = lists_.wall_start;
+  s.wall_index = lists_.wall_index;
+  if (cell_) s.membrane = cell_->positions();
+  return s;
+}
+
+void Simulation::restore(const SimulationState& s) {
+  if (s.particles.size() != p_.size() || static_cast<int>(s.start.size()) != n_moving_ + 1 ||
+      s.membrane.cols() != (cell_ ? cell_->node_count() : 0)) {
+    throw std::invalid_argument("the state belongs to another scene (particle or membrane node counts differ)");
+  }
+  t_ = s.time;
+  steps_ = s.steps;
+  rebuilds_ = s.rebuilds;
+  displacement_bound_ = s.displacement_bound;
+  v2max_ = s.v2max;
+  a2max_ = s.a2max;
+  shift_max_ = s.shift_max;
+  dt_ = s.dt;
+  p_ = s.particles;
+  lists_.start = s.start;
+  lists_.index = s.index;
+  lists_.wall_start = s.wall_start;
+  lists_.wall_index = s.wall_index;
+  if (cell_) {
+    cell_->set_positions(s.membrane);
+    cell_->map_particles(p_, n_moving_);
+  }
+  // ∇C is derived data of the last interaction pass; recompute it as the
+  // uninterrupted run has it (the pass is a pure function of the state).
+  const std::vector<double> ax = p_.ax, ay = p_.ay, drho = p_.drho;
+  equation_of_state();
+  extrapolate_walls();
+  compute_interactions();
+  p_.ax = ax;
+  p_.ay = ay;
+  p_.drho = drho;
 }
 
 std::optional<CellDiagnostics> Simulation::cell_diagnostics() const {

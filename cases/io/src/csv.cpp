@@ -1,3 +1,4 @@
+#include <rbc/io/atomic_file.hpp>
 #include <rbc/io/csv.hpp>
 
 #include <fstream>
@@ -6,10 +7,11 @@
 
 namespace rbc::io {
 
-CsvWriter::CsvWriter(const std::filesystem::path& path, std::vector<std::string> columns)
+CsvWriter::CsvWriter(const std::filesystem::path& path, std::vector<std::string> columns, bool append)
     : columns_(std::move(columns)), path_(path) {
-  file_ = std::fopen(path.c_str(), "w");
+  file_ = std::fopen(path.c_str(), append ? "a" : "w");
   if (file_ == nullptr) throw std::runtime_error("cannot write " + path.string());
+  if (append) return;
   for (std::size_t i = 0; i < columns_.size(); ++i) std::fprintf(file_, "%s%s", i ? "," : "", columns_[i].c_str());
   std::fputc('\n', file_);
   std::fflush(file_);
@@ -27,6 +29,21 @@ void CsvWriter::row(const std::vector<double>& values) {
   for (std::size_t i = 0; i < values.size(); ++i) std::fprintf(file_, "%s%.10g", i ? "," : "", values[i]);
   std::fputc('\n', file_);
   std::fflush(file_);  // a killed run keeps every finished row
+}
+
+void truncate_csv_after(const std::filesystem::path& path, double t_max) {
+  std::ifstream in(path);
+  if (!in) throw std::runtime_error("cannot read " + path.string());
+  std::string line, out;
+  std::getline(in, line);
+  out = line + "\n";
+  while (std::getline(in, line)) {
+    if (line.empty()) continue;
+    const double t = std::stod(line.substr(0, line.find(',')));
+    if (t <= t_max) out += line + "\n";
+  }
+  in.close();
+  write_text_atomic(path, out);
 }
 
 std::vector<double> CsvTable::column(const std::string& name) const {

@@ -43,9 +43,54 @@ std::vector<double> xyz(const Eigen::Matrix2Xd& m) {
 
 }  // namespace
 
-ParticleFieldWriter::ParticleFieldWriter(std::filesystem::path dir, std::string stem)
+ParticleFieldWriter::ParticleFieldWriter(std::filesystem::path dir, std::string stem, bool keep)
     : dir_(std::move(dir)), stem_(std::move(stem)) {
-  std::filesystem::remove(dir_ / (stem_ + ".h5"));
+  if (!keep) std::filesystem::remove(dir_ / (stem_ + ".h5"));
+}
+
+void ParticleFieldWriter::resume(double t_max) {
+  entries_.clear();
+  const auto file = dir_ / (stem_ + ".h5");
+  if (!std::filesystem::exists(file)) return;
+  H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+  H5Handle f{H5Fopen(file.c_str(), H5F_ACC_RDWR, H5P_DEFAULT), H5Fclose};
+  if (f.id < 0) throw std::runtime_error("HDF5: cannot reopen " + file.string());
+  std::vector<std::string> groups;
+  auto collect = [](hid_t, const char* name, const H5L_info_t*, void* data) -> herr_t {
+    static_cast<std::vector<std::string>*>(data)->emplace_back(name);
+    return 0;
+  };
+  H5Literate(f.id, H5_INDEX_NAME, H5_ITER_INC, nullptr, collect, &groups);
+  for (const auto& name : groups) {
+    H5Handle g{H5Gopen2(f.id, name.c_str(), H5P_DEFAULT), H5Gclose};
+    double t = 0.0;
+    {
+      H5Handle a{H5Aopen(g.id, "time", H5P_DEFAULT), H5Aclose};
+      if (a.id < 0 || H5Aread(a.id, H5T_NATIVE_DOUBLE, &t) < 0) throw std::runtime_error("HDF5: " + name + " has no time");
+    }
+    if (t > t_max) {
+      H5Ldelete(f.id, name.c_str(), H5P_DEFAULT);
+      continue;
+    }
+    Entry e{t, name, 0, {}, {}};
+    std::vector<std::string> sets;
+    H5Literate(g.id, H5_INDEX_NAME, H5_ITER_INC, nullptr, collect, &sets);
+    for (const auto& s : sets) {
+      H5Handle d{H5Dopen2(g.id, s.c_str(), H5P_DEFAULT), H5Dclose};
+      H5Handle sp{H5Dget_space(d.id), H5Sclose};
+      hsize_t dims[2] = {0, 0};
+      const int rank = H5Sget_simple_extent_dims(sp.id, dims, nullptr);
+      if (s == "position") {
+        e.n = static_cast<long>(dims[0]);
+      } else if (rank == 2) {
+        e.vectors.push_back(s);
+      } else {
+        e.scalars.push_back(s);
+      }
+    }
+    entries_.push_back(std::move(e));
+  }
+  write_xdmf();
 }
 
 void ParticleFieldWriter::write(const ParticleSnapshot& s) {

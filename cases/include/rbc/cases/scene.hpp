@@ -65,6 +65,7 @@ struct OutputParams {
   bool plots = true;
   std::vector<double> shape_times;   ///< times at which cell shapes are kept, s
   double profile_time = 0.0;         ///< time of the u(y) profile, s (0: end)
+  double checkpoint_interval = 5e-5; ///< s between checkpoints (0: only at the end and on a signal)
 };
 
 /// \brief SPH numerical settings.

@@ -49,6 +49,10 @@ class CellCoupling {
   /// \brief A fold found at the last force evaluation, if any.
   [[nodiscard]] const std::optional<membrane::FoldReport>& fold() const { return fold_; }
 
+  /// \brief Moves the nodes to `x` (unwrapped), recomputing the forces.
+  void set_positions(const membrane::Nodes& x);
+  /// \brief Particle index of node k (valid after map_particles).
+  [[nodiscard]] int particle_index(int k) const { return index_[static_cast<std::size_t>(k)]; }
   /// \brief Finds each node's particle index after the particles were sorted.
   void map_particles(const ParticleArrays& p, int n_moving);
   /// \brief The inner loop of r-RESPA: `substeps` velocity-Verlet steps of Δt/substeps

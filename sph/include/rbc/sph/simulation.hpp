@@ -85,6 +85,20 @@ struct SphNumbers {
 /// beyond counting them (for `rbcflow check`).
 [[nodiscard]] SphNumbers sph_numbers(const cases::Scene& scene);
 
+/// \brief Everything that determines the future of a simulation: restoring it
+/// continues bit for bit as if never interrupted (the neighbour lists are part
+/// of it, since their order sets the order of every sum).
+struct SimulationState {
+  double time = 0.0;
+  long steps = 0;
+  int rebuilds = 0;
+  double displacement_bound = 0.0, v2max = 0.0, a2max = 0.0, shift_max = 0.0;
+  TimeStep dt;
+  ParticleArrays particles;
+  std::vector<int> start, index, wall_start, wall_index;
+  Eigen::Matrix2Xd membrane;  ///< unwrapped node positions (0 columns without a cell)
+};
+
 /// \brief One SPH simulation of a scene.
 class Simulation {
  public:
@@ -108,6 +122,12 @@ class Simulation {
   [[nodiscard]] const CellCoupling* cell() const { return cell_ ? &*cell_ : nullptr; }
   [[nodiscard]] std::optional<CellDiagnostics> cell_diagnostics() const;
 
+  /// \brief The complete state, for a checkpoint.
+  [[nodiscard]] SimulationState state() const;
+  /// \brief Continues from a state of a simulation of the same scene; throws
+  /// std::invalid_argument if its particle or node counts do not match.
+  void restore(const SimulationState& s);
+
   [[nodiscard]] FlowDiagnostics diagnostics() const;
   /// \brief Velocity at a point by Shepard-normalised SPH interpolation over
   /// fluid and wall particles (walls carry their no-slip ghost velocity, so
@@ -129,6 +149,9 @@ class Simulation {
   /// One pass over all pairs: dv/dt, dρ/dt and the concentration gradient.
   void compute_interactions();
   void compute_shift(double dt);
+  /// Keeps fluid off the membrane line: a repulsion between a fluid particle
+  /// and a membrane segment closer than 0.4 dx, shared by the segment's nodes.
+  void membrane_repulsion();
   void choose_dt(double limit_to);
   [[nodiscard]] double viscosity_of(Kind k) const;
 

@@ -13,8 +13,9 @@ namespace rbc::io {
 /// \brief Appends rows of numbers under a fixed header.
 class CsvWriter {
  public:
-  /// Creates (truncates) `path` and writes the header.
-  CsvWriter(const std::filesystem::path& path, std::vector<std::string> columns);
+  /// Creates (truncates) `path` and writes the header; with `append`, opens an
+  /// existing file (written with the same columns) and adds rows at its end.
+  CsvWriter(const std::filesystem::path& path, std::vector<std::string> columns, bool append = false);
   ~CsvWriter();
   CsvWriter(const CsvWriter&) = delete;
   CsvWriter& operator=(const CsvWriter&) = delete;
@@ -39,5 +40,9 @@ struct CsvTable {
 
 /// \brief Reads a numeric CSV written by CsvWriter. Throws std::runtime_error naming the file.
 [[nodiscard]] CsvTable read_csv(const std::filesystem::path& path);
+
+/// \brief Keeps only the rows whose first column is ≤ t_max (atomically): a
+/// resumed run drops what was written after its checkpoint.
+void truncate_csv_after(const std::filesystem::path& path, double t_max);
 
 }  // namespace rbc::io

@@ -26,11 +26,15 @@ struct ParticleSnapshot {
 /// \brief Writes snapshots to `<dir>/<stem>.h5` and `<dir>/<stem>.xdmf`.
 class ParticleFieldWriter {
  public:
-  ParticleFieldWriter(std::filesystem::path dir, std::string stem = "fields");
+  /// Starts a new file, unless `keep` (then call resume()).
+  ParticleFieldWriter(std::filesystem::path dir, std::string stem = "fields", bool keep = false);
   /// \brief Appends one snapshot (the HDF5 file is closed again afterwards, so
   /// everything written so far is on disk).
   void write(const ParticleSnapshot& s);
   [[nodiscard]] int count() const { return static_cast<int>(entries_.size()); }
+  /// \brief For a resumed run: adopts the snapshots already in the file up to
+  /// time t_max, deletes any later ones, and continues after them.
+  void resume(double t_max);
 
  private:
   struct Entry {

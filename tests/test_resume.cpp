@@ -1,0 +1,128 @@
+// Nothing lost: a run stopped by SIGTERM and resumed gives the same time series
+// as an uninterrupted run; corrupt or mismatched checkpoints are refused.
+#include <rbc/io/csv.hpp>
+
+#include <nlohmann/json.hpp>
+
+#include <gtest/gtest.h>
+
+#include <chrono>
+#include <cmath>
+#include <csignal>
+#include <filesystem>
+#include <fstream>
+#include <string>
+#include <thread>
+
+#include <sys/wait.h>
+#include <unistd.h>
+
+namespace {
+
+namespace fs = std::filesystem;
+
+const char* kCase = R"([geometry]
+shape = "straight"
+length = "20 um"
+[time]
+end = "0.04 ms"
+sample_interval = "0.001 ms"
+field_interval = "0.01 ms"
+[membrane]
+x0 = "10 um"
+[output]
+plots = false
+checkpoint_interval = "0.005 ms"
+)";
+
+fs::path fresh(const std::string& name) {
+  const fs::path d = fs::temp_directory_path() / ("rbcflow_resume_" + name);
+  fs::remove_all(d);
+  fs::create_directories(d);
+  return d;
+}
+
+int run_blocking(const std::string& args) {
+  const int rc = std::system((std::string(RBC_BINARY) + " " + args + " > /dev/null 2>&1").c_str());
+  return WEXITSTATUS(rc);
+}
+
+std::string slurp(const fs::path& p) {
+  std::ifstream in(p);
+  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+}
+
+TEST(Resume, StoppedAndResumedEqualsUninterrupted) {
+  const fs::path dir = fresh("case");
+  const fs::path case_file = dir / "case.toml";
+  std::ofstream(case_file) << kCase;
+  const fs::path full = dir / "full", cut = dir / "cut";
+  ASSERT_EQ(run_blocking("run " + case_file.string() + " --quiet --out " + full.string()), 0);
+
+  // The same run, stopped by SIGTERM once its first checkpoint exists.
+  const pid_t pid = fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    execl(RBC_BINARY, RBC_BINARY, "run", case_file.c_str(), "--quiet", "--out", cut.c_str(), static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  const auto t0 = std::chrono::steady_clock::now();
+  while (!fs::exists(cut / "checkpoint.h5") && std::chrono::steady_clock::now() - t0 < std::chrono::seconds(60)) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  kill(pid, SIGTERM);
+  int status = 0;
+  waitpid(pid, &status, 0);
+  ASSERT_TRUE(WIFEXITED(status));
+  ASSERT_EQ(WEXITSTATUS(status), 128 + SIGTERM) << "the run should have been interrupted, not finished";
+  const auto stopped = nlohmann::json::parse(slurp(cut / "summary.json"));
+  ASSERT_EQ(stopped["status"], "interrupted");
+  const double t_stop = stopped["t_end_s"].get<double>();
+  EXPECT_LT(t_stop, 0.04e-3);
+
+  ASSERT_EQ(run_blocking("run --resume " + cut.string() + " --quiet"), 0);
+  const auto a = rbc::io::read_csv(full / "timeseries.csv");
+  const auto b = rbc::io::read_csv(cut / "timeseries.csv");
+  ASSERT_EQ(a.columns, b.columns);
+  ASSERT_EQ(a.rows.size(), b.rows.size());
+  // The state restored is complete (neighbour lists included), so the runs
+  // agree to round-off: 1e-12 relative, with an absolute floor of 1e-18 for
+  // quantities that are themselves round-off (the centroid's y on the axis).
+  for (std::size_t r = 0; r < a.rows.size(); ++r) {
+    for (std::size_t c = 0; c < a.columns.size(); ++c) {
+      const double x = a.rows[r][c], y = b.rows[r][c];
+      EXPECT_LE(std::abs(x - y), 1e-12 * std::max(std::abs(x), std::abs(y)) + 1e-18)
+          << a.columns[c] << " at row " << r;
+    }
+  }
+  EXPECT_EQ(slurp(full / "shapes.csv"), slurp(cut / "shapes.csv"));
+  EXPECT_EQ(nlohmann::json::parse(slurp(cut / "summary.json"))["status"], "completed");
+}
+
+TEST(Resume, CorruptOrForeignCheckpointsAreRefused) {
+  const fs::path dir = fresh("refuse");
+  const fs::path case_file = dir / "case.toml";
+  std::string short_case = kCase;
+  short_case.replace(short_case.find("0.04 ms"), 7, "0.002 ms");
+  std::ofstream(case_file) << short_case;
+  const fs::path run_dir = dir / "run";
+  ASSERT_EQ(run_blocking("run " + case_file.string() + " --quiet --out " + run_dir.string()), 0);
+  const std::string good = slurp(run_dir / "checkpoint.h5");
+
+  // Another case: the same folder with a changed case.used.toml.
+  const std::string used = slurp(run_dir / "case.used.toml");
+  std::string other = used;
+  other.replace(other.find("kb = \"5e-10 J/m\""), 16, "kb = \"5e-09 J/m\"");
+  std::ofstream(run_dir / "case.used.toml") << other;
+  EXPECT_EQ(run_blocking("run --resume " + run_dir.string() + " --quiet"), 1);
+  std::ofstream(run_dir / "case.used.toml") << used;
+
+  // A truncated checkpoint.
+  std::ofstream(run_dir / "checkpoint.h5", std::ios::binary) << good.substr(0, good.size() / 3);
+  EXPECT_EQ(run_blocking("run --resume " + run_dir.string() + " --quiet"), 1);
+  // No checkpoint at all.
+  fs::remove(run_dir / "checkpoint.h5");
+  EXPECT_EQ(run_blocking("run --resume " + run_dir.string() + " --quiet"), 1);
+}
+
+}  // namespace

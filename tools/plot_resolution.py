@@ -1,0 +1,75 @@
+#!/usr/bin/env python3
+"""Table and plot of a resolution study: DI(t) of each spacing against the finest."""
+import csv
+import json
+import math
+import sys
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+
+def read_csv(path: Path) -> dict:
+    with open(path) as f:
+        rows = list(csv.DictReader(f))
+    return {k: [float(r[k]) for r in rows] for k in rows[0].keys()}
+
+
+def interp(t, ts, ys):
+    """Linear interpolation of (ts, ys) at t (ts increasing)."""
+    if t <= ts[0]:
+        return ys[0]
+    for i in range(1, len(ts)):
+        if ts[i] >= t:
+            a = (t - ts[i - 1]) / (ts[i] - ts[i - 1])
+            return ys[i - 1] + a * (ys[i] - ys[i - 1])
+    return ys[-1]
+
+
+def main(folder: Path, spacings: list) -> None:
+    runs = []
+    for dx in spacings:
+        d = folder / f"dx_{dx}um"
+        ts = read_csv(d / "timeseries.csv")
+        sm = json.loads((d / "summary.json").read_text())
+        runs.append((float(dx), ts, sm))
+    runs.sort(key=lambda r: -r[0])
+    ref_dx, ref, _ = runs[-1]
+    rows = []
+    for dx, ts, sm in runs:
+        i_peak = max(range(len(ts["di"])), key=lambda i: ts["di"][i])
+        err = [ts["di"][i] - interp(t, ref["t_s"], ref["di"]) for i, t in enumerate(ts["t_s"])]
+        rms = math.sqrt(sum(e * e for e in err) / len(err))
+        rows.append({"dx_um": dx, "particles": sm["particles"], "steps": sm["steps"], "wall_time_s": sm["wall_time_s"],
+                     "peak_di": ts["di"][i_peak], "t_peak_ms": ts["t_s"][i_peak] * 1e3,
+                     "di_end": ts["di"][-1], "rms_di_vs_finest": rms, "max_di_vs_finest": max(abs(e) for e in err),
+                     "status": sm["status"]})
+    hdr = ["dx_um", "particles", "steps", "wall_time_s", "peak_di", "t_peak_ms", "di_end", "rms_di_vs_finest",
+           "max_di_vs_finest", "status"]
+    with open(folder / "resolution.csv", "w") as f:
+        w = csv.DictWriter(f, fieldnames=hdr)
+        w.writeheader()
+        w.writerows(rows)
+    print("| " + " | ".join(hdr) + " |")
+    print("|" + "---|" * len(hdr))
+    for r in rows:
+        print("| " + " | ".join(f"{r[k]:.4g}" if isinstance(r[k], float) else str(r[k]) for k in hdr) + " |")
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    for dx, ts, sm in runs:
+        axes[0].plot([t * 1e3 for t in ts["t_s"]], ts["di"], label=f"dx = {dx} µm ({sm['wall_time_s']:.0f} s)")
+        axes[1].plot([x * 1e6 for x in ts["centroid_x_m"]], ts["di"], label=f"dx = {dx} µm")
+    axes[0].set(xlabel="t (ms)", ylabel="DI", title="DI(t) under refinement")
+    axes[1].set(xlabel="centroid x (µm)", ylabel="DI", title="DI(x) under refinement")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(folder / "resolution.png", dpi=150)
+
+
+if __name__ == "__main__":
+    main(Path(sys.argv[1]), sys.argv[2:])
