@@ -12,14 +12,21 @@ endif()
 
 option(RBC_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(RBC_BUILD_BENCHMARKS "Build the benchmark programs" ON)
+option(RBC_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(RBC_FUZZ "Build the libFuzzer target of the case reader (clang, with ASan/UBSan)" OFF)
+if(RBC_SANITIZE OR RBC_FUZZ)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+if(RBC_FUZZ)
+  add_compile_options(-fsanitize=fuzzer-no-link)
+endif()
 set(RBC_WITH_IB "AUTO" CACHE STRING "Build the deal.II immersed-boundary reference: AUTO, ON or OFF")
 set_property(CACHE RBC_WITH_IB PROPERTY STRINGS AUTO ON OFF)
 
-# ---- dependencies (all Debian packages; tools/setup.sh installs them) -------
+# ---- dependencies (all Debian packages; tools/quickstart.sh installs them) --
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(nlohmann_json 3 REQUIRED)
-find_package(CLI11 REQUIRED)
-find_package(OpenMP REQUIRED COMPONENTS CXX)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(TOMLPP REQUIRED IMPORTED_TARGET tomlplusplus)
 include(cmake/Hdf5OpenMpi.cmake)   # the Open MPI HDF5 that deal.II links, for every target
@@ -28,6 +35,16 @@ include(cmake/Hdf5OpenMpi.cmake)   # the Open MPI HDF5 that deal.II links, for e
 add_library(rbc_warnings INTERFACE)
 target_compile_options(rbc_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow -Wconversion
                        -Wno-sign-conversion)
+
+# The fuzz build is the case reader alone (clang + libFuzzer).
+if(RBC_FUZZ)
+  add_subdirectory(shared_membrane)
+  add_subdirectory(cases)
+  add_subdirectory(tests/fuzz)
+  return()
+endif()
+find_package(CLI11 REQUIRED)
+find_package(OpenMP REQUIRED COMPONENTS CXX)
 
 # ---- the libraries, in dependency order -------------------------------------
 add_subdirectory(shared_membrane)   # rbc_membrane : Eigen only
@@ -61,3 +78,4 @@ endif()
 if(RBC_BUILD_BENCHMARKS)
   add_subdirectory(tools/bench)
 endif()
+

@@ -28,3 +28,9 @@ target_link_libraries(test_sph_cell PRIVATE rbc_sph rbc_cases rbc_membrane)
 rbc_test(test_resume test_resume.cpp)
 target_link_libraries(test_resume PRIVATE rbc_io nlohmann_json::nlohmann_json)
 add_dependencies(test_resume rbcflow)
+
+# The CI subset of the stability stress suite (docs/STABILITY.md): every run
+# either completes physically or is caught by the blow-up detection.
+if(TARGET bench_stress)
+  add_test(NAME StressSuite.QuickSubsetHasNoUncaughtNonPhysicalRun COMMAND bench_stress --quick)
+endif()

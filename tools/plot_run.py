@@ -42,12 +42,16 @@ def main(folder: Path) -> None:
     if (folder / "profile.csv").exists():
         pr = read_csv(folder / "profile.csv")
         fig, ax = plt.subplots(figsize=(5, 4))
-        for x in sorted(set(pr["x_m"])):
+        lines = list(dict.fromkeys(pr["x_m"]))  # in the order written
+        names = ["through the cell", "10 µm upstream"] if "di" in ts else ["", ""]
+        for n, x in enumerate(lines):
             idx = [i for i, xv in enumerate(pr["x_m"]) if xv == x]
             ys = [pr["y_m"][i] * 1e6 for i in idx]
-            ax.plot([pr["u_mps"][i] for i in idx], ys, label=f"SPH, x = {x*1e6:.2f} µm")
+            name = names[n] if n < len(names) and names[n] else ""
+            ax.plot([pr["u_mps"][i] for i in idx], ys, label=f"SPH, x = {x*1e6:.2f} µm {name}".strip())
             if "u_analytic_mps" in pr:
                 ax.plot([pr["u_analytic_mps"][i] for i in idx], ys, "k--", lw=0.8, label="analytic")
+        ax.set_title(f"velocity profile u(y) at t = {summary.get('profile_time_s', float('nan'))*1e3:.3f} ms", fontsize=9)
         ax.set_xlabel("u (m/s)")
         ax.set_ylabel("y (µm)")
         ax.grid(alpha=0.3)

@@ -15,6 +15,7 @@ packages=(cmake ninja-build g++ pkg-config
           libgtest-dev libgmock-dev libbenchmark-dev
           python3 python3-matplotlib python3-numpy python3-h5py)
 missing=()
+missing_fuzz=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
 done
@@ -49,8 +50,39 @@ case "${1:-run}" in
   test)
     ctest --test-dir "$build" --output-on-failure -j "$jobs" --timeout 1200
     ;;
+  sanitize)
+    # The membrane, case and SPH tests under AddressSanitizer + UBSan (GCC).
+    asan="${build}-asan"
+    [ -f "$asan/CMakeCache.txt" ] || cmake -S "$here" -B "$asan" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+      -DRBC_SANITIZE=ON -DRBC_WITH_IB=OFF -DRBC_BUILD_BENCHMARKS=OFF
+    cmake --build "$asan" -j "$jobs" --target test_membrane test_cases test_sph test_sph_cell
+    export ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
+    "$asan/tests/test_membrane"
+    "$asan/tests/test_cases"
+    "$asan/tests/test_sph"
+    # The long passage through the stenosis is left to the optimised build.
+    "$asan/tests/test_sph_cell" --gtest_filter=-*IntoTheStenosis*
+    ;;
+  fuzz)
+    # The case reader under libFuzzer (clang), for ${2:-60} seconds, from the committed corpus.
+    for p in clang libclang-rt-14-dev; do
+      dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing_fuzz+=("$p")
+    done
+    if [ "${#missing_fuzz[@]}" -gt 0 ]; then
+      sudo_cmd=""; [ "$(id -u)" -eq 0 ] || sudo_cmd="sudo"
+      $sudo_cmd apt-get update -qq
+      DEBIAN_FRONTEND=noninteractive $sudo_cmd apt-get install -y -qq --no-install-recommends "${missing_fuzz[@]}"
+    fi
+    fz="${build}-fuzz"
+    [ -f "$fz/CMakeCache.txt" ] || CC=clang CXX=clang++ cmake -S "$here" -B "$fz" -G Ninja \
+      -DCMAKE_BUILD_TYPE=RelWithDebInfo -DRBC_FUZZ=ON
+    cmake --build "$fz" -j "$jobs" --target fuzz_case_reader
+    work="$(mktemp -d)"
+    cp "$here"/tests/fuzz/corpus/* "$work"/
+    "$fz/tests/fuzz/fuzz_case_reader" -max_total_time="${2:-60}" -timeout=10 -rss_limit_mb=4096 "$work"
+    ;;
   *)
-    echo "usage: tools/quickstart.sh [run [OUTDIR] | test]" >&2
+    echo "usage: tools/quickstart.sh [run [OUTDIR] | test | sanitize | fuzz [SECONDS]]" >&2
     exit 2
     ;;
 esac

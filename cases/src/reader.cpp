@@ -283,6 +283,14 @@ const std::vector<KeySpec>& key_table() {
       d.max = 1.0;
       t.push_back(d);
     }
+    {
+      KeySpec k = RBC_Q("sph.cfl_membrane", none, "",
+                        "membrane substep as a fraction of 1/omega_max of the spring network (stable below 2)",
+                        sph.cfl_membrane);
+      k.type = ValueType::number;
+      k.max = 4.0;
+      t.push_back(k);
+    }
     t.push_back(flag("sph.wall_repulsion", "the source's pairwise repulsive force between fluid and wall particles closer than dx (penetration control; zero at the lattice spacing, so it leaves straight-wall flows unchanged)",
                      [](Scene& s) -> bool& { return s.sph.wall_repulsion; },
                      [](const Scene& s) { return s.sph.wall_repulsion; }));

@@ -414,6 +414,7 @@ RunResult run(const cases::Scene& scene, const RunOptions& opt) {
                    {"threads", threads},
                    {"neighbour_rebuilds", sim.neighbour_rebuilds()},
                    {"resumed", opt.resume},
+                   {"profile_time_s", scene.output.profile_time},
                    {"numerics",
                     {{"spacing_m", num.spacing},
                      {"smoothing_length_m", num.h},

@@ -34,6 +34,7 @@ std::string Blowup::message() const {
 namespace {
 
 constexpr double kSkinFraction = 0.1;  // Verlet skin as a fraction of the kernel support
+constexpr double kCollapse = 1e-3;     // a step below this fraction of the viscous bound has collapsed
 
 // The expected peak speed: Poiseuille at the inlet, raised by continuity in the
 // throat, or the moving wall.
@@ -95,6 +96,7 @@ Simulation::Simulation(const cases::Scene& scene)
       cfl_acoustic_(scene.sph.cfl_acoustic),
       cfl_viscous_(scene.sph.cfl_viscous),
       cfl_force_(scene.sph.cfl_force),
+      cfl_membrane_(scene.sph.cfl_membrane),
       wall_repulsion_(scene.sph.wall_repulsion),
       shifting_(scene.sph.shifting),
       density_diffusion_(scene.sph.density_diffusion),
@@ -163,7 +165,11 @@ Simulation::Simulation(const cases::Scene& scene)
     p_.kind[i] = Kind::membrane;
     p_.id[i] = i;
   }
-  if (scene.membrane) cell_.emplace(*scene.membrane, nodes, num_.mass, channel_.length(), num_.fluid_particles);
+  if (scene.membrane) {
+    cell_.emplace(*scene.membrane, nodes, num_.mass, channel_.length(), num_.fluid_particles);
+    area_target_ = scene.membrane->area_target();
+    perimeter_rest_ = scene.membrane->nodes * scene.membrane->l0;
+  }
   wall_u_ = lat.wall_velocity_x;
   for (int w = 0; w < num_.wall_particles; ++w) {
     const int i = n_moving_ + w;  // ids follow the moving particles
@@ -416,7 +422,7 @@ void Simulation::choose_dt(double limit_to) {
   }
   dt_.dt = std::min(dt_.dt, limit_to);
   if (cell_) {
-    dt_.membrane = cell_->dt_limit();
+    dt_.membrane = cfl_membrane_ * cell_->dt_limit();
     dt_.substeps = std::max(1, static_cast<int>(std::ceil(dt_.dt / dt_.membrane)));
   }
 }
@@ -466,6 +472,9 @@ void Simulation::step() {
 void Simulation::advance_to(double t) {
   while (t_ < t * (1.0 - 1e-12)) {
     choose_dt(t - t_);
+    // A step that collapsed far below the viscous bound means a force has
+    // blown up: stop here and let check() say so, instead of crawling on.
+    if (dt_.dt < kCollapse * num_.dt_viscous && t - t_ > kCollapse * num_.dt_viscous) return;
     step();
   }
 }
@@ -581,6 +590,16 @@ std::optional<Blowup> Simulation::check() const {
       return at(i, "non-finite position, velocity or density");
     }
   }
+  if (dt_.dt < kCollapse * num_.dt_viscous) {
+    char buf[160];
+    std::snprintf(buf, sizeof buf, "time step collapsed to %.3g s (limit: %s), a force has blown up", dt_.dt,
+                  std::string(to_string(dt_.limit)).c_str());
+    int worst = 0;
+    for (int i = 0; i < n_moving_; ++i) {
+      if (p_.ax[i] * p_.ax[i] + p_.ay[i] * p_.ay[i] > p_.ax[worst] * p_.ax[worst] + p_.ay[worst] * p_.ay[worst]) worst = i;
+    }
+    return at(worst, buf);
+  }
   for (int i = 0; i < n_moving_; ++i) {
     const double v = std::hypot(p_.vx[i], p_.vy[i]);
     if (v > num_.c0) {
@@ -606,12 +625,25 @@ std::optional<Blowup> Simulation::check() const {
     }
   }
   if (cell_) {
+    const auto& x = cell_->positions();
     if (const auto& f = cell_->fold()) {
-      const auto& x = cell_->positions();
       char buf[128];
       std::snprintf(buf, sizeof buf, "membrane fold: turning angle %.1f deg at node %d", f->angle * 180 / std::numbers::pi,
                     f->node);
       return Blowup{buf, cell_->first_id() + f->node, x(0, f->node), x(1, f->node), t_, steps_};
+    }
+    // The cell's area is held by the incompressible cytoplasm and the area
+    // term; a drift past 5 % means fluid leaks through the membrane. The
+    // perimeter may stretch physically, but not by a quarter.
+    const double area = membrane::area(x);
+    const double perimeter = membrane::perimeter(x);
+    if (std::abs(area / area_target_ - 1.0) > 0.05 || std::abs(perimeter / perimeter_rest_ - 1.0) > 0.25 ||
+        !std::isfinite(area)) {
+      char buf[160];
+      std::snprintf(buf, sizeof buf, "cell area %.4g um^2 (target %.4g) or perimeter %.4g um (rest %.4g) out of bounds",
+                    area * 1e12, area_target_ * 1e12, perimeter * 1e6, perimeter_rest_ * 1e6);
+      const Eigen::Vector2d c = membrane::centroid(x);
+      return Blowup{buf, cell_->first_id(), c.x(), c.y(), t_, steps_};
     }
     // Plasma inside the cell or cytoplasm outside it: a particle crossed the membrane.
     const Eigen::Vector4d box = cell_->bounds();

@@ -77,6 +77,7 @@ struct SphParams {
   double cfl_acoustic = 0.25;
   double cfl_viscous = 0.125;
   double cfl_force = 0.25;
+  double cfl_membrane = 1.0;        ///< membrane substep as a fraction of 1/ω_max (velocity Verlet is stable below 2)
   bool wall_repulsion = true;       ///< the source's pairwise wall repulsion (penetration control)
   double shifting = 2.0;            ///< particle-shifting coefficient A (0: off)
   double density_diffusion = 0.1;   ///< δ of the δ-SPH density diffusion (0: off)

@@ -48,7 +48,7 @@ struct TimeStep {
   double acoustic = 0.0;  ///< cfl_acoustic · h / (c0 + |v|max)
   double viscous = 0.0;   ///< cfl_viscous · ρ0 h² / μ_max
   double force = 0.0;     ///< cfl_force · sqrt(h / |a|max)
-  double membrane = 0.0;  ///< the membrane's own bound 1/ω_max (0 without a cell)
+  double membrane = 0.0;  ///< the membrane substep, cfl_membrane / ω_max (0 without a cell)
   int substeps = 1;       ///< membrane substeps per fluid step (multiple time stepping)
 };
 
@@ -135,9 +135,10 @@ class Simulation {
   [[nodiscard]] Eigen::Vector2d probe_velocity(const Eigen::Vector2d& q) const;
   /// \brief Volume flux ∫ u dy through the section at x (n probe points).
   [[nodiscard]] double volume_flux(double x, int n = 200) const;
-  /// \brief Checks the state for NaN/Inf, supersonic particles, density far
-  /// off ρ0, fluid or membrane inside a wall, plasma inside the cell or
-  /// cytoplasm outside it, and a folded membrane. Returns the first failure.
+  /// \brief Checks the state for NaN/Inf, supersonic particles, density more
+  /// than 20 % off ρ0, fluid or membrane inside a wall, a folded membrane
+  /// (|θ| > 0.95π), cell area more than 5 % or perimeter more than 25 % off,
+  /// plasma inside the cell or cytoplasm outside it. Returns the first failure.
   [[nodiscard]] std::optional<Blowup> check() const;
 
  private:
@@ -159,7 +160,8 @@ class Simulation {
   CubicSpline2D kernel_;
   SphNumbers num_;
   double mu_plasma_, mu_cytoplasm_;
-  double cfl_acoustic_, cfl_viscous_, cfl_force_;
+  double cfl_acoustic_, cfl_viscous_, cfl_force_, cfl_membrane_;
+  double area_target_ = 0.0, perimeter_rest_ = 0.0;
   bool wall_repulsion_;
   double shifting_, density_diffusion_;
   ParticleArrays p_;

@@ -1,0 +1,35 @@
+// libFuzzer target for the case reader: any byte string, with or without
+// --set overrides, must either give a Scene or a CaseError, never a crash, a
+// hang, another exception, or undefined behaviour (built with ASan + UBSan).
+#include <rbc/cases/reader.hpp>
+
+#include <cstddef>
+#include <cstdint>
+#include <string>
+#include <string_view>
+#include <vector>
+
+extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+  const std::string_view all(reinterpret_cast<const char*>(data), size);
+  // Bytes after a form feed are taken as one override each line ("key=value").
+  const std::size_t ff = all.find('\f');
+  const std::string_view text = all.substr(0, ff);
+  std::vector<std::string> overrides;
+  if (ff != std::string_view::npos) {
+    std::string_view rest = all.substr(ff + 1);
+    while (!rest.empty() && overrides.size() < 8) {
+      const std::size_t nl = rest.find('\n');
+      overrides.emplace_back(rest.substr(0, nl));
+      if (nl == std::string_view::npos) break;
+      rest.remove_prefix(nl + 1);
+    }
+  }
+  try {
+    const rbc::cases::Scene s = rbc::cases::read_case_text(text, "fuzz.toml", overrides);
+    // A scene that was accepted must also be writable and read back.
+    (void)rbc::cases::read_case_text(rbc::cases::to_case_toml(s), "fuzz.used.toml");
+  } catch (const rbc::cases::CaseError&) {
+    // The expected outcome for bad input.
+  }
+  return 0;
+}
