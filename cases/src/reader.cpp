@@ -267,8 +267,9 @@ const std::vector<KeySpec>& key_table() {
       k.min = 0.0;
       k.min_exclusive = true;
       k.max = 1.0;
-      k.set = [member](Scene& s, const Value& v) { s.sph.*member = std::get<double>(v); };
-      k.get = [member](const Scene& s) { return some(s.sph.*member); };
+      double SphParams::*field = member;  // a plain variable: structured bindings cannot be captured before C++20 in clang 14
+      k.set = [field](Scene& s, const Value& v) { s.sph.*field = std::get<double>(v); };
+      k.get = [field](const Scene& s) { return some(s.sph.*field); };
       t.push_back(k);
     }
     {
