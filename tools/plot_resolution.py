@@ -10,12 +10,9 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+from rbc_plotlib import read_csv  # noqa: E402
 
 
-def read_csv(path: Path) -> dict:
-    with open(path) as f:
-        rows = list(csv.DictReader(f))
-    return {k: [float(r[k]) for r in rows] for k in rows[0].keys()}
 
 
 def interp(t, ts, ys):

@@ -1,6 +1,5 @@
 #!/usr/bin/env python3
 """Combined plots of a one-parameter study folder (study.json + one run per value)."""
-import csv
 import json
 import sys
 from pathlib import Path
@@ -9,12 +8,9 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+from rbc_plotlib import read_csv  # noqa: E402
 
 
-def read_csv(path: Path) -> dict:
-    with open(path) as f:
-        rows = list(csv.DictReader(f))
-    return {k: [float(r[k]) for r in rows] for k in (rows[0].keys() if rows else [])}
 
 
 def main(folder: Path) -> None:
