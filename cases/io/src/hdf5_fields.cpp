@@ -95,12 +95,17 @@ void ParticleFieldWriter::resume(double t_max) {
 
 void ParticleFieldWriter::write(const ParticleSnapshot& s) {
   const auto file = dir_ / (stem_ + ".h5");
+  // Write then rename: the snapshot goes into a copy of the file, which then
+  // replaces it, so a process killed mid-write leaves the previous complete file.
+  const auto tmp = dir_ / (stem_ + ".h5.tmp");
   H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);  // errors are reported by exceptions, not printed
   const bool exists = std::filesystem::exists(file);
-  H5Handle f{exists ? H5Fopen(file.c_str(), H5F_ACC_RDWR, H5P_DEFAULT)
-                    : H5Fcreate(file.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT),
+  if (exists) std::filesystem::copy_file(file, tmp, std::filesystem::copy_options::overwrite_existing);
+  {
+  H5Handle f{exists ? H5Fopen(tmp.c_str(), H5F_ACC_RDWR, H5P_DEFAULT)
+                    : H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT),
              H5Fclose};
-  if (f.id < 0) throw std::runtime_error("HDF5: cannot open " + file.string());
+  if (f.id < 0) throw std::runtime_error("HDF5: cannot open " + tmp.string());
   char name[32];
   std::snprintf(name, sizeof name, "step_%06d", count());
   H5Handle g{H5Gcreate2(f.id, name, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Gclose};
@@ -124,6 +129,8 @@ void ParticleFieldWriter::write(const ParticleSnapshot& s) {
   }
   H5Fflush(f.id, H5F_SCOPE_GLOBAL);
   entries_.push_back(std::move(e));
+  }
+  std::filesystem::rename(tmp, file);
   write_xdmf();
 }
 
