@@ -114,6 +114,10 @@ TEST(Reader, NonPhysicalValues) {
   expect_message_has(e, "does not fit");
   e = error_of(kMinimal + "[geometry]\nshape = \"straight\"\nr1 = \"3 um\"\n");
   expect_message_has(e, "no meaning");
+  // An absurd end time (found by the fuzzer: the default shape-time list grew without bound).
+  e = error_of("[time]\nend = \"2e50 ms\"\n");
+  EXPECT_EQ(e.key(), "time.end");
+  expect_message_has(e, "must be <= 1");
 }
 
 TEST(Reader, SyntaxErrorNamesTheLine) {

@@ -65,6 +65,8 @@ case "${1:-run}" in
     ;;
   fuzz)
     # The case reader under libFuzzer (clang), for ${2:-60} seconds, from the committed corpus.
+    # The seed is fixed (RBC_FUZZ_SEED, default 1) so that a CI failure can be replayed;
+    # exploratory fuzzing: RBC_FUZZ_SEED=0 (libFuzzer picks one) and a longer time.
     for p in clang libclang-rt-14-dev; do
       dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing_fuzz+=("$p")
     done
@@ -79,7 +81,7 @@ case "${1:-run}" in
     cmake --build "$fz" -j "$jobs" --target fuzz_case_reader
     work="$(mktemp -d)"
     cp "$here"/tests/fuzz/corpus/* "$work"/
-    "$fz/tests/fuzz/fuzz_case_reader" -max_total_time="${2:-60}" -timeout=10 -rss_limit_mb=4096 "$work"
+    "$fz/tests/fuzz/fuzz_case_reader" -seed="${RBC_FUZZ_SEED:-1}" -max_total_time="${2:-60}" -timeout=10 -rss_limit_mb=4096 "$work"
     ;;
   *)
     echo "usage: tools/quickstart.sh [run [OUTDIR] | test | sanitize | fuzz [SECONDS]]" >&2

@@ -205,8 +205,10 @@ const std::vector<KeySpec>& key_table() {
     }
     // ---- [time]
     {
-      KeySpec k = RBC_Q("time.end", dim::time, "ms", "end time of the run", time.end);
+      KeySpec k = RBC_Q("time.end", dim::time, "ms", "end time of the run (at most 1 s: a cell transit takes ms)",
+                        time.end);
       k.required = true;
+      k.max = 1.0;
       t.push_back(k);
     }
     t.push_back(RBC_Q("time.sample_interval", dim::time, "ms", "time-series sampling interval", time.sample_interval));
