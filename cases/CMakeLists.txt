@@ -13,7 +13,8 @@ add_library(rbc_io
   io/src/atomic_file.cpp
   io/src/csv.cpp
   io/src/hdf5_fields.cpp
-  io/src/record.cpp)
+  io/src/record.cpp
+  io/src/run_support.cpp)
 add_library(rbc::io ALIAS rbc_io)
 target_include_directories(rbc_io PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/io/include)
-target_link_libraries(rbc_io PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json PRIVATE rbc_hdf5 rbc_warnings)
+target_link_libraries(rbc_io PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json rbc_membrane rbc_cases PRIVATE rbc_hdf5 rbc_warnings)

@@ -1,1 +1,20 @@
-# The deal.II immersed-boundary reference (issue: IB reference). Not built yet.
+# rbc_ib: the deal.II immersed-boundary reference (MODEL.md §7). Built only
+# when deal.II 9.4 is found (top-level RBC_WITH_IB). deal.II brings MPI,
+# PETSc (with MUMPS) and p4est, and links the Open MPI HDF5 the rest of the
+# project uses, so one process loads one HDF5.
+# The imported deal.II targets (with their MPI, PETSc, TBB ... link
+# interface) are defined by this file, which deal.IIConfig.cmake only names.
+if(NOT TARGET ${DEAL_II_TARGET_RELEASE})
+  include(${DEAL_II_TARGET_CONFIG})
+endif()
+add_library(rbc_ib
+  src/mesh.cpp
+  src/solver.cpp
+  src/run.cpp)
+add_library(rbc::ib ALIAS rbc_ib)
+target_include_directories(rbc_ib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_include_directories(rbc_ib SYSTEM PUBLIC ${DEAL_II_INCLUDE_DIRS})
+target_link_libraries(rbc_ib PUBLIC rbc_cases rbc_io rbc_membrane Eigen3::Eigen ${DEAL_II_TARGET_RELEASE} MPI::MPI_C
+                      PRIVATE nlohmann_json::nlohmann_json rbc_warnings)
+target_compile_options(rbc_ib PRIVATE -g -Wno-shadow -Wno-conversion)
+target_compile_definitions(rbc_ib PRIVATE RBC_VERSION_STRING="${PROJECT_VERSION}")

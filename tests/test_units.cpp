@@ -37,6 +37,9 @@ TEST(Units, RejectsMalformedInput) {
   EXPECT_THROW((void)parse_quantity("2.8 m/"), UnitError);
   EXPECT_THROW((void)parse_quantity("2.8 m^x"), UnitError);
   EXPECT_THROW((void)parse_quantity("2.8 m$"), UnitError);
+  // Found by the fuzzer: an exponent whose dimension arithmetic overflowed int.
+  EXPECT_THROW((void)parse_quantity("4 Pa001314437245"), UnitError);
+  EXPECT_DOUBLE_EQ(parse_quantity("2 um^2").value, 2e-12);
 }
 
 }  // namespace

@@ -13,6 +13,9 @@
 #include <rbc/sph/run.hpp>
 #include <rbc/sph/simulation.hpp>
 #endif
+#ifdef RBC_HAVE_IB
+#include <rbc/ib/run.hpp>
+#endif
 
 #include <cctype>
 #include <chrono>
@@ -174,7 +177,8 @@ int run_one(const cases::Scene& scene, const RunArgs& a, const std::filesystem::
     if (a.plots) opt.plot = [](const std::filesystem::path& d) { run_plot_script("plot_run.py", {d.string()}); };
     const sph::RunResult r = sph::run(scene, opt);
     std::printf("[sph] %s: %s in %.2f s, %ld steps, %d particles, %.3g particle-steps/s -> %s\n", scene.name.c_str(),
-                r.status.c_str(), r.wall_time_s, r.steps, r.particles, r.particle_steps_per_s, out.string().c_str());
+                r.status.c_str(), r.wall_time_s, r.steps, static_cast<int>(r.unknowns), r.unknown_steps_per_s,
+                out.string().c_str());
     if (r.status == "interrupted") {
       std::fprintf(stderr, "stopped: %s\n", r.message.c_str());
       return 128 + r.signal;
@@ -189,6 +193,29 @@ int run_one(const cases::Scene& scene, const RunArgs& a, const std::filesystem::
 #else
     std::fprintf(stderr, "error: this rbcflow was built without the SPH solver\n");
     return failure;
+#endif
+  }
+  if (a.method == "ib") {
+#ifdef RBC_HAVE_IB
+    io::RunOptions opt;
+    opt.out = out;
+    opt.progress = a.progress;
+    opt.resume = a.resume;
+    if (a.plots) opt.plot = [](const std::filesystem::path& d) { run_plot_script("plot_run.py", {d.string()}); };
+    const io::RunResult r = ib::run(scene, opt);
+    if (!ib::is_root()) return r.status == "completed" ? ok : r.status == "interrupted" ? 128 + r.signal : unstable;
+    std::printf("[ib] %s: %s in %.2f s, %ld steps, %lld dofs -> %s\n", scene.name.c_str(), r.status.c_str(),
+                r.wall_time_s, r.steps, r.unknowns, out.string().c_str());
+    if (r.status == "interrupted") {
+      std::fprintf(stderr, "stopped: %s\n", r.message.c_str());
+      return 128 + r.signal;
+    }
+    if (r.status != "completed") {
+      std::fprintf(stderr, "error: the run went unstable: %s\n  last good state: %s\n", r.message.c_str(),
+                   (out / "last_good.pvd").string().c_str());
+      return unstable;
+    }
+    return ok;
 #endif
   }
   std::fprintf(stderr, "error: --method %s is not available in this build (known: sph%s)\n", a.method.c_str(),

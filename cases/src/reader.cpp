@@ -300,6 +300,9 @@ const std::vector<KeySpec>& key_table() {
     t.push_back(integer("sph.threads", "threads; 0 uses every core", [](Scene& s) -> int& { return s.sph.threads; },
                         [](const Scene& s) { return s.sph.threads; }, 0, 1024));
     // ---- [ib]
+    t.push_back(integer("ib.cells_across", "coarse mesh cells across the inlet height (square-ish along x)",
+                        [](Scene& s) -> int& { return s.ib.cells_across; },
+                        [](const Scene& s) { return s.ib.cells_across; }, 1, 64));
     t.push_back(integer("ib.refinement", "global refinements of the coarse channel mesh",
                         [](Scene& s) -> int& { return s.ib.refinement; }, [](const Scene& s) { return s.ib.refinement; },
                         0, 8));

@@ -127,6 +127,10 @@ Quantity parse_quantity(std::string_view text) {
       if (rest.front() == '^') rest.remove_prefix(1);
       const auto pr = std::from_chars(rest.data(), rest.data() + rest.size(), power);
       if (pr.ec != std::errc()) throw UnitError("bad exponent after \"" + std::string(sym) + "\" in \"" + original + "\"");
+      if (power < -12 || power > 12) {
+        throw UnitError("exponent " + std::to_string(power) + " after \"" + std::string(sym) + "\" in \"" + original +
+                        "\" is out of range (-12..12)");
+      }
       rest.remove_prefix(static_cast<std::size_t>(pr.ptr - rest.data()));
     }
     const int k = sign * power;

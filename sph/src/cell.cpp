@@ -72,18 +72,9 @@ double CellCoupling::advance(ParticleArrays& p, double dt, int substeps) {
 }
 
 CellDiagnostics CellCoupling::diagnostics(const ParticleArrays& p, const cases::ChannelGeometry& g) const {
-  CellDiagnostics d;
-  d.centroid = membrane::centroid(x_);
-  d.length = membrane::length_x(x_);
-  d.height = membrane::height_y(x_);
-  d.di = d.length / d.height;
-  d.area = membrane::area(x_);
-  d.perimeter = membrane::perimeter(x_);
   double u = 0.0;
   for (const int i : index_) u += p.vx[i];
-  d.u_cell = u / node_count();
-  d.gap = membrane::min_wall_distance(x_, [&](const Eigen::Vector2d& q) { return g.signed_distance(q); });
-  return d;
+  return io::measure_cell(x_, u / node_count(), [&](const Eigen::Vector2d& q) { return g.signed_distance(q); });
 }
 
 Eigen::Vector4d CellCoupling::bounds() const {

@@ -5,6 +5,7 @@
 #include <rbc/io/csv.hpp>
 #include <rbc/io/hdf5_fields.hpp>
 #include <rbc/io/record.hpp>
+#include <rbc/io/run_support.hpp>
 #include <rbc/sph/run.hpp>
 #include <rbc/sph/simulation.hpp>
 
@@ -49,50 +50,11 @@ void write_fields(io::ParticleFieldWriter& writer, const ParticleArrays& p, doub
                 {{"velocity", &vel}}});
 }
 
-// The vertical lines of the velocity profile: through the cell's centroid and
-// 10 um upstream of it when there is a cell; otherwise mid-channel (straight)
-// or upstream and in the throat (stenosis).
-std::vector<double> profile_lines(const Simulation& sim) {
-  const auto& g = sim.channel();
-  if (const auto c = sim.cell_diagnostics()) {
-    return {g.wrap_x(c->centroid.x()), g.wrap_x(c->centroid.x() - 10e-6)};
-  }
-  if (!g.is_stenosed()) return {0.5 * g.length()};
-  return {0.5 * g.stenosis_start(), 0.5 * (g.throat_start() + g.throat_end())};
-}
-
-void write_profile(const Simulation& sim, const cases::Scene& scene, const std::filesystem::path& file) {
-  const auto& g = sim.channel();
-  const bool straight = !g.is_stenosed() && sim.cell() == nullptr;
-  std::vector<std::string> cols{"x_m", "y_m", "u_mps", "v_mps"};
-  if (straight) cols.emplace_back("u_analytic_mps");
-  io::CsvWriter csv(file, cols);
-  for (const double x : profile_lines(sim)) {
-    const double half = g.half_height(x);
-    (void)scene;
-    const int n = 101;
-    for (int k = 0; k < n; ++k) {
-      const double y = -half + 2.0 * half * k / (n - 1);
-      const Eigen::Vector2d u = sim.probe_velocity({x, y});
-      std::vector<double> row{x, y, u.x(), u.y()};
-      if (straight) {
-        row.push_back(scene.driving.top_wall_velocity != 0.0
-                          ? cases::analytic::couette_startup(y, sim.time(), scene.driving.top_wall_velocity, 2 * half,
-                                                             scene.fluid.viscosity, scene.fluid.density)
-                          : cases::analytic::poiseuille_startup(y, sim.time(), scene.driving.pressure_gradient,
-                                                                2 * half, scene.fluid.viscosity, scene.fluid.density));
-      }
-      csv.row(row);
-    }
-  }
-}
-
-std::string format_duration(double s) {
-  char buf[32];
-  if (s >= 3600) std::snprintf(buf, sizeof buf, "%dh%02dm", static_cast<int>(s / 3600), static_cast<int>(s / 60) % 60);
-  else if (s >= 60) std::snprintf(buf, sizeof buf, "%dm%02ds", static_cast<int>(s / 60), static_cast<int>(s) % 60);
-  else std::snprintf(buf, sizeof buf, "%.0fs", s);
-  return buf;
+void write_sph_profile(const Simulation& sim, const cases::Scene& scene, const std::filesystem::path& file) {
+  std::optional<double> cx;
+  if (const auto c = sim.cell_diagnostics()) cx = c->centroid.x();
+  io::write_profile(file, scene, sim.channel(), cx, sim.time(),
+                    [&](const Eigen::Vector2d& q) { return sim.probe_velocity(q); });
 }
 
 }  // namespace
@@ -241,10 +203,7 @@ RunResult run(const cases::Scene& scene, const RunOptions& opt) {
                                 path_of(c::col::u_mean), path_of(c::col::kinetic_energy), "density_error_max"};
   const bool has_cell = sim.cell() != nullptr;
   if (has_cell) {
-    for (auto k : {c::col::centroid_x, c::col::centroid_y, c::col::di, c::col::length, c::col::height, c::col::u_cell,
-                   c::col::area, c::col::perimeter, c::col::gap}) {
-      cols.emplace_back(k);
-    }
+    for (auto& k : io::cell_columns()) cols.push_back(k);
   }
   // A resumed run drops what was written after its checkpoint, then appends.
   if (opt.resume) {
@@ -262,33 +221,26 @@ RunResult run(const cases::Scene& scene, const RunOptions& opt) {
     const FlowDiagnostics d = sim.diagnostics();
     std::vector<double> row{sim.time(), sim.last_step().dt, d.u_max, d.u_mean, d.kinetic_energy, d.max_density_error};
     if (const auto cd = sim.cell_diagnostics()) {
-      row.insert(row.end(), {cd->centroid.x(), cd->centroid.y(), cd->di, cd->length, cd->height, cd->u_cell, cd->area,
-                             cd->perimeter, cd->gap});
+      const auto r = cd->row();
+      row.insert(row.end(), r.begin(), r.end());
     }
     ts.row(row);
   };
   // Cell outlines at the requested times, and the channel outline to draw them in.
-  std::optional<io::CsvWriter> shapes;
+  std::optional<io::CellOutputs> cell_out;
   if (has_cell) {
-    shapes.emplace(opt.out / c::shapes, std::vector<std::string>{"t_s", "node", "x_m", "y_m"}, opt.resume);
-    io::CsvWriter outline(opt.out / "channel.csv", {"x_m", "y_top_m"});
-    for (const auto& q : sim.channel().upper_outline(901)) outline.row({q.x(), q.y()});
+    cell_out.emplace(opt.out, sim.channel().upper_outline(901), opt.resume);
+    cell_out->throat_done = ds.throat_done;
   }
   // The outline as the centroid first passes the middle of the throat (study B's "shape in the throat").
   const double x_throat = 0.5 * (sim.channel().throat_start() + sim.channel().throat_end());
   auto keep_throat_shape = [&] {
-    if (ds.throat_done) return;
-    const double cx = sim.cell_diagnostics()->centroid.x();
-    if (cx - sim.channel().length() * std::floor(cx / sim.channel().length()) < x_throat) return;
-    io::CsvWriter th(opt.out / "throat_shape.csv", {"t_s", "node", "x_m", "y_m"});
-    const auto& x = sim.cell()->positions();
-    for (Eigen::Index k = 0; k < x.cols(); ++k) th.row({sim.time(), static_cast<double>(k), x(0, k), x(1, k)});
-    ds.throat_done = true;
+    if (!cell_out) return;
+    cell_out->keep_throat_shape(sim.time(), sim.cell()->positions(), sim.cell_diagnostics()->centroid.x(), x_throat,
+                                sim.channel().length());
+    ds.throat_done = cell_out->throat_done;
   };
-  auto keep_shape = [&] {
-    const auto& x = sim.cell()->positions();
-    for (Eigen::Index k = 0; k < x.cols(); ++k) shapes->row({sim.time(), static_cast<double>(k), x(0, k), x(1, k)});
-  };
+  auto keep_shape = [&] { cell_out->keep_shape(sim.time(), sim.cell()->positions()); };
   auto checkpoint = [&](const Simulation& s, const std::filesystem::path& file) {
     io::write_record_atomic(file, to_record(s.state(), ds, case_text));
   };
@@ -347,7 +299,7 @@ RunResult run(const cases::Scene& scene, const RunOptions& opt) {
       ++ds.next_shape;
     }
     if (!ds.profile_done && t >= scene.output.profile_time * (1 - 1e-9)) {
-      write_profile(sim, scene, opt.out / c::profile);
+      write_sph_profile(sim, scene, opt.out / c::profile);
       ds.profile_done = true;
     }
     if (t >= next_checkpoint * (1 - 1e-9)) {
@@ -374,7 +326,7 @@ RunResult run(const cases::Scene& scene, const RunOptions& opt) {
         std::fprintf(stderr, "%s[sph] t = %.4f / %.4f ms (%5.1f %%)  step %ld  dt %.3g s (%s)  %.2f M particle-steps/s  ETA %s%s",
                      tty ? "\r" : "", t * 1e3, t_end * 1e3, 100 * frac, sim.steps(), sim.last_step().dt,
                      std::string(to_string(sim.last_step().limit)).c_str(), n_moving * rate * 1e-6,
-                     format_duration(eta).c_str(), tty ? "   " : "\n");
+                     io::format_duration(eta).c_str(), tty ? "   " : "\n");
         last_print = now;
         last_decile = decile;
       }
@@ -383,14 +335,14 @@ RunResult run(const cases::Scene& scene, const RunOptions& opt) {
   std::signal(SIGINT, old_int);
   std::signal(SIGTERM, old_term);
   if (opt.progress && tty) std::fputc('\n', stderr);
-  if (res.status == "completed" && !ds.profile_done) write_profile(sim, scene, opt.out / c::profile);
+  if (res.status == "completed" && !ds.profile_done) write_sph_profile(sim, scene, opt.out / c::profile);
   if (res.status == "completed") checkpoint(sim, checkpoint_file);
 
   const double loop_s = std::chrono::duration<double>(Clock::now() - t_loop).count();
   res.wall_time_s = std::chrono::duration<double>(Clock::now() - t_start).count();
   res.steps = sim.steps();
-  res.particles = n_moving;
-  res.particle_steps_per_s = loop_s > 0 ? n_moving * static_cast<double>(sim.steps() - steps_at_start) / loop_s : 0.0;
+  res.unknowns = n_moving;
+  res.unknown_steps_per_s = loop_s > 0 ? n_moving * static_cast<double>(sim.steps() - steps_at_start) / loop_s : 0.0;
 
   const FlowDiagnostics d = sim.diagnostics();
   const SphNumbers& num = sim.numbers();
@@ -406,7 +358,7 @@ RunResult run(const cases::Scene& scene, const RunOptions& opt) {
                    {c::key::steps, res.steps},
                    {c::key::particles, n_moving},
                    {"wall_particles", sim.wall_count()},
-                   {c::key::particle_steps_per_s, res.particle_steps_per_s},
+                   {c::key::particle_steps_per_s, res.unknown_steps_per_s},
                    {c::key::u_max, d.u_max},
                    {"u_mean_mps", d.u_mean},
                    {"max_density_error", d.max_density_error},
@@ -427,16 +379,7 @@ RunResult run(const cases::Scene& scene, const RunOptions& opt) {
                      {"dt_membrane_s", sim.last_step().membrane},
                      {"membrane_substeps", sim.last_step().substeps}}}};
   if (const auto cd = sim.cell_diagnostics()) {
-    const auto& m = *scene.membrane;
-    j["cell"] = {{"di", cd->di},
-                 {"centroid_x_m", cd->centroid.x()},
-                 {"centroid_y_m", cd->centroid.y()},
-                 {"u_cell_mps", cd->u_cell},
-                 {"area_m2", cd->area},
-                 {"area_target_m2", m.area_target()},
-                 {"perimeter_m", cd->perimeter},
-                 {"perimeter_rest_m", m.nodes * m.l0},
-                 {"gap_m", cd->gap}};
+    j["cell"] = io::cell_json(*cd, scene.membrane->area_target(), scene.membrane->nodes * scene.membrane->l0);
   }
   if (!sim.channel().is_stenosed() && scene.driving.top_wall_velocity == 0.0) {
     j["u_max_poiseuille_mps"] = cases::poiseuille_u_max(scene.driving.pressure_gradient, sim.channel().inlet_height(),

@@ -89,7 +89,8 @@ enum class IbDriving { periodic_body_force, pressure_inlet };
 
 /// \brief Immersed-boundary (deal.II) numerical settings.
 struct IbParams {
-  int refinement = 2;          ///< global refinements of the coarse channel mesh
+  int cells_across = 4;        ///< coarse cells over the inlet height (cells along x are square-ish)
+  int refinement = 3;          ///< global refinements of the coarse channel mesh
   int degree = 2;              ///< velocity degree of Taylor–Hood Q(k)/Q(k−1)
   double time_step = 1e-7;     ///< s
   IbCoupling coupling = IbCoupling::semi_implicit;

@@ -11,6 +11,7 @@
 /// Verlet with the membrane force alone. The fluid pays nothing for the
 /// membrane's stiffness; 88 nodes cost a few microseconds per substep.
 
+#include <rbc/io/run_support.hpp>
 #include <rbc/cases/channel.hpp>
 #include <rbc/cases/scene.hpp>
 #include <rbc/membrane/membrane.hpp>
@@ -23,14 +24,7 @@
 
 namespace rbc::sph {
 
-/// \brief Shape and motion of the cell (MODEL.md §5).
-struct CellDiagnostics {
-  Eigen::Vector2d centroid{0.0, 0.0};  ///< area centroid, x unwrapped (can exceed L)
-  double di = 0.0, length = 0.0, height = 0.0;
-  double u_cell = 0.0;  ///< mean x-velocity of the membrane nodes
-  double area = 0.0, perimeter = 0.0;
-  double gap = 0.0;     ///< smallest distance from a membrane node to a wall
-};
+using CellDiagnostics = io::CellMetrics;  ///< shape and motion of the cell (MODEL.md §5)
 
 /// \brief The membrane and its nodes' place among the SPH particles.
 class CellCoupling {

@@ -5,30 +5,13 @@
 /// profile.csv, summary.json and PNG plots.
 
 #include <rbc/cases/scene.hpp>
+#include <rbc/io/run_support.hpp>
 
-#include <filesystem>
-#include <functional>
-#include <string>
 
 namespace rbc::sph {
 
-struct RunOptions {
-  std::filesystem::path out;
-  bool progress = true;  ///< progress line with ETA on stderr
-  bool resume = false;   ///< continue from out/checkpoint.h5 (scene must be out/case.used.toml)
-  /// Draws the PNGs from the finished folder (the app passes the Python plotter).
-  std::function<void(const std::filesystem::path&)> plot;
-};
-
-struct RunResult {
-  std::string status;  ///< "completed", "unstable" or "interrupted"
-  int signal = 0;      ///< the signal that interrupted the run
-  std::string message;
-  double wall_time_s = 0.0;
-  long steps = 0;
-  int particles = 0;
-  double particle_steps_per_s = 0.0;
-};
+using io::RunOptions;
+using io::RunResult;
 
 /// \brief Runs the scene to time.end. Never throws for a numerical failure: a
 /// blow-up gives status "unstable", a message saying what, where and when, and

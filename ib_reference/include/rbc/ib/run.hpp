@@ -1,0 +1,24 @@
+#pragma once
+/// \file
+/// \brief A complete IB run of a scene with the shared output contract
+/// (io/contract.hpp): case.used.toml, timeseries.csv, shapes.csv,
+/// profile.csv, summary.json (with `dofs`), PNG plots, and the velocity and
+/// pressure fields as VTU/PVTU with a PVD time record (fields.pvd).
+
+#include <rbc/cases/scene.hpp>
+#include <rbc/io/run_support.hpp>
+
+namespace rbc::ib {
+
+/// \brief Runs the scene to time.end on every rank of MPI_COMM_WORLD (MPI is
+/// initialised here when the caller has not). Rank 0 writes the files. A
+/// numerical failure gives status "unstable", a message saying what, where and
+/// when, and the last good fields (last_good.pvd). SIGINT/SIGTERM stop the run
+/// with status "interrupted" and complete outputs up to that time.
+/// Throws cases::CaseError for a scene this method cannot run.
+[[nodiscard]] io::RunResult run(const cases::Scene& scene, const io::RunOptions& options);
+
+/// \brief True on the rank that prints and writes (rank 0, or no MPI yet).
+[[nodiscard]] bool is_root();
+
+}  // namespace rbc::ib

@@ -1,0 +1,97 @@
+#pragma once
+/// \file
+/// \brief The immersed-boundary reference (MODEL.md §7): unsteady Stokes /
+/// Navier–Stokes with Taylor–Hood elements on the body-fitted channel mesh,
+/// the shared membrane as a Lagrangian ring of point forces.
+///
+/// One time step (backward Euler, matrix A = ρ/Δt M + μ K with the pressure
+/// coupling, factorised by MUMPS):
+///
+///   (A − c Δt Jᵀ H J) uⁿ⁺¹ = ρ/Δt M uⁿ − ρ (uⁿ·∇)uⁿ + f + Jᵀ F(Xⁿ),
+///   Xⁿ⁺¹ = Xⁿ + Δt J uⁿ⁺¹,
+///
+/// where J interpolates the velocity at the membrane nodes (Jᵀ spreads their
+/// forces: the two are adjoint, so the membrane's power equals the fluid's),
+/// F are the library's membrane forces and H = ∂F/∂X their Jacobian
+/// (stretching and bending; the area term stays explicit). c = 1 is the
+/// semi-implicit coupling: F(Xⁿ⁺¹) ≈ F(Xⁿ) + H (Xⁿ⁺¹ − Xⁿ), a linearised
+/// backward Euler step of the membrane, stable at steps far above the
+/// explicit limit Δt ~ μ h /(K_l/l0). c = 0 is the explicit coupling, whose
+/// matrix never changes and is factorised once. The convective term, when
+/// asked for, is explicit (Re ≈ 1 here).
+
+#include <rbc/cases/channel.hpp>
+#include <rbc/cases/scene.hpp>
+#include <rbc/membrane/membrane.hpp>
+
+#include <Eigen/Core>
+#include <mpi.h>
+
+#include <memory>
+#include <optional>
+#include <string>
+
+namespace rbc::ib {
+
+struct FlowDiagnostics {
+  double u_max = 0.0;           ///< largest speed at the velocity nodes, m/s
+  double u_mean = 0.0;          ///< mean x-velocity over the fluid domain, m/s
+  double kinetic_energy = 0.0;  ///< ½ ρ ∫|u|² dA, J/m
+  double divergence_l2 = 0.0;   ///< ‖div u‖ over the domain, 1/s · m
+};
+
+/// \brief Mesh and step sizes actually used.
+struct IbNumbers {
+  unsigned cells = 0;
+  unsigned long long dofs = 0;
+  double h_min = 0.0;         ///< smallest cell diameter, m
+  double dt = 0.0;            ///< s
+  double dt_explicit = 0.0;   ///< μ h_min / (K_l/l0): explicit coupling's scale, s
+  int degree = 2;
+  int ranks = 1;
+};
+
+/// \brief A failed step: what, where (membrane node or position) and when.
+struct Failure {
+  std::string what;
+  double time = 0.0;
+  long step = 0;
+  [[nodiscard]] std::string message() const;
+};
+
+class Solver {
+ public:
+  /// \param comm all ranks that share the mesh (every rank calls every method)
+  Solver(const cases::Scene& scene, MPI_Comm comm);
+  ~Solver();
+  Solver(const Solver&) = delete;
+  Solver& operator=(const Solver&) = delete;
+
+  /// \brief One time step; returns the failure when the step went wrong (the
+  /// state is then the one before the step).
+  std::optional<Failure> step();
+
+  [[nodiscard]] double time() const;
+  [[nodiscard]] long steps() const;
+  [[nodiscard]] const IbNumbers& numbers() const;
+  [[nodiscard]] const cases::ChannelGeometry& channel() const;
+  /// \brief Membrane node positions (x unwrapped), or nullptr without a cell.
+  [[nodiscard]] const membrane::Nodes* cell() const;
+  /// \brief Velocity of the membrane nodes over the last step.
+  [[nodiscard]] const membrane::Nodes& node_velocity() const;
+  [[nodiscard]] double factorisation_seconds() const;  ///< wall time spent in LU so far
+  [[nodiscard]] long factorisations() const;
+
+  /// Collective.
+  [[nodiscard]] FlowDiagnostics diagnostics() const;
+  /// Collective: the velocity at a point of the channel (x wrapped).
+  [[nodiscard]] Eigen::Vector2d probe_velocity(const Eigen::Vector2d& q) const;
+  /// Collective: velocity and pressure on the mesh as VTU (+PVTU, PVD record).
+  void write_vtu(const std::string& directory, const std::string& name, unsigned index);
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace rbc::ib

@@ -1,0 +1,777 @@
+#include <rbc/cases/cell.hpp>
+#include <rbc/cases/reader.hpp>
+#include <rbc/ib/mesh.hpp>
+#include <rbc/ib/solver.hpp>
+#include <rbc/membrane/metrics.hpp>
+
+#include <deal.II/base/function.h>
+#include <deal.II/base/index_set.h>
+#include <deal.II/base/mpi.h>
+#include <deal.II/base/quadrature_lib.h>
+#include <deal.II/dofs/dof_handler.h>
+#include <deal.II/dofs/dof_tools.h>
+#include <deal.II/fe/fe_q.h>
+#include <deal.II/fe/fe_system.h>
+#include <deal.II/fe/fe_values.h>
+#include <deal.II/fe/mapping_q.h>
+#include <deal.II/grid/grid_tools.h>
+#include <deal.II/lac/affine_constraints.h>
+#include <deal.II/lac/dynamic_sparsity_pattern.h>
+#include <deal.II/lac/full_matrix.h>
+#include <deal.II/lac/petsc_sparse_matrix.h>
+#include <deal.II/lac/petsc_vector.h>
+#include <deal.II/lac/sparsity_tools.h>
+#include <deal.II/numerics/data_out.h>
+#include <deal.II/numerics/vector_tools.h>
+
+#include <petscksp.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <fstream>
+#include <sstream>
+#include <stdexcept>
+
+namespace rbc::ib {
+
+namespace {
+
+using namespace dealii;
+using Clock = std::chrono::steady_clock;
+using dof_t = types::global_dof_index;
+
+void petsc_check(PetscErrorCode ierr, const char* what) {
+  if (ierr != 0) throw std::runtime_error(std::string("PETSc error in ") + what + " (code " + std::to_string(ierr) + ")");
+}
+
+// One membrane node's place in the velocity field: u(X_k)_c = Σ value · u[dof],
+// with constraints resolved, so that only free unknowns appear.
+struct Stencil {
+  std::vector<std::pair<dof_t, double>> comp[2];
+  [[nodiscard]] bool empty() const { return comp[0].empty() && comp[1].empty(); }
+};
+
+// Quadrature data of one locally owned cell, kept so that the per-step loops
+// need no mapping evaluations.
+struct CellCache {
+  std::vector<dof_t> dofs;
+  std::vector<double> jxw;                 // [q]
+  std::vector<Tensor<1, 2>> grad;          // [q * n_scalar + a], velocity base shape gradients
+};
+
+}  // namespace
+
+std::string Failure::message() const {
+  std::ostringstream os;
+  os << what << " (t = " << time * 1e3 << " ms, step " << step << ")";
+  return os.str();
+}
+
+struct Solver::Impl {
+  Impl(const cases::Scene& s, MPI_Comm c);
+  ~Impl() {
+    if (ksp != nullptr) KSPDestroy(&ksp);
+  }
+
+  // ---- set-up
+  void setup_dofs();
+  void build_cell_cache();
+  void assemble_constant();
+  void build_locator();
+
+  // ---- per step
+  [[nodiscard]] std::optional<std::pair<typename DoFHandler<2>::active_cell_iterator, Point<2>>> locate(
+      const Point<2>& p) const;
+  bool locate_nodes(std::vector<Stencil>& st) const;  // collective; false when a node is in no cell
+  Eigen::MatrixXd force_jacobian(const membrane::Nodes& x) const;
+  static Eigen::VectorXd area_gradient(const membrane::Nodes& x);
+  [[nodiscard]] double area_kappa() const;
+  void assemble_rank_one(const std::vector<Stencil>& st, const membrane::Nodes& x);
+  void assemble_matrix(const std::vector<Stencil>* st, const Eigen::MatrixXd* h);
+  void factorise();
+  void assemble_rhs(const std::vector<Stencil>* st, const membrane::Nodes* f);
+  void solve();
+  membrane::Nodes interpolate(const std::vector<Stencil>& st) const;  // collective
+  std::optional<Failure> step();
+
+  MPI_Comm comm;
+  int rank = 0, ranks = 1;
+  cases::Scene scene;
+  cases::ChannelGeometry channel;
+  bool periodic = true;
+  double rho, mu, dt;
+  bool convection = false;
+  double coupling = 1.0;  // 1 semi-implicit, 0 explicit
+
+  parallel::distributed::Triangulation<2> tria;
+  FESystem<2> fe;
+  MappingQ<2> mapping;
+  DoFHandler<2> dof;
+  QGauss<2> quad;
+  IndexSet owned, relevant;
+  AffineConstraints<double> constraints;
+  DynamicSparsityPattern base_dsp;
+  std::vector<CellCache> cache;
+  std::vector<std::pair<unsigned, unsigned>> vel_dofs;  // (component, base index) per cell dof; comp 2 = pressure
+  std::vector<double> base_phi;                          // [q * n_scalar + a]
+  unsigned n_scalar = 0;
+  std::vector<FullMatrix<double>> cell_matrices;
+
+  PETScWrappers::MPI::SparseMatrix matrix, mass;
+  PETScWrappers::MPI::Vector rhs, forcing, solution;
+  PETScWrappers::MPI::Vector w, z;  // the area term's rank-one update: A' = A + σ w wᵀ
+  double sigma = 0.0;
+  bool rank_one = false;
+  PETScWrappers::MPI::Vector ghosted;  // uⁿ with the ghost values this rank reads
+  KSP ksp = nullptr;
+  bool matrix_fixed = false;  // the factorisation can be reused
+  double factor_s = 0.0;
+  long n_factor = 0;
+
+  // membrane
+  std::optional<membrane::Membrane> mem;
+  membrane::Nodes x, v;
+  // cell locator: locally owned cells in x-buckets
+  std::vector<std::vector<typename DoFHandler<2>::active_cell_iterator>> buckets;
+  double bucket_width = 1.0;
+
+  double t = 0.0;
+  long n_steps = 0;
+  IbNumbers num;
+};
+
+Solver::Impl::Impl(const cases::Scene& s, MPI_Comm c)
+    : comm(c),
+      scene(s),
+      channel(s.channel),
+      rho(s.fluid.density),
+      mu(s.fluid.viscosity),
+      dt(s.ib.time_step),
+      tria(c, Triangulation<2>::maximum_smoothing),
+      fe(FE_Q<2>(static_cast<unsigned>(s.ib.degree)), 2, FE_Q<2>(static_cast<unsigned>(s.ib.degree - 1)), 1),
+      mapping(static_cast<unsigned>(s.ib.degree)),
+      quad(static_cast<unsigned>(s.ib.degree + 1)) {
+  rank = static_cast<int>(Utilities::MPI::this_mpi_process(comm));
+  ranks = static_cast<int>(Utilities::MPI::n_mpi_processes(comm));
+  periodic = s.ib.driving == cases::IbDriving::periodic_body_force;
+  convection = s.ib.convection;
+  coupling = s.ib.coupling == cases::IbCoupling::semi_implicit ? 1.0 : 0.0;
+  if (s.membrane && std::abs(s.fluid.cytoplasm_viscosity - s.fluid.viscosity) > 1e-12 * s.fluid.viscosity) {
+    throw cases::CaseError(s.source_file, 0, "fluid.cytoplasm_viscosity",
+                           "the IB reference has one fluid inside and outside the cell; a viscosity contrast is "
+                           "SPH-only");
+  }
+  if (s.driving.top_wall_velocity != 0.0) {
+    throw cases::CaseError(s.source_file, 0, "driving.top_wall_velocity", "a moving wall is SPH-only");
+  }
+  make_channel_mesh(tria, channel, s.ib.cells_across, s.ib.refinement, periodic);
+  setup_dofs();
+  build_cell_cache();
+  assemble_constant();
+  build_locator();
+  if (s.membrane) {
+    const double h_min = GridTools::minimal_cell_diameter(tria, mapping);
+    x = cases::placed_cell(s, channel, 0.5 * h_min);
+    v = membrane::Nodes::Zero(2, x.cols());
+    mem.emplace(cases::membrane_parameters(*s.membrane));
+  }
+  num.cells = tria.n_global_active_cells();
+  num.dofs = dof.n_dofs();
+  num.h_min = GridTools::minimal_cell_diameter(tria, mapping);
+  num.dt = dt;
+  num.degree = s.ib.degree;
+  num.ranks = ranks;
+  if (s.membrane) num.dt_explicit = mu * num.h_min / (s.membrane->kl / s.membrane->l0);
+}
+
+void Solver::Impl::setup_dofs() {
+  dof.reinit(tria);
+  dof.distribute_dofs(fe);
+  owned = dof.locally_owned_dofs();
+  DoFTools::extract_locally_relevant_dofs(dof, relevant);
+
+  const FEValuesExtractors::Vector velocities(0);
+  constraints.clear();
+  constraints.reinit(relevant);
+  DoFTools::make_hanging_node_constraints(dof, constraints);
+  if (periodic) {
+    std::vector<GridTools::PeriodicFacePair<typename DoFHandler<2>::cell_iterator>> faces;
+    GridTools::collect_periodic_faces(dof, inlet, outlet, 0, faces);
+    DoFTools::make_periodicity_constraints<2, 2>(faces, constraints);
+  }
+  for (const types::boundary_id b : {bottom_wall, top_wall}) {
+    VectorTools::interpolate_boundary_values(mapping, dof, b, Functions::ZeroFunction<2>(3), constraints,
+                                             fe.component_mask(velocities));
+  }
+  if (periodic) {
+    // Pressure is defined up to a constant: pin the first free pressure unknown.
+    const IndexSet p_dofs = DoFTools::extract_dofs(dof, fe.component_mask(FEValuesExtractors::Scalar(2)));
+    dof_t mine = dof.n_dofs();
+    for (const dof_t i : p_dofs) {
+      if (!constraints.is_constrained(i)) {
+        mine = i;
+        break;
+      }
+    }
+    const dof_t pin = Utilities::MPI::min(mine, comm);
+    if (relevant.is_element(pin)) constraints.add_line(pin);
+  }
+  constraints.close();
+  constraints.make_consistent_in_parallel(owned, relevant, comm);
+
+  base_dsp.reinit(dof.n_dofs(), dof.n_dofs(), relevant);
+  DoFTools::make_sparsity_pattern(dof, base_dsp, constraints, false);
+  SparsityTools::distribute_sparsity_pattern(base_dsp, owned, comm, relevant);
+
+  rhs.reinit(owned, comm);
+  w.reinit(owned, comm);
+  z.reinit(owned, comm);
+  forcing.reinit(owned, comm);
+  solution.reinit(owned, comm);
+  ghosted.reinit(owned, relevant, comm);
+
+  vel_dofs.resize(fe.n_dofs_per_cell());
+  for (unsigned i = 0; i < fe.n_dofs_per_cell(); ++i) {
+    const auto ci = fe.system_to_component_index(i);
+    vel_dofs[i] = {ci.first, ci.second};
+  }
+  n_scalar = fe.base_element(0).n_dofs_per_cell();
+}
+
+void Solver::Impl::build_cell_cache() {
+  FEValues<2> fv(mapping, fe, quad, update_JxW_values | update_gradients | update_values);
+  const FiniteElement<2>& base = fe.base_element(0);
+  const unsigned nq = quad.size();
+  base_phi.resize(nq * n_scalar);
+  for (unsigned q = 0; q < nq; ++q) {
+    for (unsigned a = 0; a < n_scalar; ++a) base_phi[q * n_scalar + a] = base.shape_value(a, quad.point(q));
+  }
+  // The gradient of a velocity base function: component c, base index a is
+  // the FESystem shape function whose system_to_component_index is (c, a).
+  std::vector<unsigned> sys_of_base(n_scalar);
+  for (unsigned i = 0; i < fe.n_dofs_per_cell(); ++i) {
+    if (vel_dofs[i].first == 0) sys_of_base[vel_dofs[i].second] = i;
+  }
+  cache.clear();
+  for (const auto& cell : dof.active_cell_iterators()) {
+    if (!cell->is_locally_owned()) continue;
+    fv.reinit(cell);
+    CellCache cc;
+    cc.dofs.resize(fe.n_dofs_per_cell());
+    cell->get_dof_indices(cc.dofs);
+    cc.jxw.resize(nq);
+    cc.grad.resize(nq * n_scalar);
+    for (unsigned q = 0; q < nq; ++q) {
+      cc.jxw[q] = fv.JxW(q);
+      for (unsigned a = 0; a < n_scalar; ++a) cc.grad[q * n_scalar + a] = fv.shape_grad_component(sys_of_base[a], q, 0);
+    }
+    cache.push_back(std::move(cc));
+  }
+}
+
+// The Stokes cell matrices (constant), the mass matrix for the right-hand side
+// and the forcing (body force, or the inlet pressure as a traction).
+void Solver::Impl::assemble_constant() {
+  const FEValuesExtractors::Vector vel(0);
+  const FEValuesExtractors::Scalar pre(2);
+  FEValues<2> fv(mapping, fe, quad, update_values | update_gradients | update_JxW_values);
+  const QGauss<1> face_quad(static_cast<unsigned>(scene.ib.degree + 1));
+  FEFaceValues<2> ffv(mapping, fe, face_quad, update_values | update_JxW_values);
+  const unsigned n = fe.n_dofs_per_cell();
+  FullMatrix<double> cm(n, n), mm(n, n);
+  Vector<double> cf(n);
+  std::vector<dof_t> dofs(n);
+  mass.reinit(owned, owned, base_dsp, comm);
+  forcing = 0.0;
+  const double g = scene.driving.pressure_gradient;
+  const double body = periodic ? g : 0.0;               // G as a force per volume along +x
+  const double p_in = periodic ? 0.0 : g * channel.length();  // P_I = G L at the inlet, 0 at the outlet
+  cell_matrices.clear();
+  for (const auto& cell : dof.active_cell_iterators()) {
+    if (!cell->is_locally_owned()) continue;
+    fv.reinit(cell);
+    cm = 0;
+    mm = 0;
+    cf = 0;
+    for (unsigned q = 0; q < quad.size(); ++q) {
+      const double w = fv.JxW(q);
+      for (unsigned i = 0; i < n; ++i) {
+        const Tensor<1, 2> phi_i = fv[vel].value(i, q);
+        const Tensor<2, 2> gphi_i = fv[vel].gradient(i, q);
+        const double div_i = fv[vel].divergence(i, q);
+        const double psi_i = fv[pre].value(i, q);
+        for (unsigned j = 0; j < n; ++j) {
+          const Tensor<1, 2> phi_j = fv[vel].value(j, q);
+          const double m = rho / dt * (phi_i * phi_j);
+          cm(i, j) += w * (m + mu * scalar_product(gphi_i, fv[vel].gradient(j, q)) - div_i * fv[pre].value(j, q) -
+                           psi_i * fv[vel].divergence(j, q));
+          mm(i, j) += w * m;
+        }
+        cf(i) += w * body * phi_i[0];
+      }
+    }
+    if (p_in != 0.0) {
+      for (const unsigned f : cell->face_indices()) {
+        if (!cell->face(f)->at_boundary() || cell->face(f)->boundary_id() != inlet) continue;
+        ffv.reinit(cell, f);
+        for (unsigned q = 0; q < face_quad.size(); ++q) {
+          for (unsigned i = 0; i < n; ++i) cf(i) += ffv.JxW(q) * p_in * ffv[vel].value(i, q)[0];
+        }
+      }
+    }
+    cell->get_dof_indices(dofs);
+    constraints.distribute_local_to_global(mm, dofs, mass);
+    constraints.distribute_local_to_global(cf, dofs, forcing);
+    cell_matrices.push_back(cm);
+  }
+  mass.compress(VectorOperation::add);
+  forcing.compress(VectorOperation::add);
+}
+
+void Solver::Impl::build_locator() {
+  const double length = channel.length();
+  double wmax = 0.0;
+  for (const auto& cell : dof.active_cell_iterators()) {
+    if (!cell->is_locally_owned()) continue;
+    const auto bb = cell->bounding_box();
+    wmax = std::max(wmax, bb.get_boundary_points().second[0] - bb.get_boundary_points().first[0]);
+  }
+  wmax = Utilities::MPI::max(wmax, comm);
+  bucket_width = std::max(wmax, 1e-3 * length);
+  const auto nb = static_cast<std::size_t>(std::ceil(length / bucket_width)) + 1;
+  buckets.assign(nb, {});
+  for (const auto& cell : dof.active_cell_iterators()) {
+    if (!cell->is_locally_owned()) continue;
+    const auto bb = cell->bounding_box().get_boundary_points();
+    const auto b0 = static_cast<std::size_t>(std::max(0.0, std::floor(bb.first[0] / bucket_width)));
+    const auto b1 = std::min(nb - 1, static_cast<std::size_t>(std::floor(bb.second[0] / bucket_width)));
+    for (std::size_t b = b0; b <= b1; ++b) buckets[b].push_back(cell);
+  }
+}
+
+std::optional<std::pair<typename DoFHandler<2>::active_cell_iterator, Point<2>>> Solver::Impl::locate(
+    const Point<2>& p) const {
+  const auto b = static_cast<std::size_t>(std::clamp(std::floor(p[0] / bucket_width), 0.0,
+                                                      static_cast<double>(buckets.size() - 1)));
+  for (const auto& cell : buckets[b]) {
+    const auto bb = cell->bounding_box().get_boundary_points();
+    const double margin = 0.05 * (bb.second[1] - bb.first[1]);
+    if (p[0] < bb.first[0] - margin || p[0] > bb.second[0] + margin || p[1] < bb.first[1] - margin ||
+        p[1] > bb.second[1] + margin) {
+      continue;
+    }
+    try {
+      const Point<2> u = mapping.transform_real_to_unit_cell(cell, p);
+      if (GeometryInfo<2>::is_inside_unit_cell(u, 1e-12)) return std::make_pair(cell, u);
+    } catch (const typename Mapping<2>::ExcTransformationFailed&) {
+    }
+  }
+  return std::nullopt;
+}
+
+bool Solver::Impl::locate_nodes(std::vector<Stencil>& st) const {
+  const int n = static_cast<int>(x.cols());
+  st.assign(static_cast<std::size_t>(n), {});
+  // This rank's stencils, flattened: node, then per component the count and (dof, value) pairs.
+  std::vector<double> mine;
+  std::vector<dof_t> dofs(fe.n_dofs_per_cell());
+  for (int k = 0; k < n; ++k) {
+    const Point<2> p(channel.wrap_x(x(0, k)), x(1, k));
+    const auto found = locate(p);
+    if (!found) continue;
+    found->first->get_dof_indices(dofs);
+    Stencil s;
+    for (unsigned i = 0; i < fe.n_dofs_per_cell(); ++i) {
+      const unsigned c = vel_dofs[i].first;
+      if (c > 1) continue;
+      const double val = fe.shape_value(i, found->second);
+      if (val == 0.0) continue;
+      if (constraints.is_constrained(dofs[i])) {
+        const auto* entries = constraints.get_constraint_entries(dofs[i]);
+        if (entries != nullptr) {
+          for (const auto& [master, w] : *entries) s.comp[c].emplace_back(master, val * w);
+        }
+      } else {
+        s.comp[c].emplace_back(dofs[i], val);
+      }
+    }
+    mine.push_back(k);
+    for (int c = 0; c < 2; ++c) {
+      mine.push_back(static_cast<double>(s.comp[c].size()));
+      for (const auto& [d, w] : s.comp[c]) {
+        mine.push_back(static_cast<double>(d));
+        mine.push_back(w);
+      }
+    }
+  }
+  const std::vector<std::vector<double>> all = Utilities::MPI::all_gather(comm, mine);
+  std::vector<bool> have(static_cast<std::size_t>(n), false);
+  for (const auto& buf : all) {  // rank order: the lowest rank that found a node keeps it
+    std::size_t pos = 0;
+    while (pos < buf.size()) {
+      const auto k = static_cast<std::size_t>(buf[pos++]);
+      Stencil s;
+      for (int c = 0; c < 2; ++c) {
+        const auto m = static_cast<std::size_t>(buf[pos++]);
+        for (std::size_t e = 0; e < m; ++e, pos += 2) s.comp[c].emplace_back(static_cast<dof_t>(buf[pos]), buf[pos + 1]);
+      }
+      if (!have[k]) {
+        st[k] = std::move(s);
+        have[k] = true;
+      }
+    }
+  }
+  return std::all_of(have.begin(), have.end(), [](bool b) { return b; });
+}
+
+// H = ∂F/∂X of the membrane forces by central differences (the forces are
+// exact; the difference is accurate to ~1e-9 relative), made symmetric, and
+// split as H = H_band − κ g gᵀ: the area term's rank-one part (κ = K_s/s_e²,
+// g = ∇s) couples every node to every other and is applied by the
+// Sherman–Morrison formula; the rest reaches two springs (bending) and goes
+// into the sparse matrix.
+Eigen::MatrixXd Solver::Impl::force_jacobian(const membrane::Nodes& x0) const {
+  const auto n = x0.cols();
+  const double eps = 1e-5 * mem->parameters().l0;
+  Eigen::MatrixXd h = Eigen::MatrixXd::Zero(2 * n, 2 * n);
+  membrane::Nodes xp = x0, fp(2, n), fm(2, n);
+  for (Eigen::Index j = 0; j < n; ++j) {
+    for (int d = 0; d < 2; ++d) {
+      xp(d, j) = x0(d, j) + eps;
+      (void)mem->forces(xp, fp);
+      xp(d, j) = x0(d, j) - eps;
+      (void)mem->forces(xp, fm);
+      xp(d, j) = x0(d, j);
+      const Eigen::Matrix2Xd col = (fp - fm) / (2 * eps);
+      h.col(2 * j + d) = Eigen::Map<const Eigen::VectorXd>(col.data(), 2 * n);
+    }
+  }
+  const Eigen::VectorXd g = area_gradient(x0);
+  h += area_kappa() * g * g.transpose();
+  return 0.5 * (h + h.transpose());
+}
+
+Eigen::VectorXd Solver::Impl::area_gradient(const membrane::Nodes& x0) {
+  const auto n = x0.cols();
+  Eigen::VectorXd g(2 * n);
+  for (Eigen::Index i = 0; i < n; ++i) {
+    const Eigen::Index ip = (i + 1) % n, im = (i + n - 1) % n;
+    g(2 * i) = 0.5 * (x0(1, ip) - x0(1, im));
+    g(2 * i + 1) = 0.5 * (x0(0, im) - x0(0, ip));
+  }
+  return g;
+}
+
+double Solver::Impl::area_kappa() const {
+  const auto& p = mem->parameters();
+  return p.ks / (p.area_target * p.area_target);
+}
+
+void Solver::Impl::assemble_matrix(const std::vector<Stencil>* st, const Eigen::MatrixXd* h) {
+  DynamicSparsityPattern dsp_copy;
+  const DynamicSparsityPattern* dsp = &base_dsp;
+  const bool coupled = st != nullptr && h != nullptr;
+  const int n = coupled ? static_cast<int>(st->size()) : 0;
+  auto band = [&](int k, auto&& fn) {  // nodes within two springs of k (the stencil of bending)
+    for (int o = -2; o <= 2; ++o) fn(((k + o) % n + n) % n);
+  };
+  if (coupled) {
+    // (DynamicSparsityPattern copies only empty patterns: rebuild it row by row.)
+    dsp_copy.reinit(base_dsp.n_rows(), base_dsp.n_cols(), base_dsp.row_index_set());
+    std::vector<dof_t> row_cols;
+    for (const dof_t r : base_dsp.row_index_set()) {
+      row_cols.clear();
+      for (auto it = base_dsp.begin(r); it != base_dsp.end(r); ++it) row_cols.push_back(it->column());
+      dsp_copy.add_entries(r, row_cols.begin(), row_cols.end(), true);
+    }
+    for (int k = 0; k < n; ++k) {
+      for (int c = 0; c < 2; ++c) {
+        for (const auto& [i, a] : (*st)[k].comp[c]) {
+          if (!owned.is_element(i)) continue;
+          band(k, [&](int l) {
+            for (int d = 0; d < 2; ++d) {
+              for (const auto& [j, b] : (*st)[l].comp[d]) dsp_copy.add(i, j);
+            }
+          });
+        }
+      }
+    }
+    dsp = &dsp_copy;
+  }
+  matrix.reinit(owned, owned, *dsp, comm);
+  std::size_t ci = 0;
+  for (const auto& cc : cache) constraints.distribute_local_to_global(cell_matrices[ci++], cc.dofs, matrix);
+  if (coupled) {
+    std::vector<dof_t> cols;
+    std::vector<double> vals;
+    for (int k = 0; k < n; ++k) {
+      for (int c = 0; c < 2; ++c) {
+        for (const auto& [i, a] : (*st)[k].comp[c]) {
+          if (!owned.is_element(i)) continue;
+          cols.clear();
+          vals.clear();
+          band(k, [&](int l) {
+            for (int d = 0; d < 2; ++d) {
+              const double hkl = (*h)(2 * k + c, 2 * l + d);
+              if (hkl == 0.0) continue;
+              for (const auto& [j, b] : (*st)[l].comp[d]) {
+                cols.push_back(j);
+                vals.push_back(-coupling * dt * a * hkl * b);
+              }
+            }
+          });
+          if (!cols.empty()) matrix.add(i, cols.size(), cols.data(), vals.data(), false, false);
+        }
+      }
+    }
+  }
+  matrix.compress(VectorOperation::add);
+  matrix_fixed = false;
+}
+
+void Solver::Impl::factorise() {
+  const auto t0 = Clock::now();
+  if (ksp == nullptr) {
+    petsc_check(KSPCreate(comm, &ksp), "KSPCreate");
+    petsc_check(KSPSetType(ksp, KSPPREONLY), "KSPSetType");
+    PC pc;
+    petsc_check(KSPGetPC(ksp, &pc), "KSPGetPC");
+    petsc_check(PCSetType(pc, PCLU), "PCSetType");
+    petsc_check(PCFactorSetMatSolverType(pc, MATSOLVERMUMPS), "PCFactorSetMatSolverType");
+  }
+  petsc_check(KSPSetOperators(ksp, matrix.petsc_matrix(), matrix.petsc_matrix()), "KSPSetOperators");
+  petsc_check(KSPSetUp(ksp), "KSPSetUp (MUMPS factorisation)");
+  matrix_fixed = true;
+  factor_s += std::chrono::duration<double>(Clock::now() - t0).count();
+  ++n_factor;
+}
+
+void Solver::Impl::assemble_rhs(const std::vector<Stencil>* st, const membrane::Nodes* f) {
+  mass.vmult(rhs, solution);  // ρ/Δt M uⁿ (condensed)
+  rhs += forcing;
+  if (convection) {
+    const unsigned nq = quad.size();
+    const unsigned nd = fe.n_dofs_per_cell();
+    Vector<double> cr(nd);
+    std::vector<double> ul(nd);
+    for (const auto& cc : cache) {
+      for (unsigned i = 0; i < nd; ++i) ul[i] = ghosted[cc.dofs[i]];
+      cr = 0;
+      for (unsigned q = 0; q < nq; ++q) {
+        double u[2] = {0, 0};
+        Tensor<1, 2> gu[2];
+        for (unsigned i = 0; i < nd; ++i) {
+          const auto [c, a] = vel_dofs[i];
+          if (c > 1) continue;
+          u[c] += ul[i] * base_phi[q * n_scalar + a];
+          gu[c] += ul[i] * cc.grad[q * n_scalar + a];
+        }
+        const double conv[2] = {u[0] * gu[0][0] + u[1] * gu[0][1], u[0] * gu[1][0] + u[1] * gu[1][1]};
+        for (unsigned i = 0; i < nd; ++i) {
+          const auto [c, a] = vel_dofs[i];
+          if (c > 1) continue;
+          cr(i) -= rho * conv[c] * base_phi[q * n_scalar + a] * cc.jxw[q];
+        }
+      }
+      constraints.distribute_local_to_global(cr, cc.dofs, rhs);
+    }
+    rhs.compress(VectorOperation::add);
+  }
+  if (st != nullptr && f != nullptr) {
+    // Jᵀ F: each node's force at the unknowns that carry its velocity.
+    for (std::size_t k = 0; k < st->size(); ++k) {
+      for (int c = 0; c < 2; ++c) {
+        for (const auto& [i, a] : (*st)[k].comp[c]) {
+          if (owned.is_element(i)) rhs(i) += a * (*f)(c, static_cast<Eigen::Index>(k));
+        }
+      }
+    }
+    rhs.compress(VectorOperation::add);
+  }
+}
+
+void Solver::Impl::assemble_rank_one(const std::vector<Stencil>& st, const membrane::Nodes& x0) {
+  // w = Jᵀ g, σ = Δt κ: −Δt Jᵀ(−κ g gᵀ)J = σ w wᵀ.
+  const Eigen::VectorXd g = area_gradient(x0);
+  w = 0.0;
+  for (std::size_t k = 0; k < st.size(); ++k) {
+    for (int c = 0; c < 2; ++c) {
+      for (const auto& [i, a] : st[k].comp[c]) {
+        if (owned.is_element(i)) w(i) += a * g(static_cast<Eigen::Index>(2 * k + c));
+      }
+    }
+  }
+  w.compress(VectorOperation::add);
+  sigma = coupling * dt * area_kappa();
+  rank_one = sigma > 0.0;
+}
+
+void Solver::Impl::solve() {
+  if (!matrix_fixed) factorise();
+  petsc_check(KSPSolve(ksp, rhs, solution), "KSPSolve");
+  if (rank_one) {
+    // Sherman–Morrison: (A + σ w wᵀ)⁻¹ b = y − z σ (wᵀy)/(1 + σ wᵀz), y = A⁻¹b, z = A⁻¹w.
+    petsc_check(KSPSolve(ksp, w, z), "KSPSolve (rank-one update)");
+    const double factor = sigma * (w * solution) / (1.0 + sigma * (w * z));
+    solution.add(-factor, z);
+  }
+  constraints.distribute(solution);
+}
+
+membrane::Nodes Solver::Impl::interpolate(const std::vector<Stencil>& st) const {
+  const auto n = static_cast<Eigen::Index>(st.size());
+  membrane::Nodes u = membrane::Nodes::Zero(2, n);
+  for (Eigen::Index k = 0; k < n; ++k) {
+    for (int c = 0; c < 2; ++c) {
+      for (const auto& [i, a] : st[static_cast<std::size_t>(k)].comp[c]) {
+        if (owned.is_element(i)) u(c, k) += a * solution(i);
+      }
+    }
+  }
+  membrane::Nodes sum(2, n);
+  Utilities::MPI::sum(ArrayView<const double>(u.data(), static_cast<std::size_t>(u.size())), comm,
+                      ArrayView<double>(sum.data(), static_cast<std::size_t>(sum.size())));
+  return sum;
+}
+
+std::optional<Failure> Solver::Impl::step() {
+  auto fail = [&](const std::string& what) { return Failure{what, t, n_steps + 1}; };
+  const PETScWrappers::MPI::Vector before = solution;
+  std::vector<Stencil> st;
+  membrane::Nodes f;
+  if (mem) {
+    if (!locate_nodes(st)) {
+      int worst = 0;
+      double dmin = 1e300;
+      for (Eigen::Index k = 0; k < x.cols(); ++k) {
+        const double d = channel.signed_distance(x.col(k));
+        if (d < dmin) {
+          dmin = d;
+          worst = static_cast<int>(k);
+        }
+      }
+      return fail("membrane node " + std::to_string(worst) + " at (" + std::to_string(x(0, worst) * 1e6) + ", " +
+                  std::to_string(x(1, worst) * 1e6) + ") um has left the fluid domain (wall distance " +
+                  std::to_string(dmin * 1e6) + " um)");
+    }
+    f.resize(2, x.cols());
+    const membrane::ForceEvaluation ev = mem->forces(x, f);
+    if (ev.fold) {
+      return fail("the membrane folded at node " + std::to_string(ev.fold->node) + " (turning angle " +
+                  std::to_string(ev.fold->angle) + " rad)");
+    }
+    if (coupling > 0.0) {
+      const Eigen::MatrixXd h = force_jacobian(x);
+      assemble_matrix(&st, &h);
+      assemble_rank_one(st, x);
+    } else if (!matrix_fixed) {
+      assemble_matrix(nullptr, nullptr);
+    }
+  } else if (!matrix_fixed) {
+    assemble_matrix(nullptr, nullptr);
+  }
+  assemble_rhs(mem ? &st : nullptr, mem ? &f : nullptr);
+  solve();
+  const double norm = solution.l2_norm();
+  if (!std::isfinite(norm)) {
+    solution = before;
+    return fail("the velocity is not finite after the linear solve");
+  }
+  if (mem) {
+    const membrane::Nodes u = interpolate(st);
+    const double step_max = (dt * u).colwise().norm().maxCoeff();
+    if (!(step_max < num.h_min)) {
+      solution = before;
+      return fail("a membrane node would move " + std::to_string(step_max * 1e6) +
+                  " um in one step, more than the smallest cell (" + std::to_string(num.h_min * 1e6) + " um)");
+    }
+    x += dt * u;
+    v = u;
+  }
+  ghosted = solution;
+  ghosted.update_ghost_values();
+  t += dt;
+  ++n_steps;
+  return std::nullopt;
+}
+
+// ---- Solver ----------------------------------------------------------------------
+
+Solver::Solver(const cases::Scene& scene, MPI_Comm comm) : impl_(std::make_unique<Impl>(scene, comm)) {}
+Solver::~Solver() = default;
+std::optional<Failure> Solver::step() { return impl_->step(); }
+double Solver::time() const { return impl_->t; }
+long Solver::steps() const { return impl_->n_steps; }
+const IbNumbers& Solver::numbers() const { return impl_->num; }
+const cases::ChannelGeometry& Solver::channel() const { return impl_->channel; }
+const membrane::Nodes* Solver::cell() const { return impl_->mem ? &impl_->x : nullptr; }
+const membrane::Nodes& Solver::node_velocity() const { return impl_->v; }
+double Solver::factorisation_seconds() const { return impl_->factor_s; }
+long Solver::factorisations() const { return impl_->n_factor; }
+
+FlowDiagnostics Solver::diagnostics() const {
+  const Impl& m = *impl_;
+  double umax2 = 0.0, ux = 0.0, vol = 0.0, ke = 0.0, div2 = 0.0;
+  const unsigned nq = m.quad.size();
+  const unsigned nd = m.fe.n_dofs_per_cell();
+  std::vector<double> ul(nd);
+  for (const auto& cc : m.cache) {
+    for (unsigned i = 0; i < nd; ++i) ul[i] = m.ghosted[cc.dofs[i]];
+    for (unsigned q = 0; q < nq; ++q) {
+      double u[2] = {0, 0}, div = 0;
+      for (unsigned i = 0; i < nd; ++i) {
+        const auto [c, a] = m.vel_dofs[i];
+        if (c > 1) continue;
+        u[c] += ul[i] * m.base_phi[q * m.n_scalar + a];
+        div += ul[i] * cc.grad[q * m.n_scalar + a][c];
+      }
+      const double w = cc.jxw[q];
+      umax2 = std::max(umax2, u[0] * u[0] + u[1] * u[1]);
+      ux += w * u[0];
+      vol += w;
+      ke += w * 0.5 * m.rho * (u[0] * u[0] + u[1] * u[1]);
+      div2 += w * div * div;
+    }
+  }
+  FlowDiagnostics d;
+  d.u_max = std::sqrt(Utilities::MPI::max(umax2, m.comm));
+  d.u_mean = Utilities::MPI::sum(ux, m.comm) / Utilities::MPI::sum(vol, m.comm);
+  d.kinetic_energy = Utilities::MPI::sum(ke, m.comm);
+  d.divergence_l2 = std::sqrt(Utilities::MPI::sum(div2, m.comm));
+  return d;
+}
+
+Eigen::Vector2d Solver::probe_velocity(const Eigen::Vector2d& q) const {
+  const Impl& m = *impl_;
+  const Point<2> p(m.channel.wrap_x(q.x()), q.y());
+  double u[3] = {0, 0, 0};  // u, v, found
+  if (const auto found = m.locate(p)) {
+    std::vector<dof_t> dofs(m.fe.n_dofs_per_cell());
+    found->first->get_dof_indices(dofs);
+    for (unsigned i = 0; i < m.fe.n_dofs_per_cell(); ++i) {
+      const unsigned c = m.vel_dofs[i].first;
+      if (c < 2) u[c] += m.ghosted[dofs[i]] * m.fe.shape_value(i, found->second);
+    }
+    u[2] = 1.0;
+  }
+  double s[3];
+  Utilities::MPI::sum(ArrayView<const double>(u, 3), m.comm, ArrayView<double>(s, 3));
+  if (s[2] == 0.0) return Eigen::Vector2d::Zero();  // outside the channel
+  return {s[0] / s[2], s[1] / s[2]};
+}
+
+void Solver::write_vtu(const std::string& directory, const std::string& name, unsigned index) {
+  Impl& m = *impl_;
+  DataOut<2> out;
+  out.attach_dof_handler(m.dof);
+  std::vector<std::string> names{"velocity", "velocity", "pressure"};
+  std::vector<DataComponentInterpretation::DataComponentInterpretation> kinds{
+      DataComponentInterpretation::component_is_part_of_vector, DataComponentInterpretation::component_is_part_of_vector,
+      DataComponentInterpretation::component_is_scalar};
+  out.add_data_vector(m.ghosted, names, DataOut<2>::type_dof_data, kinds);
+  out.build_patches(m.mapping, static_cast<unsigned>(m.scene.ib.degree), DataOut<2>::curved_inner_cells);
+  out.write_vtu_with_pvtu_record(directory + "/", name, index, m.comm, 5);
+}
+
+}  // namespace rbc::ib
