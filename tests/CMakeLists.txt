@@ -34,3 +34,16 @@ add_dependencies(test_resume rbcflow)
 if(TARGET bench_stress)
   add_test(NAME StressSuite.QuickSubsetHasNoUncaughtNonPhysicalRun COMMAND bench_stress --quick)
 endif()
+
+# The IB reference (only when deal.II was found).
+if(TARGET rbc_ib)
+  add_executable(test_ib test_ib.cpp)
+  target_link_libraries(test_ib PRIVATE rbc_ib rbc_cases rbc_membrane GTest::gtest rbc_warnings)
+  target_compile_options(test_ib PRIVATE -Wno-shadow -Wno-conversion)
+  gtest_discover_tests(test_ib DISCOVERY_TIMEOUT 60)
+endif()
+if(TARGET rbc_ib)
+  add_test(NAME IbMpi.TwoRanksGiveTheDiCurveOfOne
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/ib_mpi_same_di.sh $<TARGET_FILE:rbcflow> ${PROJECT_SOURCE_DIR}
+                   ${CMAKE_CURRENT_BINARY_DIR}/ib_mpi)
+endif()

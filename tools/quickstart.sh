@@ -13,7 +13,8 @@ packages=(cmake ninja-build g++ pkg-config
           libeigen3-dev libtomlplusplus-dev libcli11-dev nlohmann-json3-dev
           libhdf5-openmpi-dev libopenmpi-dev openmpi-bin
           libgtest-dev libgmock-dev libbenchmark-dev
-          python3 python3-matplotlib python3-numpy python3-h5py)
+          python3 python3-matplotlib python3-numpy python3-h5py
+          libdeal.ii-dev)
 missing=()
 missing_fuzz=()
 for p in "${packages[@]}"; do

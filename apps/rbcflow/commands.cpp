@@ -3,6 +3,7 @@
 #include <rbc/cases/cell.hpp>
 #include <rbc/cases/channel.hpp>
 #include <rbc/cases/reader.hpp>
+#include <rbc/comparison/compare.hpp>
 #include <rbc/io/atomic_file.hpp>
 #include <rbc/io/csv.hpp>
 #include <rbc/membrane/metrics.hpp>
@@ -254,6 +255,64 @@ int cmd_run(const RunArgs& a) {
       run_plot_script("plot_study.py", args);
     }
     return worst;
+  } catch (const cases::CaseError& e) {
+    std::fprintf(stderr, "error: %s\n", e.what());
+    return bad_input;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "error: %s\n", e.what());
+    return failure;
+  }
+}
+
+int cmd_compare(const CompareArgs& a) {
+  auto scene = load(a.run.input);
+  if (!scene) return bad_input;
+  try {
+    if (!scene->membrane) {
+      std::fprintf(stderr, "error: %s: compare needs a [membrane] (it compares the cell's deformation)\n",
+                   a.run.input.file.c_str());
+      return bad_input;
+    }
+    std::filesystem::path dirs[2] = {a.sph_dir, a.ib_dir};
+    const char* methods[2] = {"sph", "ib"};
+    for (int m = 0; m < 2; ++m) {
+      if (!dirs[m].empty()) continue;
+      dirs[m] = a.run.out / methods[m];
+      RunArgs r = a.run;
+      r.method = methods[m];
+      const int rc = run_one(*scene, r, dirs[m]);
+      if (rc != ok) {
+        std::fprintf(stderr, "error: the %s run did not complete (exit %d); nothing compared\n", methods[m], rc);
+        return rc;
+      }
+    }
+#ifdef RBC_HAVE_IB
+    if (!ib::is_root()) return ok;
+#endif
+    const cases::ChannelGeometry g(scene->channel);
+    const nlohmann::json j = comparison::compare_runs(dirs[0], dirs[1], g, a.run.out);
+    io::write_json_atomic(a.run.out / "comparison.json", j);
+    auto num = [](const nlohmann::json& v, double scale) { return v.is_null() ? std::nan("") : v.get<double>() * scale; };
+    std::printf("\n%-28s %14s %14s\n", scene->name.c_str(), "SPH", "IB");
+    std::printf("%-28s %14.4f %14.4f\n", "peak DI", num(j["sph"]["peak_di"], 1), num(j["ib"]["peak_di"], 1));
+    std::printf("%-28s %14.4f %14.4f\n", "  at t (ms)", num(j["sph"]["peak_di_time_s"], 1e3),
+                num(j["ib"]["peak_di_time_s"], 1e3));
+    std::printf("%-28s %14.3f %14.3f\n", "  at centroid x (um)", num(j["sph"]["peak_di_centroid_x_m"], 1e6),
+                num(j["ib"]["peak_di_centroid_x_m"], 1e6));
+    std::printf("%-28s %14.4f %14.4f\n", "transit of stenosis (ms)", num(j["sph"]["transit_time_s"], 1e3),
+                num(j["ib"]["transit_time_s"], 1e3));
+    std::printf("%-28s %14.1f %14.1f\n", "wall time (s)", num(j["sph"]["wall_time_s"], 1), num(j["ib"]["wall_time_s"], 1));
+    std::printf("DI difference over t: max %.4f, RMS %.4f (%zu samples to %.3f ms); peak DI differs by %.2f %%\n",
+                j["di_max_abs_difference"].get<double>(), j["di_rms_difference"].get<double>(),
+                j["samples"].get<std::size_t>(), j["compared_until_s"].get<double>() * 1e3,
+                100 * j["peak_di_relative_difference"].get<double>());
+    if (j.contains("di_of_x_max_abs_difference")) {
+      std::printf("DI difference over centroid x: max %.4f, RMS %.4f\n", j["di_of_x_max_abs_difference"].get<double>(),
+                  j["di_of_x_rms_difference"].get<double>());
+    }
+    std::printf("-> %s\n", (a.run.out / "comparison.json").string().c_str());
+    if (a.run.plots) run_plot_script("plot_compare.py", {a.run.out.string(), dirs[0].string(), dirs[1].string()});
+    return ok;
   } catch (const cases::CaseError& e) {
     std::fprintf(stderr, "error: %s\n", e.what());
     return bad_input;

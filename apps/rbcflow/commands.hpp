@@ -29,6 +29,12 @@ struct RunArgs {
 };
 int cmd_run(const RunArgs& a);
 
+struct CompareArgs {
+  RunArgs run;                          // case, overrides, out, plots, progress
+  std::filesystem::path sph_dir, ib_dir;  // reuse these run folders instead of running
+};
+int cmd_compare(const CompareArgs& a);
+
 /// Runs tools/<script> with the plotting Python; false (with a warning) if none.
 bool run_plot_script(const std::string& script, const std::vector<std::string>& args);
 

@@ -39,6 +39,18 @@ int main(int argc, char** argv) {
   run->add_flag("--no-plots", run_no_plots, "skip the PNG plots");
   run->add_flag("--quiet", run_quiet, "no progress line");
 
+  CompareArgs cmp_args;
+  bool cmp_no_plots = false, cmp_quiet = false;
+  std::string cmp_sph, cmp_ib;
+  auto* cmp = app.add_subcommand("compare", "run SPH and IB on one case (or reuse their folders) and compare the cell");
+  cmp->add_option("case", cmp_args.run.input.file, "case file (TOML)")->required();
+  cmp->add_option("--set", cmp_args.run.input.overrides, "override a key (repeatable)");
+  cmp->add_option("--out", cmp_args.run.out, "output folder (runs go to OUT/sph and OUT/ib)")->required();
+  cmp->add_option("--sph", cmp_sph, "reuse this SPH run folder instead of running");
+  cmp->add_option("--ib", cmp_ib, "reuse this IB run folder instead of running");
+  cmp->add_flag("--no-plots", cmp_no_plots, "skip the PNG plots");
+  cmp->add_flag("--quiet", cmp_quiet, "no progress line");
+
   app.add_subcommand("keys", "print the case-file reference (Markdown) generated from the key table");
 
   try {
@@ -50,6 +62,13 @@ int main(int argc, char** argv) {
   if (check->parsed()) return cmd_check(check_args);
   if (rest->parsed()) return cmd_membrane_rest(rest_args, rest_out, !rest_no_plots);
   if (app.got_subcommand("keys")) return cmd_keys();
+  if (cmp->parsed()) {
+    cmp_args.run.plots = !cmp_no_plots;
+    cmp_args.run.progress = !cmp_quiet;
+    cmp_args.sph_dir = cmp_sph;
+    cmp_args.ib_dir = cmp_ib;
+    return cmd_compare(cmp_args);
+  }
   if (run->parsed()) {
     run_args.plots = !run_no_plots;
     run_args.progress = !run_quiet;

@@ -120,7 +120,7 @@ struct Solver::Impl {
 
   PETScWrappers::MPI::SparseMatrix matrix, mass;
   PETScWrappers::MPI::Vector rhs, forcing, solution;
-  PETScWrappers::MPI::Vector w, z;  // the area term's rank-one update: A' = A + σ w wᵀ
+  PETScWrappers::MPI::Vector w_area, z_area;  // the area term's rank-one update: A' = A + σ w wᵀ
   double sigma = 0.0;
   bool rank_one = false;
   PETScWrappers::MPI::Vector ghosted;  // uⁿ with the ghost values this rank reads
@@ -225,8 +225,8 @@ void Solver::Impl::setup_dofs() {
   SparsityTools::distribute_sparsity_pattern(base_dsp, owned, comm, relevant);
 
   rhs.reinit(owned, comm);
-  w.reinit(owned, comm);
-  z.reinit(owned, comm);
+  w_area.reinit(owned, comm);
+  z_area.reinit(owned, comm);
   forcing.reinit(owned, comm);
   solution.reinit(owned, comm);
   ghosted.reinit(owned, relevant, comm);
@@ -521,7 +521,7 @@ void Solver::Impl::assemble_matrix(const std::vector<Stencil>* st, const Eigen::
               }
             }
           });
-          if (!cols.empty()) matrix.add(i, cols.size(), cols.data(), vals.data(), false, false);
+          if (!cols.empty()) matrix.add(i, static_cast<unsigned>(cols.size()), cols.data(), vals.data(), false, false);
         }
       }
     }
@@ -594,15 +594,15 @@ void Solver::Impl::assemble_rhs(const std::vector<Stencil>* st, const membrane::
 void Solver::Impl::assemble_rank_one(const std::vector<Stencil>& st, const membrane::Nodes& x0) {
   // w = Jᵀ g, σ = Δt κ: −Δt Jᵀ(−κ g gᵀ)J = σ w wᵀ.
   const Eigen::VectorXd g = area_gradient(x0);
-  w = 0.0;
+  w_area = 0.0;
   for (std::size_t k = 0; k < st.size(); ++k) {
     for (int c = 0; c < 2; ++c) {
       for (const auto& [i, a] : st[k].comp[c]) {
-        if (owned.is_element(i)) w(i) += a * g(static_cast<Eigen::Index>(2 * k + c));
+        if (owned.is_element(i)) w_area(i) += a * g(static_cast<Eigen::Index>(2 * k + c));
       }
     }
   }
-  w.compress(VectorOperation::add);
+  w_area.compress(VectorOperation::add);
   sigma = coupling * dt * area_kappa();
   rank_one = sigma > 0.0;
 }
@@ -612,9 +612,9 @@ void Solver::Impl::solve() {
   petsc_check(KSPSolve(ksp, rhs, solution), "KSPSolve");
   if (rank_one) {
     // Sherman–Morrison: (A + σ w wᵀ)⁻¹ b = y − z σ (wᵀy)/(1 + σ wᵀz), y = A⁻¹b, z = A⁻¹w.
-    petsc_check(KSPSolve(ksp, w, z), "KSPSolve (rank-one update)");
-    const double factor = sigma * (w * solution) / (1.0 + sigma * (w * z));
-    solution.add(-factor, z);
+    petsc_check(KSPSolve(ksp, w_area, z_area), "KSPSolve (rank-one update)");
+    const double factor = sigma * (w_area * solution) / (1.0 + sigma * (w_area * z_area));
+    solution.add(-factor, z_area);
   }
   constraints.distribute(solution);
 }
@@ -759,6 +759,57 @@ Eigen::Vector2d Solver::probe_velocity(const Eigen::Vector2d& q) const {
   Utilities::MPI::sum(ArrayView<const double>(u, 3), m.comm, ArrayView<double>(s, 3));
   if (s[2] == 0.0) return Eigen::Vector2d::Zero();  // outside the channel
   return {s[0] / s[2], s[1] / s[2]};
+}
+
+void Solver::set_body_force(const std::function<Eigen::Vector2d(const Eigen::Vector2d&)>& f) {
+  Impl& m = *impl_;
+  FEValues<2> fv(m.mapping, m.fe, m.quad, update_values | update_quadrature_points | update_JxW_values);
+  const FEValuesExtractors::Vector vel(0);
+  const unsigned n = m.fe.n_dofs_per_cell();
+  Vector<double> cf(n);
+  std::vector<dof_t> dofs(n);
+  m.forcing = 0.0;
+  for (const auto& cell : m.dof.active_cell_iterators()) {
+    if (!cell->is_locally_owned()) continue;
+    fv.reinit(cell);
+    cf = 0;
+    for (unsigned q = 0; q < m.quad.size(); ++q) {
+      const Point<2>& p = fv.quadrature_point(q);
+      const Eigen::Vector2d fq = f({p[0], p[1]});
+      for (unsigned i = 0; i < n; ++i) {
+        const Tensor<1, 2> phi = fv[vel].value(i, q);
+        cf(i) += fv.JxW(q) * (fq.x() * phi[0] + fq.y() * phi[1]);
+      }
+    }
+    cell->get_dof_indices(dofs);
+    m.constraints.distribute_local_to_global(cf, dofs, m.forcing);
+  }
+  m.forcing.compress(VectorOperation::add);
+}
+
+void Solver::set_cell(const membrane::Nodes& x) {
+  if (!impl_->mem || x.cols() != impl_->x.cols()) throw std::invalid_argument("set_cell: node count differs");
+  impl_->x = x;
+}
+
+double Solver::velocity_error_l2(const std::function<Eigen::Vector2d(const Eigen::Vector2d&)>& exact) const {
+  const Impl& m = *impl_;
+  const QGauss<2> q(static_cast<unsigned>(m.scene.ib.degree + 2));
+  FEValues<2> fv(m.mapping, m.fe, q, update_values | update_quadrature_points | update_JxW_values);
+  const FEValuesExtractors::Vector vel(0);
+  std::vector<Tensor<1, 2>> uh(q.size());
+  double e2 = 0.0;
+  for (const auto& cell : m.dof.active_cell_iterators()) {
+    if (!cell->is_locally_owned()) continue;
+    fv.reinit(cell);
+    fv[vel].get_function_values(m.ghosted, uh);
+    for (unsigned k = 0; k < q.size(); ++k) {
+      const Point<2>& p = fv.quadrature_point(k);
+      const Eigen::Vector2d u = exact({p[0], p[1]});
+      e2 += fv.JxW(k) * ((uh[k][0] - u.x()) * (uh[k][0] - u.x()) + (uh[k][1] - u.y()) * (uh[k][1] - u.y()));
+    }
+  }
+  return std::sqrt(Utilities::MPI::sum(e2, m.comm));
 }
 
 void Solver::write_vtu(const std::string& directory, const std::string& name, unsigned index) {

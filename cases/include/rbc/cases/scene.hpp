@@ -90,12 +90,12 @@ enum class IbDriving { periodic_body_force, pressure_inlet };
 /// \brief Immersed-boundary (deal.II) numerical settings.
 struct IbParams {
   int cells_across = 4;        ///< coarse cells over the inlet height (cells along x are square-ish)
-  int refinement = 3;          ///< global refinements of the coarse channel mesh
+  int refinement = 2;          ///< global refinements of the coarse channel mesh
   int degree = 2;              ///< velocity degree of Taylor–Hood Q(k)/Q(k−1)
-  double time_step = 1e-7;     ///< s
+  double time_step = 1e-6;     ///< s (semi-implicit coupling: ~350x the explicit limit here)
   IbCoupling coupling = IbCoupling::semi_implicit;
   IbDriving driving = IbDriving::periodic_body_force;
-  bool convection = false;     ///< Navier–Stokes convective term
+  bool convection = true;      ///< Navier–Stokes convective term (explicit)
 };
 
 /// \brief A one-parameter study: the same case run once per value.

@@ -27,6 +27,7 @@
 #include <Eigen/Core>
 #include <mpi.h>
 
+#include <functional>
 #include <memory>
 #include <optional>
 #include <string>
@@ -86,6 +87,14 @@ class Solver {
   [[nodiscard]] FlowDiagnostics diagnostics() const;
   /// Collective: the velocity at a point of the channel (x wrapped).
   [[nodiscard]] Eigen::Vector2d probe_velocity(const Eigen::Vector2d& q) const;
+  /// \brief Replaces the constant driving by a body force per volume f(x, y)
+  /// (N/m³), e.g. for a manufactured solution. Collective.
+  void set_body_force(const std::function<Eigen::Vector2d(const Eigen::Vector2d&)>& f);
+  /// \brief Replaces the membrane's node positions (same node count). Collective.
+  void set_cell(const membrane::Nodes& x);
+  /// \brief ‖u_h − u‖ over the domain (L2, m²/s). Collective.
+  [[nodiscard]] double velocity_error_l2(const std::function<Eigen::Vector2d(const Eigen::Vector2d&)>& exact) const;
+
   /// Collective: velocity and pressure on the mesh as VTU (+PVTU, PVD record).
   void write_vtu(const std::string& directory, const std::string& name, unsigned index);
 

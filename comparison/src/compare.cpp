@@ -1,0 +1,124 @@
+#include <rbc/comparison/compare.hpp>
+#include <rbc/io/contract.hpp>
+#include <rbc/io/csv.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <limits>
+#include <stdexcept>
+
+namespace rbc::comparison {
+
+namespace {
+
+namespace c = io::contract;
+
+struct Series {
+  std::vector<double> t, di, cx, u;
+  nlohmann::json summary;
+};
+
+Series load(const std::filesystem::path& dir) {
+  Series s;
+  const io::CsvTable tab = io::read_csv(dir / c::timeseries);
+  try {
+    s.t = tab.column(std::string(c::col::t));
+    s.di = tab.column(std::string(c::col::di));
+    s.cx = tab.column(std::string(c::col::centroid_x));
+    s.u = tab.column(std::string(c::col::u_cell));
+  } catch (const std::out_of_range& e) {
+    throw std::runtime_error((dir / c::timeseries).string() + ": " + e.what() + " (a run with a cell is needed)");
+  }
+  if (s.t.size() < 2) throw std::runtime_error((dir / c::timeseries).string() + ": fewer than two samples");
+  std::ifstream f(dir / c::summary);
+  if (!f) throw std::runtime_error((dir / c::summary).string() + ": missing (the run did not finish)");
+  s.summary = nlohmann::json::parse(f);
+  return s;
+}
+
+// Linear interpolation of y(x) at xq; x increasing.
+double interp(const std::vector<double>& x, const std::vector<double>& y, double xq) {
+  if (xq <= x.front()) return y.front();
+  if (xq >= x.back()) return y.back();
+  const auto it = std::upper_bound(x.begin(), x.end(), xq);
+  const auto i = static_cast<std::size_t>(it - x.begin());
+  const double w = (xq - x[i - 1]) / (x[i] - x[i - 1]);
+  return (1 - w) * y[i - 1] + w * y[i];
+}
+
+// Time at which the centroid first reaches x (linear between samples); NaN if never.
+double time_at(const Series& s, double x) {
+  for (std::size_t i = 1; i < s.t.size(); ++i) {
+    if (s.cx[i - 1] < x && s.cx[i] >= x) {
+      return s.t[i - 1] + (x - s.cx[i - 1]) / (s.cx[i] - s.cx[i - 1]) * (s.t[i] - s.t[i - 1]);
+    }
+  }
+  return std::numeric_limits<double>::quiet_NaN();
+}
+
+nlohmann::json method_block(const Series& s, const cases::ChannelGeometry& g) {
+  const auto peak = static_cast<std::size_t>(std::max_element(s.di.begin(), s.di.end()) - s.di.begin());
+  const double t_in = time_at(s, g.stenosis_start()), t_out = time_at(s, g.stenosis_end());
+  nlohmann::json j{{"peak_di", s.di[peak]},
+                   {"peak_di_time_s", s.t[peak]},
+                   {"peak_di_centroid_x_m", s.cx[peak]},
+                   {"wall_time_s", s.summary.value(std::string(c::key::wall_time), 0.0)},
+                   {"status", s.summary.value(std::string(c::key::status), std::string("?"))}};
+  // null when the cell did not get through the stenosis within the run
+  if (std::isfinite(t_in) && std::isfinite(t_out)) j["transit_time_s"] = t_out - t_in;
+  else j["transit_time_s"] = nullptr;
+  return j;
+}
+
+}  // namespace
+
+nlohmann::json compare_runs(const std::filesystem::path& sph_dir, const std::filesystem::path& ib_dir,
+                            const cases::ChannelGeometry& g, const std::filesystem::path& out) {
+  const Series a = load(sph_dir), b = load(ib_dir);
+  std::filesystem::create_directories(out);
+  const double t_end = std::min(a.t.back(), b.t.back());
+  io::CsvWriter csv(out / "comparison.csv", {"t_s", "di_sph", "di_ib", "centroid_x_sph_m", "centroid_x_ib_m",
+                                             "u_cell_sph_mps", "u_cell_ib_mps"});
+  double max_dt = 0.0, sum2 = 0.0;
+  std::size_t n = 0;
+  for (std::size_t i = 0; i < a.t.size() && a.t[i] <= t_end * (1 + 1e-12); ++i) {
+    const double di_b = interp(b.t, b.di, a.t[i]);
+    csv.row({a.t[i], a.di[i], di_b, a.cx[i], interp(b.t, b.cx, a.t[i]), a.u[i], interp(b.t, b.u, a.t[i])});
+    const double d = std::abs(a.di[i] - di_b);
+    max_dt = std::max(max_dt, d);
+    sum2 += d * d;
+    ++n;
+  }
+  // The same over centroid position (both move forward monotonically here).
+  double max_dx = 0.0, sum2x = 0.0;
+  std::size_t nx = 0;
+  const double x_lo = std::max(a.cx.front(), b.cx.front()), x_hi = std::min(a.cx.back(), b.cx.back());
+  const bool monotone = std::is_sorted(a.cx.begin(), a.cx.end()) && std::is_sorted(b.cx.begin(), b.cx.end());
+  if (monotone && x_hi > x_lo) {
+    for (int k = 0; k <= 400; ++k) {
+      const double x = x_lo + (x_hi - x_lo) * k / 400.0;
+      const double d = std::abs(interp(a.cx, a.di, x) - interp(b.cx, b.di, x));
+      max_dx = std::max(max_dx, d);
+      sum2x += d * d;
+      ++nx;
+    }
+  }
+  nlohmann::json j{{"sph_run", sph_dir.string()},
+                   {"ib_run", ib_dir.string()},
+                   {"compared_until_s", t_end},
+                   {"samples", n},
+                   {"di_max_abs_difference", max_dt},
+                   {"di_rms_difference", n > 0 ? std::sqrt(sum2 / static_cast<double>(n)) : 0.0},
+                   {"sph", method_block(a, g)},
+                   {"ib", method_block(b, g)}};
+  if (nx > 0) {
+    j["di_of_x_max_abs_difference"] = max_dx;
+    j["di_of_x_rms_difference"] = std::sqrt(sum2x / static_cast<double>(nx));
+  }
+  j["peak_di_relative_difference"] = std::abs(j["sph"]["peak_di"].get<double>() - j["ib"]["peak_di"].get<double>()) /
+                                     j["ib"]["peak_di"].get<double>();
+  return j;
+}
+
+}  // namespace rbc::comparison

@@ -1,0 +1,125 @@
+// The IB reference: steady Poiseuille (exact for Taylor–Hood), convergence
+// order on a manufactured Stokes solution, and a deformed cell relaxing in
+// fluid at rest (rest shape recovered, area drift measured).
+#include <rbc/cases/cell.hpp>
+#include <rbc/cases/reader.hpp>
+#include <rbc/ib/solver.hpp>
+#include <rbc/membrane/metrics.hpp>
+
+#include <deal.II/base/mpi.h>
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <numbers>
+
+namespace rbc::ib {
+namespace {
+
+cases::Scene straight(double length_um, double height_um, const std::string& extra) {
+  char buf[512];
+  std::snprintf(buf, sizeof buf,
+                "[geometry]\nshape = \"straight\"\nlength = \"%g um\"\nheight_inlet = \"%g um\"\nheight_outlet = \"%g um\"\n"
+                "[time]\nend = \"1 ms\"\n",
+                length_um, height_um, height_um);
+  return cases::read_case_text(std::string(buf) + extra, "test.toml");
+}
+
+TEST(IbStokes, SteadyPoiseuilleIsExact) {
+  // A step of 10 s is the steady Stokes problem (ρ/Δt is 1e-12 of μ/h²).
+  const cases::Scene s = straight(2.45, 9.8, "[ib]\ntime_step = \"1e4 ms\"\ncells_across = 4\nrefinement = 1\n");
+  Solver solver(s, MPI_COMM_WORLD);
+  ASSERT_FALSE(solver.step().has_value());
+  ASSERT_FALSE(solver.step().has_value());
+  const double g = s.driving.pressure_gradient, mu = s.fluid.viscosity, half = 4.9e-6;
+  EXPECT_NEAR(solver.probe_velocity({1.0e-6, 0.0}).x(), 0.12005, 1e-9 * 0.12005);
+  double worst = 0.0;
+  for (int k = 0; k <= 20; ++k) {
+    const double y = -half + 2 * half * k / 20.0;
+    const double exact = g / (2 * mu) * (half * half - y * y);
+    const Eigen::Vector2d u = solver.probe_velocity({0.7e-6, y});
+    worst = std::max({worst, std::abs(u.x() - exact), std::abs(u.y())});
+  }
+  EXPECT_LT(worst, 1e-9 * 0.12005) << "Q2 holds the parabola exactly";
+  EXPECT_LT(solver.velocity_error_l2([&](const Eigen::Vector2d& q) {
+    return Eigen::Vector2d(g / (2 * mu) * (half * half - q.y() * q.y()), 0.0);
+  }), 1e-9 * 0.12005 * std::sqrt(2.45e-6 * 9.8e-6));
+}
+
+// u = A sin(kx) 4y(y² − a²), v = −A k cos(kx)(y² − a²)² (divergence-free, zero on
+// the walls y = ±a, periodic in x), p = B cos(kx) y; f = −μΔu + ∇p.
+TEST(IbStokes, ManufacturedSolutionConvergesAtOrderThree) {
+  const double a = 4.9e-6, len = 9.8e-6, k = 2 * std::numbers::pi / len, amp = 1e15, mu = 1e-3, b = amp * mu * 1e-12;
+  auto exact = [&](const Eigen::Vector2d& q) {
+    const double x = q.x(), y = q.y(), h = y * y - a * a;
+    return Eigen::Vector2d(amp * std::sin(k * x) * 4 * y * h, -amp * k * std::cos(k * x) * h * h);
+  };
+  auto force = [&](const Eigen::Vector2d& q) {
+    const double x = q.x(), y = q.y();
+    const double gy = 4 * y * y * y - 4 * a * a * y, gyy = 24 * y;
+    const double hy = std::pow(y * y - a * a, 2), hyy = 12 * y * y - 4 * a * a;
+    const double fx = -mu * amp * std::sin(k * x) * (-k * k * gy + gyy) - b * k * std::sin(k * x) * y;
+    const double fy = mu * amp * k * std::cos(k * x) * (-k * k * hy + hyy) + b * std::cos(k * x);
+    return Eigen::Vector2d(fx, fy);
+  };
+  std::vector<double> err;
+  for (int r = 0; r <= 2; ++r) {
+    const cases::Scene s =
+        straight(9.8, 9.8, "[ib]\ntime_step = \"1e4 ms\"\ncells_across = 2\nrefinement = " + std::to_string(r) + "\n");
+    Solver solver(s, MPI_COMM_WORLD);
+    solver.set_body_force(force);
+    ASSERT_FALSE(solver.step().has_value());
+    ASSERT_FALSE(solver.step().has_value());
+    err.push_back(solver.velocity_error_l2(exact));
+  }
+  for (std::size_t i = 1; i < err.size(); ++i) {
+    const double rate = std::log2(err[i - 1] / err[i]);
+    std::printf("refinement %zu: L2 velocity error %.4g, rate %.3f\n", i, err[i], rate);
+    EXPECT_GT(rate, 2.8) << "Q2 velocity converges at order 3 in L2";
+  }
+}
+
+TEST(IbCell, DeformedCellRelaxesToTheRestShapeInFluidAtRest) {
+  // A 20 × 20 um periodic box with the fluid at rest; K_b = 5e-9 relaxes in ~0.1 ms.
+  const cases::Scene s = straight(20, 20,
+                                  "[driving]\npressure_gradient = \"0 Pa/m\"\n[membrane]\nkb = \"5e-9 J/m\"\nx0 = \"10 um\"\n"
+                                  "[ib]\ntime_step = \"2e-3 ms\"\ncells_across = 16\nrefinement = 1\n");
+  Solver solver(s, MPI_COMM_WORLD);
+  const membrane::Nodes rest = *solver.cell();
+  const double di_rest = membrane::deformation_index(rest);
+  // Stretch along x and squeeze along y by the same factor (area kept).
+  const Eigen::Vector2d c = membrane::centroid(rest);
+  membrane::Nodes x = rest;
+  for (Eigen::Index i = 0; i < x.cols(); ++i) {
+    x(0, i) = c.x() + 1.1 * (rest(0, i) - c.x());
+    x(1, i) = c.y() + (rest(1, i) - c.y()) / 1.1;
+  }
+  solver.set_cell(x);
+  const double a0 = membrane::area(rest);
+  const double di0 = membrane::deformation_index(x);
+  double drift = 0.0;
+  for (int n = 0; n < 150; ++n) {
+    const auto bad = solver.step();
+    ASSERT_FALSE(bad.has_value()) << bad->message();
+    drift = std::max(drift, std::abs(membrane::area(*solver.cell()) / a0 - 1.0));
+  }
+  const double di = membrane::deformation_index(*solver.cell());
+  std::printf("DI rest %.4f, deformed %.4f, after 0.3 ms %.4f; largest area drift %.3g %%\n", di_rest, di0, di,
+              100 * drift);
+  EXPECT_LT(std::abs(di - di_rest), 0.05 * std::abs(di0 - di_rest)) << "95 % of the deformation relaxed";
+  // Finite-element IB leaks: the pressure jump across a tense membrane is
+  // smeared over a cell by the continuous Q1 pressure, so fluid crosses it.
+  // Measured here: 0.70 % at the largest (the stretched start is the worst
+  // case; study A, near rest tension, drifts 0.009 %). Bound: 1 %.
+  EXPECT_LT(drift, 1e-2) << "area drift (IB leakage)";
+}
+
+}  // namespace
+}  // namespace rbc::ib
+
+int main(int argc, char** argv) {
+  dealii::Utilities::MPI::MPI_InitFinalize mpi(argc, argv, 1);
+  ::testing::InitGoogleTest(&argc, argv);
+  return RUN_ALL_TESTS();
+}
