@@ -40,9 +40,13 @@ if(TARGET rbc_ib)
   add_executable(test_ib test_ib.cpp)
   target_link_libraries(test_ib PRIVATE rbc_ib rbc_cases rbc_membrane GTest::gtest rbc_warnings)
   target_compile_options(test_ib PRIVATE -Wno-shadow -Wno-conversion)
+  target_compile_definitions(test_ib PRIVATE RBC_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   gtest_discover_tests(test_ib DISCOVERY_TIMEOUT 60)
 endif()
 if(TARGET rbc_ib)
+  rbc_test(test_compare test_compare.cpp)
+  target_link_libraries(test_compare PRIVATE rbc_io nlohmann_json::nlohmann_json)
+  add_dependencies(test_compare rbcflow)
   add_test(NAME IbMpi.TwoRanksGiveTheDiCurveOfOne
            COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/ib_mpi_same_di.sh $<TARGET_FILE:rbcflow> ${PROJECT_SOURCE_DIR}
                    ${CMAKE_CURRENT_BINARY_DIR}/ib_mpi)

@@ -66,7 +66,8 @@ TEST(IbStokes, ManufacturedSolutionConvergesAtOrderThree) {
   std::vector<double> err;
   for (int r = 0; r <= 2; ++r) {
     const cases::Scene s =
-        straight(9.8, 9.8, "[ib]\ntime_step = \"1e4 ms\"\ncells_across = 2\nrefinement = " + std::to_string(r) + "\n");
+        straight(9.8, 9.8, "[ib]\ntime_step = \"1e4 ms\"\nconvection = false\ncells_across = 2\nrefinement = " +
+                               std::to_string(r) + "\n");
     Solver solver(s, MPI_COMM_WORLD);
     solver.set_body_force(force);
     ASSERT_FALSE(solver.step().has_value());
@@ -113,6 +114,31 @@ TEST(IbCell, DeformedCellRelaxesToTheRestShapeInFluidAtRest) {
   // Measured here: 0.70 % at the largest (the stretched start is the worst
   // case; study A, near rest tension, drifts 0.009 %). Bound: 1 %.
   EXPECT_LT(drift, 1e-2) << "area drift (IB leakage)";
+}
+
+TEST(IbCell, RefinedBandFollowsTheCellAndMatchesTheUniformMesh) {
+  // Study A's cell in the reduced stenosed channel, 40 us: uniform refinement 2
+  // against refinement 1 plus one level in a band around the membrane.
+  auto scene = [](const std::vector<std::string>& ib) {
+    std::vector<std::string> o{"time.end=0.04 ms", "output.shape_times=[0]", "output.profile_time=0.04 ms"};
+    o.insert(o.end(), ib.begin(), ib.end());
+    return cases::read_case(std::string(RBC_SOURCE_DIR) + "/cases/compare_ci.toml", o);
+  };
+  Solver uniform(scene({"ib.refinement=2", "ib.membrane_refinement=0"}), MPI_COMM_WORLD);
+  Solver band(scene({"ib.refinement=1", "ib.membrane_refinement=1"}), MPI_COMM_WORLD);
+  for (int n = 0; n < 40; ++n) {
+    ASSERT_FALSE(uniform.step().has_value());
+    ASSERT_FALSE(band.step().has_value());
+  }
+  const double di_u = membrane::deformation_index(*uniform.cell());
+  const double di_b = membrane::deformation_index(*band.cell());
+  std::printf("DI after 40 us: uniform %.5f (%llu unknowns), band %.5f (%llu unknowns, %d refits)\n", di_u,
+              uniform.numbers().dofs, di_b, band.numbers().dofs, band.adaptations());
+  EXPECT_GT(di_u, 0.35) << "the cell deforms";
+  EXPECT_LT(std::abs(di_u - di_b), 2e-3 * di_u);
+  EXPECT_LT(static_cast<double>(band.numbers().dofs), 0.6 * static_cast<double>(uniform.numbers().dofs))
+      << "the band saves unknowns (more so in the 45 um channel: 4 176 against 10 811)";
+  EXPECT_GE(band.adaptations(), 1) << "the band was re-fitted as the cell moved";
 }
 
 }  // namespace

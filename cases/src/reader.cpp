@@ -306,6 +306,12 @@ const std::vector<KeySpec>& key_table() {
     t.push_back(integer("ib.refinement", "global refinements of the coarse channel mesh",
                         [](Scene& s) -> int& { return s.ib.refinement; }, [](const Scene& s) { return s.ib.refinement; },
                         0, 8));
+    t.push_back(integer("ib.membrane_refinement",
+                        "extra refinement levels near the membrane (the band follows the cell; 0: uniform mesh)",
+                        [](Scene& s) -> int& { return s.ib.membrane_refinement; },
+                        [](const Scene& s) { return s.ib.membrane_refinement; }, 0, 4));
+    t.push_back(RBC_Q("ib.membrane_band", length, "um", "half-width of the refined band around the membrane",
+                      ib.membrane_band));
     t.push_back(integer("ib.degree", "velocity degree k of Taylor-Hood Q(k)/Q(k-1)",
                         [](Scene& s) -> int& { return s.ib.degree; }, [](const Scene& s) { return s.ib.degree; }, 2, 4));
     t.push_back(RBC_Q("ib.time_step", dim::time, "ms", "time step", ib.time_step));

@@ -232,6 +232,8 @@ io::RunResult run(const cases::Scene& scene, const io::RunOptions& opt) {
                        {"coupling", scene.ib.coupling == cases::IbCoupling::semi_implicit ? "semi-implicit" : "explicit"},
                        {"convection", scene.ib.convection},
                        {"factorisations", solver.factorisations()},
+                       {"membrane_refinement", scene.ib.membrane_refinement},
+                       {"band_refits", solver.adaptations()},
                        {"factorisation_time_s", solver.factorisation_seconds()}}}};
     if (has_cell) {
       const auto& m = *scene.membrane;

@@ -5,6 +5,7 @@
 #include <rbc/membrane/metrics.hpp>
 
 #include <deal.II/base/function.h>
+#include <deal.II/distributed/solution_transfer.h>
 #include <deal.II/base/index_set.h>
 #include <deal.II/base/mpi.h>
 #include <deal.II/base/quadrature_lib.h>
@@ -30,6 +31,7 @@
 #include <chrono>
 #include <cmath>
 #include <fstream>
+#include <limits>
 #include <sstream>
 #include <stdexcept>
 
@@ -79,6 +81,9 @@ struct Solver::Impl {
   void build_cell_cache();
   void assemble_constant();
   void build_locator();
+  void mark_for_membrane();
+  void adapt_to_membrane();  // re-fits the refined band, moving the solution across
+  void update_numbers();
 
   // ---- per step
   [[nodiscard]] std::optional<std::pair<typename DoFHandler<2>::active_cell_iterator, Point<2>>> locate(
@@ -132,6 +137,8 @@ struct Solver::Impl {
   // membrane
   std::optional<membrane::Membrane> mem;
   membrane::Nodes x, v;
+  membrane::Nodes x_at_adapt;  // node positions when the band was last fitted
+  int adaptations = 0;
   // cell locator: locally owned cells in x-buckets
   std::vector<std::vector<typename DoFHandler<2>::active_cell_iterator>> buckets;
   double bucket_width = 1.0;
@@ -148,7 +155,7 @@ Solver::Impl::Impl(const cases::Scene& s, MPI_Comm c)
       rho(s.fluid.density),
       mu(s.fluid.viscosity),
       dt(s.ib.time_step),
-      tria(c, Triangulation<2>::maximum_smoothing),
+      tria(c, Triangulation<2>::limit_level_difference_at_vertices),
       fe(FE_Q<2>(static_cast<unsigned>(s.ib.degree)), 2, FE_Q<2>(static_cast<unsigned>(s.ib.degree - 1)), 1),
       mapping(static_cast<unsigned>(s.ib.degree)),
       quad(static_cast<unsigned>(s.ib.degree + 1)) {
@@ -166,27 +173,82 @@ Solver::Impl::Impl(const cases::Scene& s, MPI_Comm c)
     throw cases::CaseError(s.source_file, 0, "driving.top_wall_velocity", "a moving wall is SPH-only");
   }
   make_channel_mesh(tria, channel, s.ib.cells_across, s.ib.refinement, periodic);
+  if (s.membrane) {
+    x = cases::placed_cell(s, channel, 0.5 * GridTools::minimal_cell_diameter(tria, mapping));
+    v = membrane::Nodes::Zero(2, x.cols());
+    mem.emplace(cases::membrane_parameters(*s.membrane));
+    for (int l = 0; l < s.ib.membrane_refinement; ++l) {
+      mark_for_membrane();
+      tria.execute_coarsening_and_refinement();
+    }
+    x_at_adapt = x;
+  }
   setup_dofs();
   build_cell_cache();
   assemble_constant();
   build_locator();
-  if (s.membrane) {
-    const double h_min = GridTools::minimal_cell_diameter(tria, mapping);
-    x = cases::placed_cell(s, channel, 0.5 * h_min);
-    v = membrane::Nodes::Zero(2, x.cols());
-    mem.emplace(cases::membrane_parameters(*s.membrane));
-  }
+  update_numbers();
+}
+
+void Solver::Impl::update_numbers() {
   num.cells = tria.n_global_active_cells();
   num.dofs = dof.n_dofs();
   num.h_min = GridTools::minimal_cell_diameter(tria, mapping);
   num.dt = dt;
-  num.degree = s.ib.degree;
+  num.degree = scene.ib.degree;
   num.ranks = ranks;
-  if (s.membrane) num.dt_explicit = mu * num.h_min / (s.membrane->kl / s.membrane->l0);
+  if (scene.membrane) num.dt_explicit = mu * num.h_min / (scene.membrane->kl / scene.membrane->l0);
+}
+
+// Refinement flags: cells within the band of the membrane (nearest node,
+// periodic in x) want refinement + membrane_refinement levels, the others the
+// base level.
+void Solver::Impl::mark_for_membrane() {
+  const int base = scene.ib.refinement, target = base + scene.ib.membrane_refinement;
+  const double band = scene.ib.membrane_band, length = channel.length();
+  for (const auto& cell : tria.active_cell_iterators()) {
+    if (!cell->is_locally_owned()) continue;
+    const Point<2> c = cell->center();
+    double d2 = std::numeric_limits<double>::infinity();
+    for (Eigen::Index k = 0; k < x.cols(); ++k) {
+      double dx = c[0] - x(0, k);
+      dx -= length * std::round(dx / length);
+      const double dy = c[1] - x(1, k);
+      d2 = std::min(d2, dx * dx + dy * dy);
+    }
+    const double reach = band + 0.5 * cell->diameter();
+    const int want = d2 < reach * reach ? target : base;
+    if (cell->level() < want) cell->set_refine_flag();
+    else if (cell->level() > want) cell->set_coarsen_flag();
+  }
+}
+
+void Solver::Impl::adapt_to_membrane() {
+  mark_for_membrane();
+  parallel::distributed::SolutionTransfer<2, PETScWrappers::MPI::Vector> transfer(dof);
+  tria.prepare_coarsening_and_refinement();
+  transfer.prepare_for_coarsening_and_refinement(ghosted);
+  tria.execute_coarsening_and_refinement();
+  setup_dofs();
+  PETScWrappers::MPI::Vector moved(owned, comm);
+  transfer.interpolate(moved);
+  constraints.distribute(moved);
+  solution = moved;
+  ghosted = moved;
+  ghosted.update_ghost_values();
+  build_cell_cache();
+  assemble_constant();
+  build_locator();
+  update_numbers();
+  matrix_fixed = false;
+  if (ksp != nullptr) KSPDestroy(&ksp);  // the matrix sizes changed: a new solver
+  ksp = nullptr;
+  x_at_adapt = x;
+  ++adaptations;
 }
 
 void Solver::Impl::setup_dofs() {
-  dof.reinit(tria);
+  if (dof.n_dofs() == 0) dof.reinit(tria);  // once: a refit keeps the handler the transfer knows
   dof.distribute_dofs(fe);
   owned = dof.locally_owned_dofs();
   DoFTools::extract_locally_relevant_dofs(dof, relevant);
@@ -637,6 +699,11 @@ membrane::Nodes Solver::Impl::interpolate(const std::vector<Stencil>& st) const 
 
 std::optional<Failure> Solver::Impl::step() {
   auto fail = [&](const std::string& what) { return Failure{what, t, n_steps + 1}; };
+  // The refined band follows the cell: re-fitted once a node has moved half its width.
+  if (mem && scene.ib.membrane_refinement > 0 &&
+      (x - x_at_adapt).colwise().norm().maxCoeff() > 0.5 * scene.ib.membrane_band) {
+    adapt_to_membrane();
+  }
   const PETScWrappers::MPI::Vector before = solution;
   std::vector<Stencil> st;
   membrane::Nodes f;
@@ -709,6 +776,7 @@ const membrane::Nodes* Solver::cell() const { return impl_->mem ? &impl_->x : nu
 const membrane::Nodes& Solver::node_velocity() const { return impl_->v; }
 double Solver::factorisation_seconds() const { return impl_->factor_s; }
 long Solver::factorisations() const { return impl_->n_factor; }
+int Solver::adaptations() const { return impl_->adaptations; }
 
 FlowDiagnostics Solver::diagnostics() const {
   const Impl& m = *impl_;

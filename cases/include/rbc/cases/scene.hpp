@@ -91,6 +91,8 @@ enum class IbDriving { periodic_body_force, pressure_inlet };
 struct IbParams {
   int cells_across = 4;        ///< coarse cells over the inlet height (cells along x are square-ish)
   int refinement = 2;          ///< global refinements of the coarse channel mesh
+  int membrane_refinement = 0; ///< extra refinement levels within membrane_band of the membrane
+  double membrane_band = 1.5e-6;  ///< m: half-width of the refined band (re-fitted as the cell moves)
   int degree = 2;              ///< velocity degree of Taylor–Hood Q(k)/Q(k−1)
   double time_step = 1e-6;     ///< s (semi-implicit coupling: ~350x the explicit limit here)
   IbCoupling coupling = IbCoupling::semi_implicit;

@@ -82,6 +82,7 @@ class Solver {
   [[nodiscard]] const membrane::Nodes& node_velocity() const;
   [[nodiscard]] double factorisation_seconds() const;  ///< wall time spent in LU so far
   [[nodiscard]] long factorisations() const;
+  [[nodiscard]] int adaptations() const;  ///< times the refined band was re-fitted
 
   /// Collective.
   [[nodiscard]] FlowDiagnostics diagnostics() const;

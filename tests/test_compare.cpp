@@ -1,0 +1,82 @@
+// The cross-method check CI runs: SPH and IB on the reduced comparison case
+// (cases/compare_ci.toml: study A's stenosis in a 19.7 um channel, 0.25 ms),
+// through `rbcflow compare`, the command a user runs.
+#include <rbc/io/csv.hpp>
+
+#include <nlohmann/json.hpp>
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+
+namespace {
+
+int run(const std::string& args, std::string& out) {
+  const std::string cmd = std::string(RBC_BINARY) + " " + args + " 2>&1";
+  std::FILE* p = popen(cmd.c_str(), "r");
+  std::array<char, 4096> buf{};
+  while (std::fgets(buf.data(), buf.size(), p) != nullptr) out += buf.data();
+  return WEXITSTATUS(pclose(p));
+}
+
+nlohmann::json read_json(const std::filesystem::path& f) {
+  std::ifstream in(f);
+  return nlohmann::json::parse(in);
+}
+
+// Each method's own checks on its run folder: completed, area and perimeter
+// kept, the membrane never reached the wall.
+void expect_own_checks(const std::filesystem::path& dir, double area_tol) {
+  const auto s = read_json(dir / "summary.json");
+  EXPECT_EQ(s["status"], "completed") << dir;
+  const auto ts = rbc::io::read_csv(dir / "timeseries.csv");
+  const auto area = ts.column("area_m2"), perim = ts.column("perimeter_m"), gap = ts.column("gap_m");
+  const double a_target = s["cell"]["area_target_m2"], p_rest = s["cell"]["perimeter_rest_m"];
+  double da = 0, dp = 0;
+  for (std::size_t i = 0; i < area.size(); ++i) {
+    da = std::max(da, std::abs(area[i] / a_target - 1));
+    dp = std::max(dp, std::abs(perim[i] / p_rest - 1));
+  }
+  const double gmin = *std::min_element(gap.begin(), gap.end());
+  std::printf("%s: area drift %.3g %%, perimeter %.3g %%, smallest gap %.3f um\n", dir.filename().c_str(), 100 * da,
+              100 * dp, gmin * 1e6);
+  EXPECT_LT(da, area_tol) << dir;
+  EXPECT_LT(dp, 0.01) << "springs keep the perimeter within 1 % " << dir;
+  EXPECT_GT(gmin, 0.2e-6) << "no penetration: the membrane stays clear of the wall " << dir;
+}
+
+TEST(Compare, SphAndIbAgreeOnTheReducedStenosisCase) {
+  const auto out = std::filesystem::temp_directory_path() / "rbcflow_test_compare";
+  std::filesystem::remove_all(out);
+  std::string log;
+  const int code = run("compare " + std::string(RBC_SOURCE_DIR) + "/cases/compare_ci.toml --out " + out.string() +
+                           " --no-plots --quiet",
+                       log);
+  ASSERT_EQ(code, 0) << log;
+  std::printf("%s", log.c_str());
+  const auto csv = rbc::io::read_csv(out / "comparison.csv");
+  const std::vector<std::string> cols{"t_s",           "di_sph",          "di_ib",        "centroid_x_sph_m",
+                                      "centroid_x_ib_m", "u_cell_sph_mps", "u_cell_ib_mps"};
+  EXPECT_EQ(csv.columns, cols);
+  EXPECT_EQ(csv.rows.size(), 51u);
+  const auto j = read_json(out / "comparison.json");
+  // Measured on this case (docs/BENCHMARKS.md §7-8): DI(x) RMS difference 0.030,
+  // peak DI 4.1 % apart. The gap is not resolution: SPH at 0.3/0.25/0.2 um
+  // stays 2.9-3.5 % from the finest IB run, while one refinement moves SPH's
+  // peak by 0.5 % and IB's (refinement 2 -> 3) by 0.7 %. Tolerance = measured
+  // gap + both uncertainties: peak 4.1 + 1.2 = 5.5 %, DI(x) RMS 0.030 + 0.015.
+  EXPECT_LT(j["di_of_x_rms_difference"].get<double>(), 0.045);
+  EXPECT_LT(j["peak_di_relative_difference"].get<double>(), 0.055);
+  EXPECT_LT(std::abs(j["sph"]["peak_di_centroid_x_m"].get<double>() - j["ib"]["peak_di_centroid_x_m"].get<double>()),
+            0.5e-6)
+      << "both peak at the same place in the throat";
+  expect_own_checks(out / "sph", 1e-3);
+  expect_own_checks(out / "ib", 1e-3);
+}
+
+}  // namespace
