@@ -50,6 +50,42 @@ void expect_own_checks(const std::filesystem::path& dir, double area_tol) {
   EXPECT_GT(gmin, 0.2e-6) << "no penetration: the membrane stays clear of the wall " << dir;
 }
 
+TEST(IbRun, WritesTheSameContractAsSphAndRefusesWhatItCannotRun) {
+  const auto out = std::filesystem::temp_directory_path() / "rbcflow_test_ib_run";
+  std::filesystem::remove_all(out);
+  const std::string c = std::string(RBC_SOURCE_DIR) + "/cases/compare_ci.toml";
+  const std::string shorten =
+      " --set \"time.end=0.02 ms\" --set \"output.shape_times=[0, \\\"0.02 ms\\\"]\" --set \"output.profile_time=0.02 ms\"";
+  std::string log;
+  ASSERT_EQ(run("run " + c + " --method ib --no-plots --quiet --out " + out.string() + shorten +
+                    " --set output.fields=true --set \"time.field_interval=0.01 ms\"",
+                log),
+            0)
+      << log;
+  for (const char* f : {"case.used.toml", "timeseries.csv", "summary.json", "profile.csv", "shapes.csv", "channel.csv",
+                        "fields.pvd", "fields_00002.pvtu", "fields_membrane.pvd", "fields_membrane_0002.vtp"}) {
+    EXPECT_TRUE(std::filesystem::exists(out / f)) << f;
+  }
+  const auto ts = rbc::io::read_csv(out / "timeseries.csv");
+  for (const char* col : {"t_s", "dt_s", "u_max_mps", "u_mean_mps", "kinetic_energy", "centroid_x_m", "centroid_y_m",
+                          "di", "length_m", "height_m", "u_cell_mps", "area_m2", "perimeter_m", "gap_m"}) {
+    EXPECT_NE(std::find(ts.columns.begin(), ts.columns.end(), col), ts.columns.end()) << col;
+  }
+  const auto s = read_json(out / "summary.json");
+  EXPECT_EQ(s["method"], "ib");
+  EXPECT_EQ(s["status"], "completed");
+  EXPECT_GT(s["dofs"].get<long>(), 1000);
+  EXPECT_EQ(s["steps"].get<long>(), 20);
+  // What the IB model does not have is refused as bad input, naming the key.
+  std::string bad;
+  EXPECT_EQ(run("run " + c + " --method ib --out " + (out / "bad").string() + shorten +
+                    " --set \"fluid.cytoplasm_viscosity=5e-3 Pa s\"",
+                bad),
+            2);
+  EXPECT_NE(bad.find("fluid.cytoplasm_viscosity"), std::string::npos) << bad;
+  EXPECT_FALSE(std::filesystem::exists(out / "bad" / "summary.json")) << "no half-written result";
+}
+
 TEST(Compare, SphAndIbAgreeOnTheReducedStenosisCase) {
   const auto out = std::filesystem::temp_directory_path() / "rbcflow_test_compare";
   std::filesystem::remove_all(out);

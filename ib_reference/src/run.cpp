@@ -54,16 +54,44 @@ class PvdRecord {
     char pvtu[64];
     std::snprintf(pvtu, sizeof pvtu, "%s_%04u.pvtu", name_.c_str(), index);
     entries_.emplace_back(solver.time(), pvtu);
-    if (root) {
-      std::ofstream f(dir_ / (name_ + ".pvd"));
-      dealii::DataOutBase::write_pvd_record(f, entries_);
+    if (!root) return;
+    std::ofstream f(dir_ / (name_ + ".pvd"));
+    dealii::DataOutBase::write_pvd_record(f, entries_);
+    if (const membrane::Nodes* x = solver.cell()) {
+      // The membrane as a closed polyline (VTK XML PolyData) with its own time record.
+      char vtp[64];
+      std::snprintf(vtp, sizeof vtp, "%s_membrane_%04u.vtp", name_.c_str(), index);
+      write_membrane_vtp(dir_ / vtp, *x, solver.channel().length(), solver.node_velocity());
+      membrane_entries_.emplace_back(solver.time(), vtp);
+      std::ofstream m(dir_ / (name_ + "_membrane.pvd"));
+      dealii::DataOutBase::write_pvd_record(m, membrane_entries_);
     }
   }
 
  private:
   std::filesystem::path dir_;
   std::string name_;
-  std::vector<std::pair<double, std::string>> entries_;
+  std::vector<std::pair<double, std::string>> entries_, membrane_entries_;
+
+  static void write_membrane_vtp(const std::filesystem::path& file, const membrane::Nodes& x, double length,
+                                 const membrane::Nodes& v) {
+    const auto n = x.cols();
+    // Drawn inside the periodic channel: shifted by the whole periods of its leftmost node.
+    const double shift = length * std::floor(x.row(0).minCoeff() / length);
+    std::ofstream f(file);
+    f << "<?xml version=\"1.0\"?>\n<VTKFile type=\"PolyData\" version=\"0.1\">\n<PolyData>\n"
+      << "<Piece NumberOfPoints=\"" << n << "\" NumberOfLines=\"1\">\n<Points>\n"
+      << "<DataArray type=\"Float64\" NumberOfComponents=\"3\" format=\"ascii\">\n";
+    f.precision(10);
+    for (Eigen::Index k = 0; k < n; ++k) f << x(0, k) - shift << ' ' << x(1, k) << " 0\n";
+    f << "</DataArray>\n</Points>\n<PointData Vectors=\"velocity\">\n"
+      << "<DataArray type=\"Float64\" Name=\"velocity\" NumberOfComponents=\"3\" format=\"ascii\">\n";
+    for (Eigen::Index k = 0; k < n; ++k) f << v(0, k) << ' ' << v(1, k) << " 0\n";
+    f << "</DataArray>\n</PointData>\n<Lines>\n<DataArray type=\"Int64\" Name=\"connectivity\" format=\"ascii\">\n";
+    for (Eigen::Index k = 0; k <= n; ++k) f << (k % n) << ' ';
+    f << "\n</DataArray>\n<DataArray type=\"Int64\" Name=\"offsets\" format=\"ascii\">" << n + 1
+      << "</DataArray>\n</Lines>\n</Piece>\n</PolyData>\n</VTKFile>\n";
+  }
 };
 
 }  // namespace

@@ -753,7 +753,14 @@ std::optional<Failure> Solver::Impl::step() {
       return fail("a membrane node would move " + std::to_string(step_max * 1e6) +
                   " um in one step, more than the smallest cell (" + std::to_string(num.h_min * 1e6) + " um)");
     }
-    x += dt * u;
+    const membrane::Nodes x_new = x + dt * u;
+    const double area_ratio = membrane::area(x_new) / mem->parameters().area_target;
+    if (!(std::abs(area_ratio - 1.0) < 0.2)) {
+      solution = before;
+      return fail("the cell's area would reach " + std::to_string(100 * area_ratio) +
+                  " % of s_e (bound: 80-120 %): the membrane has lost its integrity");
+    }
+    x = x_new;
     v = u;
   }
   ghosted = solution;
