@@ -599,6 +599,8 @@ void Solver::Impl::factorise() {
     petsc_check(KSPSetType(ksp, KSPPREONLY), "KSPSetType");
     PC pc;
     petsc_check(KSPGetPC(ksp, &pc), "KSPGetPC");
+    // LU. (The system is symmetric, but MUMPS LDLᵀ measured no faster here:
+    // 24.9 s against 22.0 s of factorisation over study A.)
     petsc_check(PCSetType(pc, PCLU), "PCSetType");
     petsc_check(PCFactorSetMatSolverType(pc, MATSOLVERMUMPS), "PCFactorSetMatSolverType");
   }
