@@ -1,12 +1,17 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
+# ctest runs tests side by side (-j2 on 2 cores): one OpenMP thread each is
+# faster than two threads fighting for one core (static schedules wait at
+# every barrier for the thread that lost the core).
+set(RBC_TEST_ENV "OMP_NUM_THREADS=1")
+
 function(rbc_test name)
   add_executable(${name} ${ARGN})
   target_link_libraries(${name} PRIVATE GTest::gtest_main rbc_warnings)
   target_compile_definitions(${name} PRIVATE RBC_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
                              RBC_BINARY="$<TARGET_FILE:rbcflow>")
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "${RBC_TEST_ENV}")
 endfunction()
 
 rbc_test(test_membrane test_membrane.cpp)
@@ -33,6 +38,7 @@ add_dependencies(test_resume rbcflow)
 # either completes physically or is caught by the blow-up detection.
 if(TARGET bench_stress)
   add_test(NAME StressSuite.QuickSubsetHasNoUncaughtNonPhysicalRun COMMAND bench_stress --quick)
+  set_tests_properties(StressSuite.QuickSubsetHasNoUncaughtNonPhysicalRun PROPERTIES ENVIRONMENT "${RBC_TEST_ENV}")
 endif()
 
 # The IB reference (only when deal.II was found).
@@ -41,7 +47,7 @@ if(TARGET rbc_ib)
   target_link_libraries(test_ib PRIVATE rbc_ib rbc_cases rbc_membrane GTest::gtest rbc_warnings)
   target_compile_options(test_ib PRIVATE -Wno-shadow -Wno-conversion)
   target_compile_definitions(test_ib PRIVATE RBC_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-  gtest_discover_tests(test_ib DISCOVERY_TIMEOUT 60)
+  gtest_discover_tests(test_ib DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "${RBC_TEST_ENV}")
 endif()
 if(TARGET rbc_ib)
   rbc_test(test_compare test_compare.cpp)
