@@ -47,6 +47,25 @@ TEST(IbStokes, SteadyPoiseuilleIsExact) {
   }), 1e-9 * 0.12005 * std::sqrt(2.45e-6 * 9.8e-6));
 }
 
+TEST(IbStokes, PressureInletAndOutletGiveThePoiseuilleOfTheSameGradient) {
+  // Not periodic: traction P_I = G L on the inlet, 0 on the outlet.
+  const cases::Scene s = straight(9.8, 9.8,
+                                  "[ib]\ndriving = \"pressure\"\ntime_step = \"1e4 ms\"\ncells_across = 4\nrefinement = 1\n");
+  Solver solver(s, MPI_COMM_WORLD);
+  ASSERT_FALSE(solver.step().has_value());
+  ASSERT_FALSE(solver.step().has_value());
+  const double g = s.driving.pressure_gradient, mu = s.fluid.viscosity, half = 4.9e-6;
+  double worst = 0.0;
+  for (const double x : {0.0, 2.0e-6, 4.9e-6, 9.8e-6}) {
+    for (int k = 0; k <= 10; ++k) {
+      const double y = -half + 2 * half * k / 10.0;
+      const Eigen::Vector2d u = solver.probe_velocity({std::min(x, 9.8e-6 * (1 - 1e-12)), y});
+      worst = std::max({worst, std::abs(u.x() - g / (2 * mu) * (half * half - y * y)), std::abs(u.y())});
+    }
+  }
+  EXPECT_LT(worst, 1e-8 * 0.12005) << "inlet to outlet, the parabola of G = P_I / L";
+}
+
 // u = A sin(kx) 4y(y² − a²), v = −A k cos(kx)(y² − a²)² (divergence-free, zero on
 // the walls y = ±a, periodic in x), p = B cos(kx) y; f = −μΔu + ∇p.
 TEST(IbStokes, ManufacturedSolutionConvergesAtOrderThree) {
