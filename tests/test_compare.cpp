@@ -63,7 +63,8 @@ TEST(IbRun, WritesTheSameContractAsSphAndRefusesWhatItCannotRun) {
             0)
       << log;
   for (const char* f : {"case.used.toml", "timeseries.csv", "summary.json", "profile.csv", "shapes.csv", "channel.csv",
-                        "fields.pvd", "fields_00002.pvtu", "fields_membrane.pvd", "fields_membrane_0002.vtp"}) {
+                        "fields.pvd", "fields_00002.pvtu", "fields.xdmf", "fields_00002.h5", "fields_membrane.pvd",
+                        "fields_membrane_0002.vtp"}) {
     EXPECT_TRUE(std::filesystem::exists(out / f)) << f;
   }
   const auto ts = rbc::io::read_csv(out / "timeseries.csv");

@@ -50,7 +50,7 @@ class PvdRecord {
   PvdRecord(std::filesystem::path dir, std::string name) : dir_(std::move(dir)), name_(std::move(name)) {}
   void add(Solver& solver, bool root) {
     const auto index = static_cast<unsigned>(entries_.size());
-    solver.write_vtu(dir_.string(), name_, index);
+    solver.write_fields(dir_.string(), name_, index);
     char pvtu[64];
     std::snprintf(pvtu, sizeof pvtu, "%s_%04u.pvtu", name_.c_str(), index);
     entries_.emplace_back(solver.time(), pvtu);

@@ -31,6 +31,7 @@
 #include <chrono>
 #include <cmath>
 #include <fstream>
+#include <map>
 #include <limits>
 #include <sstream>
 #include <stdexcept>
@@ -146,6 +147,7 @@ struct Solver::Impl {
   double t = 0.0;
   long n_steps = 0;
   IbNumbers num;
+  std::map<std::string, std::vector<XDMFEntry>> xdmf;  // per output name, the snapshots so far
 };
 
 Solver::Impl::Impl(const cases::Scene& s, MPI_Comm c)
@@ -889,7 +891,7 @@ double Solver::velocity_error_l2(const std::function<Eigen::Vector2d(const Eigen
   return std::sqrt(Utilities::MPI::sum(e2, m.comm));
 }
 
-void Solver::write_vtu(const std::string& directory, const std::string& name, unsigned index) {
+void Solver::write_fields(const std::string& directory, const std::string& name, unsigned index) {
   Impl& m = *impl_;
   DataOut<2> out;
   out.attach_dof_handler(m.dof);
@@ -900,6 +902,16 @@ void Solver::write_vtu(const std::string& directory, const std::string& name, un
   out.add_data_vector(m.ghosted, names, DataOut<2>::type_dof_data, kinds);
   out.build_patches(m.mapping, static_cast<unsigned>(m.scene.ib.degree), DataOut<2>::curved_inner_cells);
   out.write_vtu_with_pvtu_record(directory + "/", name, index, m.comm, 5);
+  // The same snapshot as HDF5 (the Open MPI HDF5 the rest of rbcflow uses)
+  // with an XDMF time series over all snapshots so far: name.xdmf.
+  DataOutBase::DataOutFilter filter(DataOutBase::DataOutFilterFlags(true, true));
+  out.write_filtered_data(filter);
+  char h5[64];
+  std::snprintf(h5, sizeof h5, "%s_%05u.h5", name.c_str(), index);
+  out.write_hdf5_parallel(filter, directory + "/" + h5, m.comm);
+  auto& entries = m.xdmf[name];
+  entries.push_back(out.create_xdmf_entry(filter, h5, m.t, m.comm));
+  out.write_xdmf_file(entries, directory + "/" + name + ".xdmf", m.comm);
 }
 
 }  // namespace rbc::ib

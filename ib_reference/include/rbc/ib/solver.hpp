@@ -96,8 +96,9 @@ class Solver {
   /// \brief ‖u_h − u‖ over the domain (L2, m²/s). Collective.
   [[nodiscard]] double velocity_error_l2(const std::function<Eigen::Vector2d(const Eigen::Vector2d&)>& exact) const;
 
-  /// Collective: velocity and pressure on the mesh as VTU (+PVTU, PVD record).
-  void write_vtu(const std::string& directory, const std::string& name, unsigned index);
+  /// Collective: velocity and pressure on the mesh as VTU (+PVTU) and as
+  /// HDF5 with the XDMF time series `name.xdmf` (both open in ParaView).
+  void write_fields(const std::string& directory, const std::string& name, unsigned index);
 
  private:
   struct Impl;
