@@ -11,7 +11,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
-from rbc_plotlib import read_csv  # noqa: E402
+from rbc_plotlib import plot_di, read_csv  # noqa: E402
 
 
 def shapes_by_time(path: Path) -> dict:
@@ -29,8 +29,7 @@ def main(out: Path, sph: Path, ib: Path) -> None:
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     for label, d, colour in runs:
         ts = read_csv(d / "timeseries.csv")
-        axes[0].plot([t * 1e3 for t in ts["t_s"]], ts["di"], color=colour, label=label)
-        axes[1].plot([x * 1e6 for x in ts["centroid_x_m"]], ts["di"], color=colour, label=label)
+        plot_di(axes[0], axes[1], ts, label, color=colour)
     axes[0].set(xlabel="t (ms)", ylabel="DI", title="deformation index")
     axes[1].set(xlabel="centroid x (µm)", ylabel="DI", title="DI against position")
     for a in axes:

@@ -10,20 +10,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
-from rbc_plotlib import read_csv  # noqa: E402
-
-
-
-
-def interp(t, ts, ys):
-    """Linear interpolation of (ts, ys) at t (ts increasing)."""
-    if t <= ts[0]:
-        return ys[0]
-    for i in range(1, len(ts)):
-        if ts[i] >= t:
-            a = (t - ts[i - 1]) / (ts[i] - ts[i - 1])
-            return ys[i - 1] + a * (ys[i] - ys[i - 1])
-    return ys[-1]
+from rbc_plotlib import interp, plot_di, read_csv  # noqa: E402
 
 
 def main(folder: Path, spacings: list) -> None:
@@ -57,8 +44,7 @@ def main(folder: Path, spacings: list) -> None:
 
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     for dx, ts, sm in runs:
-        axes[0].plot([t * 1e3 for t in ts["t_s"]], ts["di"], label=f"dx = {dx} µm ({sm['wall_time_s']:.0f} s)")
-        axes[1].plot([x * 1e6 for x in ts["centroid_x_m"]], ts["di"], label=f"dx = {dx} µm")
+        plot_di(axes[0], axes[1], ts, f"dx = {dx} µm ({sm['wall_time_s']:.0f} s)", f"dx = {dx} µm")
     axes[0].set(xlabel="t (ms)", ylabel="DI", title="DI(t) under refinement")
     axes[1].set(xlabel="centroid x (µm)", ylabel="DI", title="DI(x) under refinement")
     for ax in axes:

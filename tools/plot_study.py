@@ -8,7 +8,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
-from rbc_plotlib import read_csv  # noqa: E402
+from rbc_plotlib import plot_di, read_csv  # noqa: E402
 
 
 
@@ -22,8 +22,7 @@ def main(folder: Path) -> None:
             continue
         ts = read_csv(d / "timeseries.csv")
         label = f"{study['parameter']} = {value}"
-        axes[0].plot([t * 1e3 for t in ts["t_s"]], ts["di"], label=label)
-        axes[1].plot([x * 1e6 for x in ts["centroid_x_m"]], ts["di"], label=label)
+        plot_di(axes[0], axes[1], ts, label)
         axes[2].plot([t * 1e3 for t in ts["t_s"]], [g * 1e6 for g in ts["gap_m"]], label=label)
     axes[0].set(xlabel="t (ms)", ylabel="DI", title="deformation index")
     axes[1].set(xlabel="centroid x (µm)", ylabel="DI", title="DI against position")

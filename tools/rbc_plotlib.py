@@ -8,3 +8,20 @@ def read_csv(path: Path) -> dict:
     with open(path) as f:
         rows = list(csv.DictReader(f))
     return {k: [float(r[k]) for r in rows] for k in (rows[0].keys() if rows else [])}
+
+
+def interp(t, ts, ys):
+    """Linear interpolation of (ts, ys) at t (ts increasing), clamped at the ends."""
+    if t <= ts[0]:
+        return ys[0]
+    for i in range(1, len(ts)):
+        if ts[i] >= t:
+            a = (t - ts[i - 1]) / (ts[i] - ts[i - 1])
+            return ys[i - 1] + a * (ys[i] - ys[i - 1])
+    return ys[-1]
+
+
+def plot_di(ax_t, ax_x, ts: dict, label_t: str, label_x: str = None, **style) -> None:
+    """DI against time (ms) on ax_t and against centroid x (µm) on ax_x."""
+    ax_t.plot([t * 1e3 for t in ts["t_s"]], ts["di"], label=label_t, **style)
+    ax_x.plot([x * 1e6 for x in ts["centroid_x_m"]], ts["di"], label=label_x or label_t, **style)

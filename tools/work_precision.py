@@ -20,6 +20,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+from rbc_plotlib import interp, read_csv
+
 HERE = Path(__file__).resolve().parent.parent
 
 
@@ -31,21 +33,6 @@ def run(rbcflow, case, method, out, sets):
             cmd += ["--set", s]
         subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
     return json.loads((out / "summary.json").read_text())
-
-
-def read(path):
-    rows = list(csv.DictReader(open(path)))
-    return {k: [float(r[k]) for r in rows] for k in rows[0]}
-
-
-def interp(t, ts, ys):
-    if t <= ts[0]:
-        return ys[0]
-    for i in range(1, len(ts)):
-        if ts[i] >= t:
-            a = (t - ts[i - 1]) / (ts[i] - ts[i - 1])
-            return ys[i - 1] + a * (ys[i] - ys[i - 1])
-    return ys[-1]
 
 
 def flow_rows(p, head):
@@ -63,12 +50,12 @@ def main(rbcflow, outdir, quick):
     for dx in sph_dx:
         d = outdir / f"flow_sph_dx{dx}"
         s = run(rbcflow, "poiseuille.toml", "sph", d, [f"sph.spacing={dx} um", "geometry.length=4.9 um"])
-        p = read(d / "profile.csv")
+        p = read_csv(d / "profile.csv")
         rows += flow_rows(p, ["flow", "sph", f"dx={dx}um", s["wall_time_s"], s["steps"], s["particles"]])
     for ref, dt in ib_flow:
         d = outdir / f"flow_ib_r{ref}_dt{dt}"
         s = run(rbcflow, "poiseuille.toml", "ib", d, [f"ib.refinement={ref}", f"ib.time_step={dt} ms", "geometry.length=4.9 um"])
-        p = read(d / "profile.csv")
+        p = read_csv(d / "profile.csv")
         rows += flow_rows(p, ["flow", "ib", f"ref={ref},dt={dt}ms", s["wall_time_s"], s["steps"], s["dofs"]])
     # ---- the cell against the finest IB run
     reference = ("3", "5e-4")
@@ -84,12 +71,12 @@ def main(rbcflow, outdir, quick):
         s = run(rbcflow, "compare_ci.toml", "sph", d, [f"sph.spacing={dx} um"])
         cell_runs.append(("sph", f"dx={dx}um", d, s, s["particles"]))
     ref_dir = outdir / f"cell_ib_r{reference[0]}_dt{reference[1]}"
-    r = read(ref_dir / "timeseries.csv")
+    r = read_csv(ref_dir / "timeseries.csv")
     ref_peak = max(r["di"])
     for method, setting, d, s, size in cell_runs:
         if d == ref_dir:
             continue
-        ts = read(d / "timeseries.csv")
+        ts = read_csv(d / "timeseries.csv")
         diffs = [di - interp(t, r["t_s"], r["di"]) for t, di in zip(ts["t_s"], ts["di"])]
         rms = math.sqrt(sum(x * x for x in diffs) / len(diffs))
         rows.append(["cell", method, setting, s["wall_time_s"], s["steps"], size, "rms_di_vs_ib_ref3", rms])

@@ -6,6 +6,7 @@
 #include <rbc/comparison/compare.hpp>
 #include <rbc/io/atomic_file.hpp>
 #include <rbc/io/csv.hpp>
+#include <rbc/io/run_support.hpp>
 #include <rbc/membrane/metrics.hpp>
 
 #include <nlohmann/json.hpp>
@@ -167,30 +168,34 @@ std::string sanitize(const std::string& v) {
   return out;
 }
 
+// The exit code of a finished run, with its messages on stderr.
+int exit_code(const io::RunResult& r, const std::string& last_good) {
+  if (r.status == "interrupted") {
+    std::fprintf(stderr, "stopped: %s\n", r.message.c_str());
+    return 128 + r.signal;
+  }
+  if (r.status != "completed") {
+    std::fprintf(stderr, "error: the run went unstable: %s\n  last good state: %s\n", r.message.c_str(),
+                 last_good.c_str());
+    return unstable;
+  }
+  return ok;
+}
+
 // One method on one scene; the exit code of the run.
 int run_one(const cases::Scene& scene, const RunArgs& a, const std::filesystem::path& out) {
+  io::RunOptions opt;
+  opt.out = out;
+  opt.progress = a.progress;
+  opt.resume = a.resume;
+  if (a.plots) opt.plot = [](const std::filesystem::path& d) { run_plot_script("plot_run.py", {d.string()}); };
   if (a.method == "sph") {
 #ifdef RBC_HAVE_SPH
-    sph::RunOptions opt;
-    opt.out = out;
-    opt.progress = a.progress;
-    opt.resume = a.resume;
-    if (a.plots) opt.plot = [](const std::filesystem::path& d) { run_plot_script("plot_run.py", {d.string()}); };
-    const sph::RunResult r = sph::run(scene, opt);
-    std::printf("[sph] %s: %s in %.2f s, %ld steps, %d particles, %.3g particle-steps/s -> %s\n", scene.name.c_str(),
-                r.status.c_str(), r.wall_time_s, r.steps, static_cast<int>(r.unknowns), r.unknown_steps_per_s,
-                out.string().c_str());
-    if (r.status == "interrupted") {
-      std::fprintf(stderr, "stopped: %s\n", r.message.c_str());
-      return 128 + r.signal;
-    }
-    if (r.status != "completed") {
-      std::fprintf(stderr, "error: the run went unstable: %s\n  last good state: %s (checkpoint %s)\n",
-                   r.message.c_str(), (out / "last_good.xdmf").string().c_str(),
-                   (out / "last_good_checkpoint.h5").string().c_str());
-      return unstable;
-    }
-    return ok;
+    const io::RunResult r = sph::run(scene, opt);
+    std::printf("[sph] %s: %s in %.2f s, %ld steps, %lld particles, %.3g particle-steps/s -> %s\n", scene.name.c_str(),
+                r.status.c_str(), r.wall_time_s, r.steps, r.unknowns, r.unknown_steps_per_s, out.string().c_str());
+    return exit_code(r, (out / "last_good.xdmf").string() + " (checkpoint " +
+                            (out / "last_good_checkpoint.h5").string() + ")");
 #else
     std::fprintf(stderr, "error: this rbcflow was built without the SPH solver\n");
     return failure;
@@ -198,25 +203,11 @@ int run_one(const cases::Scene& scene, const RunArgs& a, const std::filesystem::
   }
   if (a.method == "ib") {
 #ifdef RBC_HAVE_IB
-    io::RunOptions opt;
-    opt.out = out;
-    opt.progress = a.progress;
-    opt.resume = a.resume;
-    if (a.plots) opt.plot = [](const std::filesystem::path& d) { run_plot_script("plot_run.py", {d.string()}); };
     const io::RunResult r = ib::run(scene, opt);
     if (!ib::is_root()) return r.status == "completed" ? ok : r.status == "interrupted" ? 128 + r.signal : unstable;
     std::printf("[ib] %s: %s in %.2f s, %ld steps, %lld dofs -> %s\n", scene.name.c_str(), r.status.c_str(),
                 r.wall_time_s, r.steps, r.unknowns, out.string().c_str());
-    if (r.status == "interrupted") {
-      std::fprintf(stderr, "stopped: %s\n", r.message.c_str());
-      return 128 + r.signal;
-    }
-    if (r.status != "completed") {
-      std::fprintf(stderr, "error: the run went unstable: %s\n  last good state: %s\n", r.message.c_str(),
-                   (out / "last_good.pvd").string().c_str());
-      return unstable;
-    }
-    return ok;
+    return exit_code(r, (out / "last_good.pvd").string());
 #endif
   }
   std::fprintf(stderr, "error: --method %s is not available in this build (known: sph%s)\n", a.method.c_str(),

@@ -154,11 +154,8 @@ io::RunResult run(const cases::Scene& scene, const io::RunOptions& opt) {
     std::optional<double> cx;
     if (has_cell) cx = membrane::centroid(*solver.cell()).x();
     // Every rank probes (collective); rank 0 writes.
-    const std::filesystem::path file = root ? opt.out / c::profile : std::filesystem::temp_directory_path() /
-                                                                         ("rbcflow_profile_rank" +
-                                                                          std::to_string(dealii::Utilities::MPI::this_mpi_process(comm)) + ".csv");
-    io::write_profile(file, scene, g, cx, solver.time(), [&](const Eigen::Vector2d& q) { return solver.probe_velocity(q); });
-    if (!root) std::filesystem::remove(file);
+    io::write_profile(root ? opt.out / c::profile : std::filesystem::path(), scene, g, cx, solver.time(),
+                      [&](const Eigen::Vector2d& q) { return solver.probe_velocity(q); });
   };
   std::optional<PvdRecord> fields;
   if (scene.output.fields) fields.emplace(opt.out, "fields");

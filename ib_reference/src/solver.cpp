@@ -52,7 +52,6 @@ void petsc_check(PetscErrorCode ierr, const char* what) {
 // with constraints resolved, so that only free unknowns appear.
 struct Stencil {
   std::vector<std::pair<dof_t, double>> comp[2];
-  [[nodiscard]] bool empty() const { return comp[0].empty() && comp[1].empty(); }
 };
 
 // Quadrature data of one locally owned cell, kept so that the per-step loops
@@ -533,14 +532,40 @@ double Solver::Impl::area_kappa() const {
 }
 
 void Solver::Impl::assemble_matrix(const std::vector<Stencil>* st, const Eigen::MatrixXd* h) {
+  // The coupling −c Δt Jᵀ H J, row by row (owned rows only), once for both
+  // the sparsity pattern and the values. H reaches two springs (bending).
+  struct Row {
+    dof_t i;
+    std::vector<dof_t> cols;
+    std::vector<double> vals;
+  };
+  std::vector<Row> rows;
+  if (st != nullptr && h != nullptr) {
+    const int n = static_cast<int>(st->size());
+    for (int k = 0; k < n; ++k) {
+      for (int c = 0; c < 2; ++c) {
+        for (const auto& [i, a] : (*st)[k].comp[c]) {
+          if (!owned.is_element(i)) continue;
+          Row r{i, {}, {}};
+          for (int o = -2; o <= 2; ++o) {
+            const int l = ((k + o) % n + n) % n;
+            for (int d = 0; d < 2; ++d) {
+              const double hkl = (*h)(2 * k + c, 2 * l + d);
+              if (hkl == 0.0) continue;
+              for (const auto& [j, b] : (*st)[l].comp[d]) {
+                r.cols.push_back(j);
+                r.vals.push_back(-coupling * dt * a * hkl * b);
+              }
+            }
+          }
+          if (!r.cols.empty()) rows.push_back(std::move(r));
+        }
+      }
+    }
+  }
   DynamicSparsityPattern dsp_copy;
   const DynamicSparsityPattern* dsp = &base_dsp;
-  const bool coupled = st != nullptr && h != nullptr;
-  const int n = coupled ? static_cast<int>(st->size()) : 0;
-  auto band = [&](int k, auto&& fn) {  // nodes within two springs of k (the stencil of bending)
-    for (int o = -2; o <= 2; ++o) fn(((k + o) % n + n) % n);
-  };
-  if (coupled) {
+  if (!rows.empty()) {
     // (DynamicSparsityPattern copies only empty patterns: rebuild it row by row.)
     dsp_copy.reinit(base_dsp.n_rows(), base_dsp.n_cols(), base_dsp.row_index_set());
     std::vector<dof_t> row_cols;
@@ -549,46 +574,16 @@ void Solver::Impl::assemble_matrix(const std::vector<Stencil>* st, const Eigen::
       for (auto it = base_dsp.begin(r); it != base_dsp.end(r); ++it) row_cols.push_back(it->column());
       dsp_copy.add_entries(r, row_cols.begin(), row_cols.end(), true);
     }
-    for (int k = 0; k < n; ++k) {
-      for (int c = 0; c < 2; ++c) {
-        for (const auto& [i, a] : (*st)[k].comp[c]) {
-          if (!owned.is_element(i)) continue;
-          band(k, [&](int l) {
-            for (int d = 0; d < 2; ++d) {
-              for (const auto& [j, b] : (*st)[l].comp[d]) dsp_copy.add(i, j);
-            }
-          });
-        }
-      }
+    for (const Row& r : rows) {
+      for (const dof_t j : r.cols) dsp_copy.add(r.i, j);
     }
     dsp = &dsp_copy;
   }
   matrix.reinit(owned, owned, *dsp, comm);
   std::size_t ci = 0;
   for (const auto& cc : cache) constraints.distribute_local_to_global(cell_matrices[ci++], cc.dofs, matrix);
-  if (coupled) {
-    std::vector<dof_t> cols;
-    std::vector<double> vals;
-    for (int k = 0; k < n; ++k) {
-      for (int c = 0; c < 2; ++c) {
-        for (const auto& [i, a] : (*st)[k].comp[c]) {
-          if (!owned.is_element(i)) continue;
-          cols.clear();
-          vals.clear();
-          band(k, [&](int l) {
-            for (int d = 0; d < 2; ++d) {
-              const double hkl = (*h)(2 * k + c, 2 * l + d);
-              if (hkl == 0.0) continue;
-              for (const auto& [j, b] : (*st)[l].comp[d]) {
-                cols.push_back(j);
-                vals.push_back(-coupling * dt * a * hkl * b);
-              }
-            }
-          });
-          if (!cols.empty()) matrix.add(i, static_cast<unsigned>(cols.size()), cols.data(), vals.data(), false, false);
-        }
-      }
-    }
+  for (const Row& r : rows) {
+    matrix.add(r.i, static_cast<unsigned>(r.cols.size()), r.cols.data(), r.vals.data(), false, false);
   }
   matrix.compress(VectorOperation::add);
   matrix_fixed = false;

@@ -114,7 +114,8 @@ void write_profile(const std::filesystem::path& file, const cases::Scene& scene,
   const bool straight = !g.is_stenosed() && !centroid_x;
   std::vector<std::string> cols{"x_m", "y_m", "u_mps", "v_mps"};
   if (straight) cols.emplace_back("u_analytic_mps");
-  CsvWriter csv(file, cols);
+  std::optional<CsvWriter> csv;
+  if (!file.empty()) csv.emplace(file, cols);
   for (const double x : lines) {
     const double half = g.half_height(x);
     const int n = 101;
@@ -129,7 +130,7 @@ void write_profile(const std::filesystem::path& file, const cases::Scene& scene,
                           : cases::analytic::poiseuille_startup(y, t, scene.driving.pressure_gradient, 2 * half,
                                                                 scene.fluid.viscosity, scene.fluid.density));
       }
-      csv.row(row);
+      if (csv) csv->row(row);
     }
   }
 }

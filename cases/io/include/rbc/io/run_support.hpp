@@ -100,6 +100,8 @@ class CellOutputs {
 /// the lines pass through its centroid and 10 um upstream of it; without one,
 /// mid-channel (straight, with the start-up series solution as a column) or
 /// upstream of the stenosis and in its throat. `probe` gives the velocity at a point.
+/// An empty `file` probes every point without writing (the other MPI ranks of
+/// a collective probe).
 void write_profile(const std::filesystem::path& file, const cases::Scene& scene, const cases::ChannelGeometry& g,
                    std::optional<double> centroid_x, double t,
                    const std::function<Eigen::Vector2d(const Eigen::Vector2d&)>& probe);
