@@ -33,6 +33,9 @@ target_link_libraries(test_sph_cell PRIVATE rbc_sph rbc_cases rbc_membrane)
 rbc_test(test_resume test_resume.cpp)
 target_link_libraries(test_resume PRIVATE rbc_io nlohmann_json::nlohmann_json)
 add_dependencies(test_resume rbcflow)
+if(TARGET rbc_ib)
+  target_compile_definitions(test_resume PRIVATE RBC_HAVE_IB)
+endif()
 
 # The CI subset of the stability stress suite (docs/STABILITY.md): every run
 # either completes physically or is caught by the blow-up detection.

@@ -64,7 +64,7 @@ TEST(IbRun, WritesTheSameContractAsSphAndRefusesWhatItCannotRun) {
       << log;
   for (const char* f : {"case.used.toml", "timeseries.csv", "summary.json", "profile.csv", "shapes.csv", "channel.csv",
                         "fields.pvd", "fields_00002.pvtu", "fields.xdmf", "fields_00002.h5", "fields_membrane.pvd",
-                        "fields_membrane_0002.vtp"}) {
+                        "fields_membrane_00002.vtp", "checkpoint.h5"}) {
     EXPECT_TRUE(std::filesystem::exists(out / f)) << f;
   }
   const auto ts = rbc::io::read_csv(out / "timeseries.csv");

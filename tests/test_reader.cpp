@@ -4,6 +4,8 @@
 
 #include <gtest/gtest.h>
 
+#include <filesystem>
+
 #include <fstream>
 #include <sstream>
 
@@ -146,6 +148,33 @@ TEST(Reader, UsedCaseReadsBackToTheSameScene) {
   // A straight channel with a cell and a study reads back too.
   const Scene c = read_case_text(kMinimal + "[geometry]\nshape = \"straight\"\n[membrane]\n[study]\nparameter = \"membrane.kb\"\nvalues = [1e-9]\n", "c.toml");
   EXPECT_EQ(to_case_toml(read_case_text(to_case_toml(c), "c.used.toml")), to_case_toml(c));
+}
+
+// Rerunning (or resuming) from case.used.toml must be the same run: every
+// value reads back as the same double, defaults included (exact on purpose).
+TEST(Reader, UsedCaseReadsBackBitForBit) {
+  for (const char* name : {"stenosis_45um.toml", "stenosis_35um.toml", "compare_ci.toml", "poiseuille.toml"}) {
+    const Scene a = read_case(std::filesystem::path(RBC_SOURCE_DIR) / "cases" / name);
+    const Scene b = read_case_text(to_case_toml(a), "case.used.toml");
+    EXPECT_EQ(b.channel.length, a.channel.length) << name;
+    EXPECT_EQ(b.channel.height_inlet, a.channel.height_inlet) << name;
+    EXPECT_EQ(b.channel.l2, a.channel.l2) << name;
+    EXPECT_EQ(b.channel.r3, a.channel.r3) << name;
+    EXPECT_EQ(b.fluid.viscosity, a.fluid.viscosity) << name;
+    EXPECT_EQ(b.driving.pressure_gradient, a.driving.pressure_gradient) << name;
+    EXPECT_EQ(b.time.end, a.time.end) << name;
+    EXPECT_EQ(b.time.sample_interval, a.time.sample_interval) << name;
+    EXPECT_EQ(b.sph.spacing, a.sph.spacing) << name;
+    EXPECT_EQ(b.ib.time_step, a.ib.time_step) << name;
+    EXPECT_EQ(b.ib.membrane_band, a.ib.membrane_band) << name;
+    ASSERT_EQ(a.membrane.has_value(), b.membrane.has_value()) << name;
+    if (a.membrane) {
+      EXPECT_EQ(b.membrane->radius, a.membrane->radius) << name;
+      EXPECT_EQ(b.membrane->kl, a.membrane->kl) << name;
+      EXPECT_EQ(b.membrane->l0, a.membrane->l0) << name;
+      EXPECT_EQ(b.membrane->x0, a.membrane->x0) << name;
+    }
+  }
 }
 
 TEST(Reader, ShippedCasesReadAndTheCellFits) {

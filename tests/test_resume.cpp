@@ -13,6 +13,7 @@
 #include <fstream>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include <sys/wait.h>
 #include <unistd.h>
@@ -98,6 +99,110 @@ TEST(Resume, StoppedAndResumedEqualsUninterrupted) {
   EXPECT_EQ(slurp(full / "shapes.csv"), slurp(cut / "shapes.csv"));
   EXPECT_EQ(nlohmann::json::parse(slurp(cut / "summary.json"))["status"], "completed");
 }
+
+#ifdef RBC_HAVE_IB
+// The IB reference in a straight channel with the refined band, which is
+// re-fitted 11 times over the run (3 before the checkpoint the test stops at).
+const char* kIbCase = R"([geometry]
+shape = "straight"
+length = "20 um"
+[time]
+end = "0.1 ms"
+sample_interval = "0.001 ms"
+field_interval = "0.01 ms"
+[membrane]
+x0 = "10 um"
+[output]
+plots = false
+checkpoint_interval = "0.01 ms"
+[ib]
+cells_across = 4
+refinement = 1
+membrane_refinement = 1
+time_step = "1e-3 ms"
+)";
+
+// The files a ParaView record names: PVD `file="..."`, XDMF `NAME.h5:/dataset` (4 per snapshot).
+std::vector<std::string> referenced_files(const std::string& text) {
+  std::vector<std::string> out;
+  for (std::size_t at = text.find("file=\""); at != std::string::npos; at = text.find("file=\"", at + 1)) {
+    const auto b = at + 6;
+    out.push_back(text.substr(b, text.find('"', b) - b));
+  }
+  for (std::size_t at = text.find(".h5:/"); at != std::string::npos; at = text.find(".h5:/", at + 1)) {
+    const auto b = text.find_last_of(" \n", at) + 1;
+    out.push_back(text.substr(b, at + 3 - b));
+  }
+  return out;
+}
+
+TEST(Resume, IbStoppedAndResumedEqualsUninterruptedBitForBit) {
+  const fs::path dir = fresh("ib");
+  const fs::path case_file = dir / "case.toml";
+  std::ofstream(case_file) << kIbCase;
+  const fs::path full = dir / "full", cut = dir / "cut";
+  ASSERT_EQ(run_blocking("run " + case_file.string() + " --method ib --quiet --out " + full.string()), 0);
+
+  const pid_t pid = fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    execl(RBC_BINARY, RBC_BINARY, "run", case_file.c_str(), "--method", "ib", "--quiet", "--out", cut.c_str(),
+          static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  const auto t0 = std::chrono::steady_clock::now();
+  while (!fs::exists(cut / "checkpoint.h5") && std::chrono::steady_clock::now() - t0 < std::chrono::seconds(60)) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  kill(pid, SIGTERM);
+  int status = 0;
+  waitpid(pid, &status, 0);
+  ASSERT_TRUE(WIFEXITED(status));
+  ASSERT_EQ(WEXITSTATUS(status), 128 + SIGTERM) << "the run should have been interrupted, not finished";
+  const auto stopped = nlohmann::json::parse(slurp(cut / "summary.json"));
+  ASSERT_EQ(stopped["status"], "interrupted");
+  EXPECT_LT(stopped["t_end_s"].get<double>(), 0.09e-3);
+
+  // No --method: the checkpoint says it is an IB run.
+  ASSERT_EQ(run_blocking("run --resume " + cut.string() + " --quiet"), 0);
+  const auto done = nlohmann::json::parse(slurp(cut / "summary.json"));
+  EXPECT_EQ(done["status"], "completed");
+  EXPECT_EQ(done["method"], "ib");
+  EXPECT_EQ(done["resumed"], true);
+  EXPECT_GE(done["numerics"]["band_refits"].get<int>(), 5);
+  // The mesh, its numbering and the solution are restored exactly, so the
+  // resumed run is the same computation: the files agree byte for byte.
+  EXPECT_EQ(slurp(full / "timeseries.csv"), slurp(cut / "timeseries.csv"));
+  EXPECT_EQ(slurp(full / "shapes.csv"), slurp(cut / "shapes.csv"));
+  EXPECT_EQ(slurp(full / "profile.csv"), slurp(cut / "profile.csv"));
+  // The snapshot records carry on across the stop, and name only files that exist.
+  for (const char* record : {"fields.pvd", "fields_membrane.pvd", "fields.xdmf"}) {
+    const std::string text = slurp(cut / record);
+    const auto files = referenced_files(text);
+    EXPECT_EQ(files.size(), std::string(record) == "fields.xdmf" ? 4 * 11u : 11u) << record;
+    for (const auto& f : files) EXPECT_TRUE(fs::exists(cut / f)) << record << " names " << f;
+  }
+}
+
+TEST(Resume, IbRefusesAnotherCase) {
+  const fs::path dir = fresh("ib_refuse");
+  const fs::path case_file = dir / "case.toml";
+  std::string short_case = kIbCase;
+  short_case.replace(short_case.find("0.1 ms"), 6, "0.004 ms");
+  std::ofstream(case_file) << short_case;
+  const fs::path run_dir = dir / "run";
+  ASSERT_EQ(run_blocking("run " + case_file.string() + " --method ib --quiet --out " + run_dir.string()), 0);
+  const std::string used = slurp(run_dir / "case.used.toml");
+  std::string other = used;
+  other.replace(other.find("kb = \"5e-10 J/m\""), 16, "kb = \"5e-9 J/m\"");
+  std::ofstream(run_dir / "case.used.toml") << other;
+  EXPECT_EQ(run_blocking("run --resume " + run_dir.string() + " --quiet"), 1);
+  std::ofstream(run_dir / "case.used.toml") << used;
+  EXPECT_EQ(run_blocking("run --resume " + run_dir.string() + " --quiet"), 0);  // the right case resumes (at its end)
+  // An SPH checkpoint is not an IB one.
+  EXPECT_EQ(run_blocking("run --resume " + run_dir.string() + " --method sph --quiet"), 1);
+}
+#endif
 
 TEST(Resume, CorruptOrForeignCheckpointsAreRefused) {
   const fs::path dir = fresh("refuse");

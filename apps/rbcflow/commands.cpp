@@ -5,6 +5,7 @@
 #include <rbc/cases/reader.hpp>
 #include <rbc/comparison/compare.hpp>
 #include <rbc/io/atomic_file.hpp>
+#include <rbc/io/checkpoint.hpp>
 #include <rbc/io/csv.hpp>
 #include <rbc/io/run_support.hpp>
 #include <rbc/membrane/metrics.hpp>
@@ -221,6 +222,14 @@ int run_one(const cases::Scene& scene, const RunArgs& a, const std::filesystem::
 }
 
 }  // namespace
+
+std::string method_of_checkpoint(const std::filesystem::path& file) {
+  try {
+    return io::checkpoint_format(file) == "rbcflow-ib-checkpoint" ? "ib" : "sph";
+  } catch (const std::exception&) {
+    return "sph";
+  }
+}
 
 int cmd_run(const RunArgs& a) {
   auto scene = load(a.input);

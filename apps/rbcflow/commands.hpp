@@ -28,6 +28,9 @@ struct RunArgs {
   bool resume = false;
 };
 int cmd_run(const RunArgs& a);
+/// The method ("sph" or "ib") that wrote a checkpoint; "sph" when it cannot be
+/// read (the run then reports why).
+std::string method_of_checkpoint(const std::filesystem::path& file);
 
 struct CompareArgs {
   RunArgs run;                          // case, overrides, out, plots, progress

@@ -34,7 +34,8 @@ int main(int argc, char** argv) {
   run->add_option("case", run_args.input.file, "case file (TOML); not with --resume");
   run->add_option("--resume", resume_dir, "continue the run in this folder from its checkpoint.h5");
   run->add_option("--set", run_args.input.overrides, "override a key (repeatable)");
-  run->add_option("--method", run_args.method, "sph or ib")->capture_default_str();
+  auto* method = run->add_option("--method", run_args.method, "sph or ib (with --resume: the checkpoint's)")
+                     ->capture_default_str();
   run->add_option("--out", run_args.out, "output folder (required unless --resume)");
   run->add_flag("--no-plots", run_no_plots, "skip the PNG plots");
   run->add_flag("--quiet", run_quiet, "no progress line");
@@ -81,6 +82,7 @@ int main(int argc, char** argv) {
       run_args.input.file = (std::filesystem::path(resume_dir) / "case.used.toml").string();
       run_args.out = resume_dir;
       run_args.resume = true;
+      if (method->count() == 0) run_args.method = method_of_checkpoint(std::filesystem::path(resume_dir) / "checkpoint.h5");
     } else if (run_args.input.file.empty() || run_args.out.empty()) {
       std::fprintf(stderr, "error: run needs a case file and --out DIR (or --resume DIR)\n");
       return bad_input;

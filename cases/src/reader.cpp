@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <fstream>
 #include <functional>
 #include <map>
@@ -603,7 +604,9 @@ class Reader {
  public:
   static std::string format_number(double x) {
     char buf[64];
+    // 15 digits where they read back as x, else 17 (case.used.toml must reproduce the run).
     std::snprintf(buf, sizeof buf, "%.15g", x);
+    if (std::strtod(buf, nullptr) != x) std::snprintf(buf, sizeof buf, "%.17g", x);
     return buf;
   }
 
@@ -801,8 +804,7 @@ std::string toml_quote(const std::string& s) {
 std::string format_value(const KeySpec& k, const Value& v) {
   auto with_unit = [&](double x) {
     if (k.unit.empty()) return Reader::format_number(x);
-    const double f = parse_quantity("1 " + k.unit).value;
-    return "\"" + Reader::format_number(x / f) + " " + k.unit + "\"";
+    return "\"" + format_quantity(x, k.unit) + "\"";
   };
   return std::visit(
       [&](const auto& x) -> std::string {

@@ -4,46 +4,54 @@
 #include <cctype>
 #include <charconv>
 #include <cmath>
+#include <cstdlib>
+#include <optional>
 #include <string>
 
 namespace rbc::cases {
 
 namespace {
 
+// A unit's factor to SI as residual · 10^exp10: the power of ten is kept as
+// an integer so that "9.8 um" reads as the decimal 9.8e-6 (the double nearest
+// to it, the same as the literal), and a value written back in its unit reads
+// back bit for bit.
 struct UnitDef {
   std::string_view symbol;
-  double factor;  // to SI
+  int exp10;
+  double residual;
   Dimension dim;
 };
 
 // Base and derived units accepted after an optional SI prefix.
 constexpr std::array<UnitDef, 10> kUnits{{
-    {"m", 1.0, dim::length},
-    {"g", 1e-3, {0, 1, 0}},
-    {"s", 1.0, dim::time},
-    {"Pa", 1.0, dim::pressure},
-    {"N", 1.0, {1, 1, -2}},
-    {"J", 1.0, {2, 1, -2}},
-    {"W", 1.0, {2, 1, -3}},
-    {"L", 1e-3, {3, 0, 0}},
-    {"Hz", 1.0, {0, 0, -1}},
-    {"min", 60.0, dim::time},
+    {"m", 0, 1.0, dim::length},
+    {"g", -3, 1.0, {0, 1, 0}},
+    {"s", 0, 1.0, dim::time},
+    {"Pa", 0, 1.0, dim::pressure},
+    {"N", 0, 1.0, {1, 1, -2}},
+    {"J", 0, 1.0, {2, 1, -2}},
+    {"W", 0, 1.0, {2, 1, -3}},
+    {"L", -3, 1.0, {3, 0, 0}},
+    {"Hz", 0, 1.0, {0, 0, -1}},
+    {"min", 0, 60.0, dim::time},
 }};
 
 struct Prefix {
   std::string_view symbol;
-  double factor;
+  int exp10;
 };
 constexpr std::array<Prefix, 11> kPrefixes{{
-    {"p", 1e-12}, {"n", 1e-9}, {"u", 1e-6}, {"\xC2\xB5", 1e-6}, {"\xCE\xBC", 1e-6},  // u, µ (micro), μ (mu)
-    {"m", 1e-3}, {"c", 1e-2}, {"d", 1e-1}, {"k", 1e3}, {"M", 1e6}, {"G", 1e9},
+    {"p", -12}, {"n", -9}, {"u", -6}, {"\xC2\xB5", -6}, {"\xCE\xBC", -6},  // u, µ (micro), μ (mu)
+    {"m", -3}, {"c", -2}, {"d", -1}, {"k", 3}, {"M", 6}, {"G", 9},
 }};
 
 // One unit symbol with optional prefix, e.g. "um", "mPa", "kg".
-bool lookup(std::string_view sym, double& factor, Dimension& d) {
+bool lookup(std::string_view sym, int& exp10, double& residual, Dimension& d) {
   for (const auto& u : kUnits) {
     if (sym == u.symbol) {
-      factor = u.factor;
+      exp10 = u.exp10;
+      residual = u.residual;
       d = u.dim;
       return true;
     }
@@ -53,7 +61,8 @@ bool lookup(std::string_view sym, double& factor, Dimension& d) {
       const auto rest = sym.substr(p.symbol.size());
       for (const auto& u : kUnits) {
         if (rest == u.symbol && u.symbol != "min") {
-          factor = p.factor * u.factor;
+          exp10 = p.exp10 + u.exp10;
+          residual = u.residual;
           d = u.dim;
           return true;
         }
@@ -61,6 +70,26 @@ bool lookup(std::string_view sym, double& factor, Dimension& d) {
     }
   }
   return false;
+}
+
+// The decimal number `text` (as from_chars reads it) times 10^shift, rounded
+// once: the mantissa keeps its digits and only the exponent moves.
+std::optional<double> shifted_decimal(std::string_view text, long shift) {
+  const auto e = text.find_first_of("eE");
+  long exp = 0;
+  if (e != std::string_view::npos) {
+    const char* first = text.data() + e + 1;
+    if (first != text.data() + text.size() && *first == '+') ++first;  // from_chars takes no '+'
+    const auto r = std::from_chars(first, text.data() + text.size(), exp);
+    if (r.ec != std::errc()) return std::nullopt;
+    text = text.substr(0, e);
+  }
+  if (std::abs(exp) > 100000 || std::abs(shift) > 100000) return std::nullopt;
+  const std::string s = std::string(text) + "e" + std::to_string(exp + shift);
+  double x = 0.0;
+  const auto r = std::from_chars(s.data(), s.data() + s.size(), x);
+  if (r.ec != std::errc() || r.ptr != s.data() + s.size()) return std::nullopt;
+  return x;
 }
 
 Dimension scaled(const Dimension& d, int k) { return {d.length * k, d.mass * k, d.time * k}; }
@@ -90,9 +119,11 @@ Quantity parse_quantity(std::string_view text) {
     throw UnitError("\"" + original + "\" does not start with a number (expected e.g. \"2.8 um\")");
   }
   if (!std::isfinite(number)) throw UnitError("\"" + original + "\" is not a finite number");
+  const std::string_view number_text(begin, static_cast<std::size_t>(res.ptr - begin));
   std::string_view rest = trim(std::string_view(res.ptr, static_cast<std::size_t>(end - res.ptr)));
 
-  double factor = 1.0;
+  long exp10 = 0;
+  double residual = 1.0;
   Dimension d = dim::none;
   int sign = 1;  // +1 numerator, −1 after '/'
   bool expect_factor = !rest.empty();
@@ -116,9 +147,10 @@ Quantity parse_quantity(std::string_view text) {
     if (n == 0) throw UnitError("unexpected character '" + std::string(1, c) + "' in unit of \"" + original + "\"");
     const std::string_view sym = rest.substr(0, n);
     rest.remove_prefix(n);
-    double f = 1.0;
+    int ue = 0;
+    double ur = 1.0;
     Dimension ud;
-    if (!lookup(sym, f, ud)) {
+    if (!lookup(sym, ue, ur, ud)) {
       throw UnitError("unknown unit \"" + std::string(sym) + "\" in \"" + original +
                       "\" (known: m, g, s, Pa, N, J, W, L, Hz, min, with prefixes p n u/µ m c d k M G)");
     }
@@ -134,13 +166,66 @@ Quantity parse_quantity(std::string_view text) {
       rest.remove_prefix(static_cast<std::size_t>(pr.ptr - rest.data()));
     }
     const int k = sign * power;
-    factor *= std::pow(f, k);
+    exp10 += static_cast<long>(k) * ue;
+    residual *= std::pow(ur, k);
     d = add(d, scaled(ud, k));
     sign = 1;
     expect_factor = false;
   }
   if (expect_factor) throw UnitError("unit of \"" + original + "\" ends with '/' (expected a unit after it)");
-  return {number * factor, d};
+  const std::optional<double> scaled_number = shifted_decimal(number_text, exp10);
+  const double value = scaled_number ? *scaled_number : number * std::pow(10.0, static_cast<double>(exp10));
+  return {value * residual, d};
+}
+
+std::string format_quantity(double si_value, std::string_view unit) {
+  // The unit's factor, from the same parser.
+  long exp10 = 0;
+  double residual = 1.0;
+  {
+    const Quantity one = parse_quantity("1 " + std::string(unit));
+    const auto e = std::lround(std::log10(one.value));
+    if (std::abs(one.value - std::pow(10.0, static_cast<double>(e))) <= 1e-15 * one.value) {
+      exp10 = e;
+    } else {
+      residual = one.value;
+    }
+  }
+  char buf[64];
+  if (residual != 1.0 || !std::isfinite(si_value) || si_value == 0.0) {
+    const auto r = std::to_chars(buf, buf + sizeof buf, si_value / residual);
+    return std::string(buf, r.ptr) + " " + std::string(unit);
+  }
+  // Shortest digits that read back as si_value, then the decimal exponent moved by the unit's.
+  const auto r = std::to_chars(buf, buf + sizeof buf, si_value, std::chars_format::scientific);
+  std::string mant(buf, r.ptr);
+  const auto epos = mant.find('e');
+  long e = std::stol(mant.substr(epos + 1)) - exp10;
+  mant.resize(epos);
+  std::string sign;
+  if (mant.front() == '-') {
+    sign = "-";
+    mant.erase(0, 1);
+  }
+  std::string digits;
+  for (const char ch : mant) {
+    if (ch != '.') digits += ch;
+  }
+  std::string out;
+  if (e < -4 || e > 15) {
+    out = digits.substr(0, 1) + (digits.size() > 1 ? "." + digits.substr(1) : "") + "e" + std::to_string(e);
+  } else {
+    const long point = e + 1;  // digits before the decimal point
+    const auto n = static_cast<long>(digits.size());
+    if (point <= 0) {
+      out = "0." + std::string(static_cast<std::size_t>(-point), '0') + digits;
+    } else if (point >= n) {
+      out = digits + std::string(static_cast<std::size_t>(point - n), '0');
+    } else {
+      out = digits.substr(0, static_cast<std::size_t>(point)) + "." + digits.substr(static_cast<std::size_t>(point));
+    }
+  }
+  return sign + out + " " + std::string(unit);
 }
 
 std::string to_string(const Dimension& d) {

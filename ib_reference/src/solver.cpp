@@ -138,6 +138,7 @@ struct Solver::Impl {
   std::optional<membrane::Membrane> mem;
   membrane::Nodes x, v;
   membrane::Nodes x_at_adapt;  // node positions when the band was last fitted
+  std::vector<membrane::Nodes> band_fits;  // x at every re-fit, for a restore to replay
   int adaptations = 0;
   // cell locator: locally owned cells in x-buckets
   std::vector<std::vector<typename DoFHandler<2>::active_cell_iterator>> buckets;
@@ -146,7 +147,6 @@ struct Solver::Impl {
   double t = 0.0;
   long n_steps = 0;
   IbNumbers num;
-  std::map<std::string, std::vector<XDMFEntry>> xdmf;  // per output name, the snapshots so far
 };
 
 Solver::Impl::Impl(const cases::Scene& s, MPI_Comm c)
@@ -225,6 +225,7 @@ void Solver::Impl::mark_for_membrane() {
 }
 
 void Solver::Impl::adapt_to_membrane() {
+  band_fits.push_back(x);
   mark_for_membrane();
   parallel::distributed::SolutionTransfer<2, PETScWrappers::MPI::Vector> transfer(dof);
   tria.prepare_coarsening_and_refinement();
@@ -886,7 +887,7 @@ double Solver::velocity_error_l2(const std::function<Eigen::Vector2d(const Eigen
   return std::sqrt(Utilities::MPI::sum(e2, m.comm));
 }
 
-void Solver::write_fields(const std::string& directory, const std::string& name, unsigned index) {
+FieldFiles Solver::write_fields(const std::string& directory, const std::string& name, unsigned index) {
   Impl& m = *impl_;
   DataOut<2> out;
   out.attach_dof_handler(m.dof);
@@ -896,7 +897,8 @@ void Solver::write_fields(const std::string& directory, const std::string& name,
       DataComponentInterpretation::component_is_scalar};
   out.add_data_vector(m.ghosted, names, DataOut<2>::type_dof_data, kinds);
   out.build_patches(m.mapping, static_cast<unsigned>(m.scene.ib.degree), DataOut<2>::curved_inner_cells);
-  out.write_vtu_with_pvtu_record(directory + "/", name, index, m.comm, 5);
+  FieldFiles files;
+  files.pvtu = out.write_vtu_with_pvtu_record(directory + "/", name, index, m.comm, 5);
   // The same snapshot as HDF5 (the Open MPI HDF5 the rest of rbcflow uses)
   // with an XDMF time series over all snapshots so far: name.xdmf.
   DataOutBase::DataOutFilter filter(DataOutBase::DataOutFilterFlags(true, true));
@@ -904,9 +906,77 @@ void Solver::write_fields(const std::string& directory, const std::string& name,
   char h5[64];
   std::snprintf(h5, sizeof h5, "%s_%05u.h5", name.c_str(), index);
   out.write_hdf5_parallel(filter, directory + "/" + h5, m.comm);
-  auto& entries = m.xdmf[name];
-  entries.push_back(out.create_xdmf_entry(filter, h5, m.t, m.comm));
-  out.write_xdmf_file(entries, directory + "/" + name + ".xdmf", m.comm);
+  files.xdmf_entry = out.create_xdmf_entry(filter, h5, m.t, m.comm).get_xdmf_content(3, ReferenceCells::Quadrilateral);
+  return files;
+}
+
+SolverState Solver::state() const {
+  const Impl& m = *impl_;
+  SolverState s;
+  s.time = m.t;
+  s.steps = m.n_steps;
+  if (m.mem) {
+    s.x = m.x;
+    s.v = m.v;
+    s.x_at_adapt = m.x_at_adapt;
+  }
+  s.band_fits = m.band_fits;
+  s.dofs = m.dof.n_dofs();
+  s.ranks = m.ranks;
+  // Each rank contributes its own unknowns, zero elsewhere: the sum on rank 0 is exact.
+  std::vector<double> mine(m.dof.n_dofs(), 0.0);
+  for (const dof_t i : m.owned) mine[i] = m.solution[i];
+  s.solution.assign(mine.size(), 0.0);
+  MPI_Reduce(mine.data(), s.solution.data(), static_cast<int>(mine.size()), MPI_DOUBLE, MPI_SUM, 0, m.comm);
+  if (m.rank != 0) s.solution.clear();
+  return s;
+}
+
+void Solver::restore(const SolverState& s) {
+  Impl& m = *impl_;
+  if (s.ranks != m.ranks) {
+    throw std::runtime_error("the checkpoint was written by " + std::to_string(s.ranks) + " MPI rank(s), this run has " +
+                             std::to_string(m.ranks) + "; resume with the same number of ranks");
+  }
+  if (static_cast<bool>(m.mem) != (s.x.cols() > 0) || (m.mem && s.x.cols() != m.x.cols())) {
+    throw std::runtime_error("the checkpoint's membrane does not match the case's");
+  }
+  // Replay every re-fit of the band from the initial mesh, as the run did them:
+  // the same flags in the same order give the same mesh, cell order and numbering.
+  for (const membrane::Nodes& fit : s.band_fits) {
+    m.x = fit;
+    m.mark_for_membrane();
+    m.tria.prepare_coarsening_and_refinement();
+    m.tria.execute_coarsening_and_refinement();
+  }
+  m.band_fits = s.band_fits;
+  m.adaptations = static_cast<int>(s.band_fits.size());
+  if (!s.band_fits.empty()) {
+    m.setup_dofs();
+    m.build_cell_cache();
+    m.assemble_constant();
+    m.build_locator();
+    m.update_numbers();
+    m.matrix_fixed = false;
+    if (m.ksp != nullptr) KSPDestroy(&m.ksp);
+    m.ksp = nullptr;
+  }
+  if (s.dofs != m.dof.n_dofs() || s.solution.size() != m.dof.n_dofs()) {
+    throw std::runtime_error("the checkpoint has " + std::to_string(s.solution.size()) + " unknowns (of " +
+                             std::to_string(s.dofs) + "), the replayed mesh " + std::to_string(m.dof.n_dofs()) +
+                             " (corrupt, or another version)");
+  }
+  for (const dof_t i : m.owned) m.solution[i] = s.solution[i];
+  m.solution.compress(VectorOperation::insert);
+  m.ghosted = m.solution;
+  m.ghosted.update_ghost_values();
+  if (m.mem) {
+    m.x = s.x;
+    m.v = s.v;
+    m.x_at_adapt = s.x_at_adapt;
+  }
+  m.t = s.time;
+  m.n_steps = s.steps;
 }
 
 }  // namespace rbc::ib

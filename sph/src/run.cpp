@@ -1,6 +1,7 @@
 #include <rbc/cases/analytic.hpp>
 #include <rbc/cases/reader.hpp>
 #include <rbc/io/atomic_file.hpp>
+#include <rbc/io/checkpoint.hpp>
 #include <rbc/io/contract.hpp>
 #include <rbc/io/csv.hpp>
 #include <rbc/io/hdf5_fields.hpp>
@@ -69,12 +70,7 @@ constexpr double kCheckpointVersion = 1.0;
 volatile std::sig_atomic_t g_signal = 0;
 extern "C" void on_stop_signal(int sig) { g_signal = sig; }
 
-// The run driver's own position in its outputs.
-struct DriverState {
-  double next_sample = 0.0, next_field = 0.0;
-  std::size_t next_shape = 0;
-  bool profile_done = false, throat_done = false;
-};
+using DriverState = io::OutputCursor;
 
 template <class T>
 std::vector<long long> to_ll(const std::vector<T>& v) {
@@ -83,10 +79,8 @@ std::vector<long long> to_ll(const std::vector<T>& v) {
 
 io::Record to_record(const SimulationState& st, const DriverState& ds, const std::string& case_text) {
   io::Record r;
-  r.texts["format"] = kCheckpointFormat;
-  r.texts["rbcflow_version"] = RBC_VERSION_STRING;
-  r.texts["case_fingerprint"] = io::fingerprint(case_text);
-  r.scalars["format_version"] = kCheckpointVersion;
+  io::stamp(r, kCheckpointFormat, kCheckpointVersion, case_text);
+  io::put(r, ds);
   r.scalars["time"] = st.time;
   r.scalars["steps"] = static_cast<double>(st.steps);
   r.scalars["rebuilds"] = st.rebuilds;
@@ -101,11 +95,6 @@ io::Record to_record(const SimulationState& st, const DriverState& ds, const std
   r.scalars["dt_force"] = st.dt.force;
   r.scalars["dt_membrane"] = st.dt.membrane;
   r.scalars["substeps"] = st.dt.substeps;
-  r.scalars["next_sample"] = ds.next_sample;
-  r.scalars["next_field"] = ds.next_field;
-  r.scalars["next_shape"] = static_cast<double>(ds.next_shape);
-  r.scalars["profile_done"] = ds.profile_done;
-  r.scalars["throat_done"] = ds.throat_done;
   const ParticleArrays& p = st.particles;
   for (const auto& [name, v] : {std::pair{"x", &p.x}, {"y", &p.y}, {"vx", &p.vx}, {"vy", &p.vy}, {"ax", &p.ax},
                                 {"ay", &p.ay}, {"rho", &p.rho}, {"p", &p.p}, {"drho", &p.drho}, {"sx", &p.sx},
@@ -127,16 +116,9 @@ io::Record to_record(const SimulationState& st, const DriverState& ds, const std
 std::pair<SimulationState, DriverState> from_record(const io::Record& r, const std::string& case_text,
                                                     const std::filesystem::path& file) {
   auto refuse = [&](const std::string& why) { return std::runtime_error(file.string() + ": " + why); };
-  if (!r.texts.contains("format") || r.text("format") != kCheckpointFormat) throw refuse("not an rbcflow SPH checkpoint");
-  if (r.scalar("format_version") != kCheckpointVersion) {
-    throw refuse("checkpoint format version " + std::to_string(r.scalar("format_version")) + ", this rbcflow reads " +
-                 std::to_string(kCheckpointVersion));
-  }
-  if (r.text("case_fingerprint") != io::fingerprint(case_text)) {
-    throw refuse("the checkpoint was written for another case (its case.used.toml differs); it cannot be resumed here");
-  }
+  io::check_stamp(r, kCheckpointFormat, kCheckpointVersion, case_text, file);
   SimulationState st;
-  DriverState ds;
+  const DriverState ds = io::get_cursor(r);
   st.time = r.scalar("time");
   st.steps = static_cast<long>(r.scalar("steps"));
   st.rebuilds = static_cast<int>(r.scalar("rebuilds"));
@@ -151,11 +133,6 @@ std::pair<SimulationState, DriverState> from_record(const io::Record& r, const s
   st.dt.force = r.scalar("dt_force");
   st.dt.membrane = r.scalar("dt_membrane");
   st.dt.substeps = static_cast<int>(r.scalar("substeps"));
-  ds.next_sample = r.scalar("next_sample");
-  ds.next_field = r.scalar("next_field");
-  ds.next_shape = static_cast<std::size_t>(r.scalar("next_shape"));
-  ds.profile_done = r.scalar("profile_done") != 0.0;
-  ds.throat_done = r.scalar("throat_done") != 0.0;
   ParticleArrays& p = st.particles;
   const std::size_t n = r.real("x").size();
   for (const auto& [name, v] : {std::pair{"x", &p.x}, {"y", &p.y}, {"vx", &p.vx}, {"vy", &p.vy}, {"ax", &p.ax},

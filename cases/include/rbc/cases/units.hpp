@@ -50,6 +50,11 @@ class UnitError : public std::runtime_error {
 /// \brief Parses "number [unit]" into SI. Throws UnitError.
 [[nodiscard]] Quantity parse_quantity(std::string_view text);
 
+/// \brief `si_value` written in `unit` (e.g. "9.8 um"), with the shortest
+/// digits that parse_quantity reads back as exactly `si_value` (for units that
+/// are powers of ten of SI, i.e. all but minutes).
+[[nodiscard]] std::string format_quantity(double si_value, std::string_view unit);
+
 /// \brief Human-readable SI form of a dimension, e.g. "m", "kg m^-1 s^-1".
 [[nodiscard]] std::string to_string(const Dimension& d);
 

@@ -31,6 +31,7 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <vector>
 
 namespace rbc::ib {
 
@@ -58,6 +59,29 @@ struct Failure {
   double time = 0.0;
   long step = 0;
   [[nodiscard]] std::string message() const;
+};
+
+/// \brief Everything a run needs to continue as if never stopped: time,
+/// membrane, the velocity–pressure solution and the history of the refined
+/// band (the node positions at each re-fit, replayed on restore so that the
+/// mesh, its cell order and the unknowns' numbering are the same as the
+/// original's). The solution is indexed by unknown, so a restore needs the
+/// same number of MPI ranks.
+struct SolverState {
+  double time = 0.0;
+  long steps = 0;
+  membrane::Nodes x, v;                 ///< node positions and velocities (empty without a cell)
+  membrane::Nodes x_at_adapt;           ///< positions at the last band fit
+  std::vector<membrane::Nodes> band_fits;  ///< positions at each re-fit, in order
+  std::vector<double> solution;         ///< all unknowns (complete on rank 0 only)
+  unsigned long long dofs = 0;
+  int ranks = 1;
+};
+
+/// \brief Files of one field snapshot (write_fields).
+struct FieldFiles {
+  std::string pvtu;        ///< the PVTU record's file name (in the directory)
+  std::string xdmf_entry;  ///< this snapshot's <Grid> element for an XDMF time series
 };
 
 class Solver {
@@ -97,8 +121,16 @@ class Solver {
   [[nodiscard]] double velocity_error_l2(const std::function<Eigen::Vector2d(const Eigen::Vector2d&)>& exact) const;
 
   /// Collective: velocity and pressure on the mesh as VTU (+PVTU) and as
-  /// HDF5 with the XDMF time series `name.xdmf` (both open in ParaView).
-  void write_fields(const std::string& directory, const std::string& name, unsigned index);
+  /// HDF5 (`name_NNNNN.h5`); returns the file names and the XDMF entry, which
+  /// the caller collects into its time series (both open in ParaView).
+  FieldFiles write_fields(const std::string& directory, const std::string& name, unsigned index);
+
+  /// \brief The state to checkpoint. Collective; the solution is gathered on rank 0.
+  [[nodiscard]] SolverState state() const;
+  /// \brief Continues from a state of this scene (the solution complete on
+  /// every rank). Collective. Throws std::runtime_error when the state does
+  /// not fit (other rank count, other mesh).
+  void restore(const SolverState& s);
 
  private:
   struct Impl;

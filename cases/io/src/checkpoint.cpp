@@ -1,0 +1,54 @@
+#include <rbc/io/checkpoint.hpp>
+
+#include <stdexcept>
+
+namespace rbc::io {
+
+void stamp(Record& r, const std::string& format, double version, const std::string& case_text) {
+  r.texts["format"] = format;
+  r.texts["rbcflow_version"] = RBC_VERSION_STRING;
+  r.texts["case_fingerprint"] = fingerprint(case_text);
+  r.scalars["format_version"] = version;
+}
+
+void check_stamp(const Record& r, const std::string& format, double version, const std::string& case_text,
+                 const std::filesystem::path& file) {
+  auto refuse = [&](const std::string& why) { return std::runtime_error(file.string() + ": " + why); };
+  const auto it = r.texts.find("format");
+  if (it == r.texts.end()) throw refuse("not an rbcflow checkpoint");
+  if (it->second != format) throw refuse("a " + it->second + ", not a " + format);
+  if (r.scalar("format_version") != version) {
+    throw refuse("checkpoint format version " + std::to_string(r.scalar("format_version")) + ", this rbcflow reads " +
+                 std::to_string(version));
+  }
+  if (r.text("case_fingerprint") != fingerprint(case_text)) {
+    throw refuse("the checkpoint was written for another case (its case.used.toml differs); it cannot be resumed here");
+  }
+}
+
+std::string checkpoint_format(const std::filesystem::path& file) {
+  const Record r = read_record(file);
+  const auto it = r.texts.find("format");
+  if (it == r.texts.end()) throw std::runtime_error(file.string() + ": not an rbcflow checkpoint");
+  return it->second;
+}
+
+void put(Record& r, const OutputCursor& c) {
+  r.scalars["next_sample"] = c.next_sample;
+  r.scalars["next_field"] = c.next_field;
+  r.scalars["next_shape"] = static_cast<double>(c.next_shape);
+  r.scalars["profile_done"] = c.profile_done ? 1.0 : 0.0;
+  r.scalars["throat_done"] = c.throat_done ? 1.0 : 0.0;
+}
+
+OutputCursor get_cursor(const Record& r) {
+  OutputCursor c;
+  c.next_sample = r.scalar("next_sample");
+  c.next_field = r.scalar("next_field");
+  c.next_shape = static_cast<std::size_t>(r.scalar("next_shape"));
+  c.profile_done = r.scalar("profile_done") != 0.0;
+  c.throat_done = r.scalar("throat_done") != 0.0;
+  return c;
+}
+
+}  // namespace rbc::io
