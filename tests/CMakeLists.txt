@@ -56,6 +56,8 @@ if(TARGET rbc_ib)
   rbc_test(test_compare test_compare.cpp)
   target_link_libraries(test_compare PRIVATE rbc_io nlohmann_json::nlohmann_json)
   add_dependencies(test_compare rbcflow)
+  add_test(NAME StressSuite.IbQuickSubsetHasNoUncaughtNonPhysicalRun COMMAND bench_stress --quick --method ib)
+  set_tests_properties(StressSuite.IbQuickSubsetHasNoUncaughtNonPhysicalRun PROPERTIES ENVIRONMENT "${RBC_TEST_ENV}")
   add_test(NAME IbMpi.TwoRanksGiveTheDiCurveOfOne
            COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/ib_mpi_same_di.sh $<TARGET_FILE:rbcflow> ${PROJECT_SOURCE_DIR}
                    ${CMAKE_CURRENT_BINARY_DIR}/ib_mpi)

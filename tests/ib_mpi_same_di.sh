@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The IB reference on 2 MPI ranks gives the DI curve of 1 rank (to round-off:
-# the distributed LU orders its sums differently).
+# the distributed LU orders its sums differently); its checkpoint needs 2 ranks.
 # usage: ib_mpi_same_di.sh RBCFLOW SOURCE_DIR WORKDIR
 set -euo pipefail
 rbcflow="$1"; src="$2"; work="$3"
@@ -26,3 +26,10 @@ assert ranks == 2
 assert a[-1] - a[0] > 1e-3, "the cell must deform for the check to mean something"
 assert diff < 1e-6, diff
 PY
+# A 2-rank checkpoint is refused by 1 rank (its solution is numbered by the
+# 2-rank partition), with a message that says how to resume it.
+set +e
+msg=$("$rbcflow" run --resume "$work/np2" --quiet 2>&1); rc=$?
+set -e
+echo "resume of the 2-rank run on 1 rank: exit $rc: $msg"
+[ "$rc" -eq 1 ] && grep -q "same number of ranks" <<<"$msg"

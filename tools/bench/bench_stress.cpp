@@ -10,15 +10,30 @@
 // 25 % of N l0; 0 < DI < 10; membrane-wall gap > 0; the cell's speed is below
 // twice the Poiseuille peak; the centroid stays inside the channel.
 //
-//   bench_stress [--quick] [--end-ms 0.15]
+// --method ib runs the same sweeps with the IB reference (resolution: the
+// mesh refinement; time step: multiples of the case's ib.time_step, which the
+// semi-implicit coupling does not compute from a limit).
+//
+//   bench_stress [--quick] [--end-ms 0.15] [--method sph|ib]
 #include <rbc/cases/reader.hpp>
+#include <rbc/io/run_support.hpp>
 #include <rbc/membrane/metrics.hpp>
 #include <rbc/sph/simulation.hpp>
+#ifdef RBC_HAVE_IB
+#include <rbc/ib/solver.hpp>
+
+#include <deal.II/base/mpi.h>
+#define RBC_IB_BUILT true
+#else
+#define RBC_IB_BUILT false
+#endif
 
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -48,15 +63,76 @@ bool self_intersects(const rbc::membrane::Nodes& x) {
   return false;
 }
 
+// One method behind one interface: advance to a time, then either a failure
+// message (the solver's own detection) or the cell as it is.
+class Stepper {
+ public:
+  virtual ~Stepper() = default;
+  /// Advances to t; returns the solver's failure message, empty if none.
+  virtual std::string advance_to(double t) = 0;
+  [[nodiscard]] virtual rbc::io::CellMetrics cell() const = 0;
+  [[nodiscard]] virtual const rbc::membrane::Nodes& nodes() const = 0;
+  [[nodiscard]] virtual long steps() const = 0;
+};
+
+class SphStepper final : public Stepper {
+ public:
+  explicit SphStepper(const rbc::cases::Scene& s) : sim_(s) {}
+  std::string advance_to(double t) override {
+    sim_.advance_to(t);
+    const auto bad = sim_.check();
+    return bad ? bad->message() : std::string();
+  }
+  [[nodiscard]] rbc::io::CellMetrics cell() const override { return sim_.cell_diagnostics().value(); }
+  [[nodiscard]] const rbc::membrane::Nodes& nodes() const override { return sim_.cell()->positions(); }
+  [[nodiscard]] long steps() const override { return sim_.steps(); }
+
+ private:
+  rbc::sph::Simulation sim_;
+};
+
+#ifdef RBC_HAVE_IB
+class IbStepper final : public Stepper {
+ public:
+  explicit IbStepper(const rbc::cases::Scene& s) : solver_(s, MPI_COMM_WORLD) {}
+  std::string advance_to(double t) override {
+    while (solver_.time() < t - 1e-9 * solver_.numbers().dt) {
+      if (const auto bad = solver_.step()) return bad->message();
+    }
+    return {};
+  }
+  [[nodiscard]] rbc::io::CellMetrics cell() const override {
+    const double u = rbc::membrane::mean_velocity(solver_.node_velocity()).x();
+    return rbc::io::measure_cell(*solver_.cell(), u, [&](const Eigen::Vector2d& q) { return solver_.channel().signed_distance(q); });
+  }
+  [[nodiscard]] const rbc::membrane::Nodes& nodes() const override { return *solver_.cell(); }
+  [[nodiscard]] long steps() const override { return solver_.steps(); }
+
+ private:
+  rbc::ib::Solver solver_;
+};
+#endif
+
 }  // namespace
 
 int main(int argc, char** argv) {
   bool quick = false;
   double end_ms = 0.15;
+  std::string method = "sph";
   for (int i = 1; i < argc; ++i) {
     if (std::strcmp(argv[i], "--quick") == 0) quick = true;
     if (std::strcmp(argv[i], "--end-ms") == 0 && i + 1 < argc) end_ms = std::stod(argv[++i]);
+    if (std::strcmp(argv[i], "--method") == 0 && i + 1 < argc) method = argv[++i];
   }
+#ifdef RBC_HAVE_IB
+  std::optional<dealii::Utilities::MPI::MPI_InitFinalize> mpi;
+  if (method == "ib") mpi.emplace(argc, argv, 1);
+#endif
+  if (method != "sph" && !(method == "ib" && RBC_IB_BUILT)) {
+    std::fprintf(stderr, "bench_stress: --method %s is not available in this build\n", method.c_str());
+    return 2;
+  }
+  const bool ib = method == "ib";
   const std::string base_case = std::string(RBC_SOURCE_DIR) + "/cases/stenosis_35um.toml";
   std::vector<std::string> base{"membrane.x0=14 um", "time.end=" + std::to_string(end_ms) + " ms", "output.shape_times=[]",
                                 "study.values=[\"5e-10 J/m\"]"};
@@ -64,26 +140,42 @@ int main(int argc, char** argv) {
   auto add = [&](const std::string& par, const std::string& val, std::vector<std::string> ov) {
     variants.push_back({par, val, std::move(ov)});
   };
-  if (quick) {
+  if (quick && !ib) {
     // The CI subset: coarse, and the extremes most likely to break.
     base.push_back("sph.spacing=0.4 um");
     add("K_b", "5e-12 J/m", {"membrane.kb=5e-12"});
     add("G", "x5", {"driving.pressure_gradient=5e7"});
     add("dt", "x4", {"sph.cfl_acoustic=1.0", "sph.cfl_viscous=0.5", "sph.cfl_force=1.0", "sph.cfl_membrane=4.0"});
+  } else if (quick) {
+    base.push_back("ib.membrane_refinement=0");
+    add("K_b", "5e-12 J/m", {"membrane.kb=5e-12"});
+    add("G", "x5", {"driving.pressure_gradient=5e7"});
+    add("dt", "x16", {"ib.time_step=16e-3 ms"});
   } else {
     for (const char* kb : {"5e-12", "5e-11", "5e-10", "5e-9", "5e-8"}) add("K_b", std::string(kb) + " J/m", {std::string("membrane.kb=") + kb});
     for (const auto& [f, v] : {std::pair{"x0.1", "5e-9"}, {"x1", "5e-8"}, {"x10", "5e-7"}}) add("K_l", f, {std::string("membrane.kl=") + v});
     for (const auto& [f, v] : {std::pair{"x0.2", "2e6"}, {"x1", "1e7"}, {"x5", "5e7"}}) add("G", f, {std::string("driving.pressure_gradient=") + v});
-    for (const char* dx : {"0.4", "0.3", "0.2", "0.15"}) add("dx", std::string(dx) + " um", {std::string("sph.spacing=") + dx + " um"});
-    for (const double f : {0.5, 1.0, 2.0, 4.0}) {
-      char a[64], b[64], c[64], d[64];
-      std::snprintf(a, sizeof a, "sph.cfl_acoustic=%g", 0.25 * f);
-      std::snprintf(b, sizeof b, "sph.cfl_viscous=%g", 0.125 * f);
-      std::snprintf(c, sizeof c, "sph.cfl_force=%g", 0.25 * f);
-      std::snprintf(d, sizeof d, "sph.cfl_membrane=%g", 1.0 * f);
-      char name[16];
-      std::snprintf(name, sizeof name, "x%g", f);
-      add("dt", name, {a, b, c, d});
+    if (ib) {
+      // Mesh: 2.45 / 1.23 / 0.61 um cells, each with one more level in the band.
+      for (const char* r : {"0", "1", "2"}) add("refinement", r, {std::string("ib.refinement=") + r});
+      for (const double f : {0.5, 1.0, 2.0, 4.0, 16.0}) {
+        char a[64], name[16];
+        std::snprintf(a, sizeof a, "ib.time_step=%g ms", 1e-3 * f);
+        std::snprintf(name, sizeof name, "x%g", f);
+        add("dt", name, {a});
+      }
+    } else {
+      for (const char* dx : {"0.4", "0.3", "0.2", "0.15"}) add("dx", std::string(dx) + " um", {std::string("sph.spacing=") + dx + " um"});
+      for (const double f : {0.5, 1.0, 2.0, 4.0}) {
+        char a[64], b[64], c[64], d[64];
+        std::snprintf(a, sizeof a, "sph.cfl_acoustic=%g", 0.25 * f);
+        std::snprintf(b, sizeof b, "sph.cfl_viscous=%g", 0.125 * f);
+        std::snprintf(c, sizeof c, "sph.cfl_force=%g", 0.25 * f);
+        std::snprintf(d, sizeof d, "sph.cfl_membrane=%g", 1.0 * f);
+        char name[16];
+        std::snprintf(name, sizeof name, "x%g", f);
+        add("dt", name, {a, b, c, d});
+      }
     }
   }
   std::printf("| parameter | value | outcome | steps | wall s | peak DI | max area drift %% | max perimeter drift %% | "
@@ -96,20 +188,25 @@ int main(int argc, char** argv) {
     const double se = s.membrane->area_target();
     const double p0 = s.membrane->nodes * s.membrane->l0;
     const double umax = rbc::cases::poiseuille_u_max(s.driving.pressure_gradient, s.channel.height_inlet, s.fluid.viscosity);
+    const rbc::cases::ChannelGeometry channel(s.channel);
     const auto t0 = std::chrono::steady_clock::now();
-    rbc::sph::Simulation sim(s);
+    std::unique_ptr<Stepper> sim;
+#ifdef RBC_HAVE_IB
+    if (ib) sim = std::make_unique<IbStepper>(s);
+#endif
+    if (!sim) sim = std::make_unique<SphStepper>(s);
     std::string outcome = "completed", detail, problem;
     double peak_di = 0.0, worst_area = 0.0, worst_perimeter = 0.0, min_gap = 1.0;
-    const double dt_sample = 0.5e-6;
+    // Sampled every 0.5 us, or every step when the steps are longer.
+    const double dt_sample = ib ? std::max(0.5e-6, s.ib.time_step) : 0.5e-6;
     for (int k = 1; k * dt_sample <= s.time.end * (1 + 1e-9); ++k) {
-      sim.advance_to(k * dt_sample);
-      if (const auto bad = sim.check()) {
+      if (const std::string bad = sim->advance_to(k * dt_sample); !bad.empty()) {
         outcome = "caught";
-        detail = bad->message();
+        detail = bad;
         break;
       }
-      const auto c = sim.cell_diagnostics().value();
-      const auto& x = sim.cell()->positions();
+      const auto c = sim->cell();
+      const auto& x = sim->nodes();
       peak_di = std::max(peak_di, c.di);
       worst_area = std::max(worst_area, std::abs(c.area / se - 1));
       worst_perimeter = std::max(worst_perimeter, std::abs(c.perimeter / p0 - 1));
@@ -122,7 +219,7 @@ int main(int argc, char** argv) {
       else if (!(c.di > 0 && c.di < 10)) problem = "DI out of (0, 10)";
       else if (!(c.gap > 0)) problem = "membrane in the wall";
       else if (std::abs(c.u_cell) > 2 * umax) problem = "cell faster than twice the Poiseuille peak";
-      else if (sim.channel().signed_distance(c.centroid) <= 0) problem = "centroid outside the channel";
+      else if (channel.signed_distance(c.centroid) <= 0) problem = "centroid outside the channel";
       if (!problem.empty()) break;
     }
     const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -131,7 +228,7 @@ int main(int argc, char** argv) {
       ++uncaught;
     }
     std::printf("| %s | %s | %s | %ld | %.1f | %.3f | %.3f | %.3f | %.3f | %s | %s |\n", v.parameter.c_str(),
-                v.value.c_str(), outcome.c_str(), sim.steps(), wall, peak_di, 100 * worst_area, 100 * worst_perimeter,
+                v.value.c_str(), outcome.c_str(), sim->steps(), wall, peak_di, 100 * worst_area, 100 * worst_perimeter,
                 min_gap * 1e6, detail.c_str(), problem.c_str());
     std::fflush(stdout);
   }
