@@ -90,6 +90,21 @@ int cmd_check(const CaseArgs& a) {
                 s.time.end / dt * n.fluid_particles);
   }
 #endif
+#ifdef RBC_HAVE_IB
+  if (ib::is_root()) {
+    // The mesh as the run starts (the refined band placed around the cell).
+    const ib::IbNumbers n = ib::ib_numbers(s);
+    std::printf("ib\n");
+    std::printf("  mesh                     %u cells, %llu unknowns (Q%d/Q%d), smallest cell diameter %.4g um\n", n.cells, n.dofs,
+                n.degree, n.degree - 1, n.h_min * 1e6);
+    std::printf("  time step                %.4g s, %.3g steps", n.dt, s.time.end / n.dt);
+    if (s.membrane) {
+      std::printf(" (explicit coupling's scale mu h/(K_l/l0) = %.3g s; %s coupling)", n.dt_explicit,
+                  s.ib.coupling == cases::IbCoupling::semi_implicit ? "semi-implicit" : "explicit");
+    }
+    std::printf("\n");
+  }
+#endif
   if (s.study) {
     std::printf("study: %s over", s.study->parameter.c_str());
     for (const auto& v : s.study->values) std::printf(" %s", v.c_str());

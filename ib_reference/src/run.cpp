@@ -207,6 +207,12 @@ bool is_root() {
   return rank == 0;
 }
 
+IbNumbers ib_numbers(const cases::Scene& scene) {
+  ensure_mpi();
+  const Solver solver(scene, MPI_COMM_WORLD);
+  return solver.numbers();
+}
+
 io::RunResult run(const cases::Scene& scene, const io::RunOptions& opt) {
   ensure_mpi();
   MPI_Comm comm = MPI_COMM_WORLD;

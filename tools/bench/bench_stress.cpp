@@ -156,8 +156,12 @@ int main(int argc, char** argv) {
     for (const auto& [f, v] : {std::pair{"x0.1", "5e-9"}, {"x1", "5e-8"}, {"x10", "5e-7"}}) add("K_l", f, {std::string("membrane.kl=") + v});
     for (const auto& [f, v] : {std::pair{"x0.2", "2e6"}, {"x1", "1e7"}, {"x5", "5e7"}}) add("G", f, {std::string("driving.pressure_gradient=") + v});
     if (ib) {
-      // Mesh: 2.45 / 1.23 / 0.61 um cells, each with one more level in the band.
-      for (const char* r : {"0", "1", "2"}) add("refinement", r, {std::string("ib.refinement=") + r});
+      // Mesh: 1.23 um cells without a band; 1.23 um with 0.61 um in the band (the
+      // default); 0.61 um with 0.31 um in the band. (2.45 um cells cannot hold the
+      // cell at x0 = 14 um: the case is refused.)
+      add("mesh", "1.23 um", {"ib.membrane_refinement=0"});
+      add("mesh", "1.23 + band 0.61 um", {});
+      add("mesh", "0.61 + band 0.31 um", {"ib.refinement=2"});
       for (const double f : {0.5, 1.0, 2.0, 4.0, 16.0}) {
         char a[64], name[16];
         std::snprintf(a, sizeof a, "ib.time_step=%g ms", 1e-3 * f);

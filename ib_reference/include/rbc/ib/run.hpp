@@ -6,6 +6,7 @@
 /// pressure fields as VTU/PVTU with a PVD time record (fields.pvd).
 
 #include <rbc/cases/scene.hpp>
+#include <rbc/ib/solver.hpp>
 #include <rbc/io/run_support.hpp>
 
 namespace rbc::ib {
@@ -17,6 +18,11 @@ namespace rbc::ib {
 /// with status "interrupted" and complete outputs up to that time.
 /// Throws cases::CaseError for a scene this method cannot run.
 [[nodiscard]] io::RunResult run(const cases::Scene& scene, const io::RunOptions& options);
+
+/// \brief The mesh and step sizes a run of the scene starts with (builds the
+/// mesh; MPI is initialised here when the caller has not). Collective.
+/// Throws cases::CaseError for a scene this method cannot run.
+[[nodiscard]] IbNumbers ib_numbers(const cases::Scene& scene);
 
 /// \brief True on the rank that prints and writes (rank 0, or no MPI yet).
 [[nodiscard]] bool is_root();
