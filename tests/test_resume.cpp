@@ -53,6 +53,35 @@ std::string slurp(const fs::path& p) {
   return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
 }
 
+// Runs `rbcflow run CASE --quiet --out DIR [extra]`, stops it with SIGTERM once
+// its first checkpoint exists, and returns its summary.json (asserting that it
+// was interrupted, not finished).
+void run_and_stop_at_first_checkpoint(const fs::path& case_file, const fs::path& out,
+                                      const std::vector<std::string>& extra, nlohmann::json* stopped) {
+  std::vector<std::string> args{RBC_BINARY, "run", case_file.string(), "--quiet", "--out", out.string()};
+  args.insert(args.end(), extra.begin(), extra.end());
+  const pid_t pid = fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    std::vector<char*> argv;
+    for (auto& a : args) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    execv(RBC_BINARY, argv.data());
+    _exit(127);
+  }
+  const auto t0 = std::chrono::steady_clock::now();
+  while (!fs::exists(out / "checkpoint.h5") && std::chrono::steady_clock::now() - t0 < std::chrono::seconds(60)) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  kill(pid, SIGTERM);
+  int status = 0;
+  waitpid(pid, &status, 0);
+  ASSERT_TRUE(WIFEXITED(status));
+  ASSERT_EQ(WEXITSTATUS(status), 128 + SIGTERM) << "the run should have been interrupted, not finished";
+  *stopped = nlohmann::json::parse(slurp(out / "summary.json"));
+  ASSERT_EQ((*stopped)["status"], "interrupted");
+}
+
 TEST(Resume, StoppedAndResumedEqualsUninterrupted) {
   const fs::path dir = fresh("case");
   const fs::path case_file = dir / "case.toml";
@@ -61,23 +90,8 @@ TEST(Resume, StoppedAndResumedEqualsUninterrupted) {
   ASSERT_EQ(run_blocking("run " + case_file.string() + " --quiet --out " + full.string()), 0);
 
   // The same run, stopped by SIGTERM once its first checkpoint exists.
-  const pid_t pid = fork();
-  ASSERT_GE(pid, 0);
-  if (pid == 0) {
-    execl(RBC_BINARY, RBC_BINARY, "run", case_file.c_str(), "--quiet", "--out", cut.c_str(), static_cast<char*>(nullptr));
-    _exit(127);
-  }
-  const auto t0 = std::chrono::steady_clock::now();
-  while (!fs::exists(cut / "checkpoint.h5") && std::chrono::steady_clock::now() - t0 < std::chrono::seconds(60)) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(20));
-  }
-  kill(pid, SIGTERM);
-  int status = 0;
-  waitpid(pid, &status, 0);
-  ASSERT_TRUE(WIFEXITED(status));
-  ASSERT_EQ(WEXITSTATUS(status), 128 + SIGTERM) << "the run should have been interrupted, not finished";
-  const auto stopped = nlohmann::json::parse(slurp(cut / "summary.json"));
-  ASSERT_EQ(stopped["status"], "interrupted");
+  nlohmann::json stopped;
+  ASSERT_NO_FATAL_FAILURE(run_and_stop_at_first_checkpoint(case_file, cut, {}, &stopped));
   const double t_stop = stopped["t_end_s"].get<double>();
   EXPECT_LT(t_stop, 0.04e-3);
 
@@ -102,25 +116,15 @@ TEST(Resume, StoppedAndResumedEqualsUninterrupted) {
 
 #ifdef RBC_HAVE_IB
 // The IB reference in a straight channel with the refined band, which is
-// re-fitted 11 times over the run (3 before the checkpoint the test stops at).
-const char* kIbCase = R"([geometry]
-shape = "straight"
-length = "20 um"
-[time]
-end = "0.1 ms"
-sample_interval = "0.001 ms"
-field_interval = "0.01 ms"
-[membrane]
-x0 = "10 um"
-[output]
-plots = false
-checkpoint_interval = "0.01 ms"
-[ib]
-cells_across = 4
-refinement = 1
-membrane_refinement = 1
-time_step = "1e-3 ms"
-)";
+// re-fitted 11 times over the run.
+// The first checkpoint (0.03 ms) comes after two re-fits, so the stop
+// exercises their replay.
+std::string ib_case() {
+  std::string c = kCase;
+  c.replace(c.find("0.04 ms"), 7, "0.1 ms");
+  c.replace(c.find("0.005 ms"), 8, "0.03 ms");
+  return c + "[ib]\ncells_across = 4\nrefinement = 1\nmembrane_refinement = 1\ntime_step = \"1e-3 ms\"\n";
+}
 
 // The files a ParaView record names: PVD `file="..."`, XDMF `NAME.h5:/dataset` (4 per snapshot).
 std::vector<std::string> referenced_files(const std::string& text) {
@@ -139,29 +143,14 @@ std::vector<std::string> referenced_files(const std::string& text) {
 TEST(Resume, IbStoppedAndResumedEqualsUninterruptedBitForBit) {
   const fs::path dir = fresh("ib");
   const fs::path case_file = dir / "case.toml";
-  std::ofstream(case_file) << kIbCase;
+  std::ofstream(case_file) << ib_case();
   const fs::path full = dir / "full", cut = dir / "cut";
   ASSERT_EQ(run_blocking("run " + case_file.string() + " --method ib --quiet --out " + full.string()), 0);
 
-  const pid_t pid = fork();
-  ASSERT_GE(pid, 0);
-  if (pid == 0) {
-    execl(RBC_BINARY, RBC_BINARY, "run", case_file.c_str(), "--method", "ib", "--quiet", "--out", cut.c_str(),
-          static_cast<char*>(nullptr));
-    _exit(127);
-  }
-  const auto t0 = std::chrono::steady_clock::now();
-  while (!fs::exists(cut / "checkpoint.h5") && std::chrono::steady_clock::now() - t0 < std::chrono::seconds(60)) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(20));
-  }
-  kill(pid, SIGTERM);
-  int status = 0;
-  waitpid(pid, &status, 0);
-  ASSERT_TRUE(WIFEXITED(status));
-  ASSERT_EQ(WEXITSTATUS(status), 128 + SIGTERM) << "the run should have been interrupted, not finished";
-  const auto stopped = nlohmann::json::parse(slurp(cut / "summary.json"));
-  ASSERT_EQ(stopped["status"], "interrupted");
+  nlohmann::json stopped;
+  ASSERT_NO_FATAL_FAILURE(run_and_stop_at_first_checkpoint(case_file, cut, {"--method", "ib"}, &stopped));
   EXPECT_LT(stopped["t_end_s"].get<double>(), 0.09e-3);
+  EXPECT_GE(stopped["numerics"]["band_refits"].get<int>(), 2) << "the stop should come after re-fits, to replay them";
 
   // No --method: the checkpoint says it is an IB run.
   ASSERT_EQ(run_blocking("run --resume " + cut.string() + " --quiet"), 0);
@@ -187,7 +176,7 @@ TEST(Resume, IbStoppedAndResumedEqualsUninterruptedBitForBit) {
 TEST(Resume, IbRefusesAnotherCase) {
   const fs::path dir = fresh("ib_refuse");
   const fs::path case_file = dir / "case.toml";
-  std::string short_case = kIbCase;
+  std::string short_case = ib_case();
   short_case.replace(short_case.find("0.1 ms"), 6, "0.004 ms");
   std::ofstream(case_file) << short_case;
   const fs::path run_dir = dir / "run";
