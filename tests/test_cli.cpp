@@ -5,6 +5,8 @@
 
 #include <gtest/gtest.h>
 
+#include <sstream>
+
 #include <array>
 #include <cstdio>
 #include <filesystem>
@@ -86,6 +88,34 @@ TEST(Cli, MembraneRestWritesShapeAndSummary) {
   EXPECT_NEAR(j["perimeter_m"].get<double>() / (88 * 0.2e-6), 1.0, 5e-3);
   EXPECT_LT(j["di"].get<double>(), 1.0);  // long axis along y
   EXPECT_TRUE(std::filesystem::exists(dir / "case.used.toml"));
+}
+
+TEST(Cli, BenchListsAndRunsTheBenchmarkPrograms) {
+  const Result list = run("bench");
+  EXPECT_EQ(list.code, 0) << list.output;
+  for (const char* name : {"poiseuille", "stress", "work-precision", "ib-stability"}) {
+    EXPECT_NE(list.output.find(name), std::string::npos) << list.output;
+  }
+  const Result unknown = run("bench nope");
+  EXPECT_EQ(unknown.code, 2) << unknown.output;
+  EXPECT_NE(unknown.output.find("no benchmark 'nope'"), std::string::npos) << unknown.output;
+  // The Poiseuille benchmark through rbcflow: one row, dx 0.4 um at 0.01 ms,
+  // its u_max within 1 % of the series solution (the error column, in %).
+  const Result p = run("bench poiseuille 0.01 0.4 1.5");
+  if (p.output.find("is not built") != std::string::npos) GTEST_SKIP() << "configured without benchmarks";
+  ASSERT_EQ(p.code, 0) << p.output;
+  std::istringstream rows(p.output);
+  std::string header, line;
+  std::getline(rows, header);
+  ASSERT_NE(header.find("umax_err_%"), std::string::npos) << p.output;
+  std::getline(rows, line);
+  std::istringstream cols(line);
+  double dx = 0, ratio = 0, umax_err = 0;
+  long particles = 0, steps = 0;
+  cols >> dx >> ratio >> particles >> steps >> umax_err;
+  EXPECT_NEAR(dx, 0.4, 1e-9) << line;
+  EXPECT_GT(steps, 100) << line;
+  EXPECT_LT(std::abs(umax_err), 1.0) << line;
 }
 
 }  // namespace

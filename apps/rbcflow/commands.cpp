@@ -238,6 +238,56 @@ int run_one(const cases::Scene& scene, const RunArgs& a, const std::filesystem::
 
 }  // namespace
 
+int cmd_bench(const std::string& name, const std::vector<std::string>& args, const std::string& self) {
+  struct Bench {
+    const char* name;
+    const char* program;  // in the benchmark build folder, or a tools/ script (*.py)
+    const char* usage;
+    const char* what;
+  };
+  static constexpr Bench kBenches[] = {
+      {"poiseuille", "bench_sph_poiseuille", "[T_END_MS] [SPACINGS_UM] [RATIOS]",
+       "SPH plane Poiseuille start-up: error against the series and particle-steps/s (BENCHMARKS 1, 2)"},
+      {"stress", "bench_stress", "[--method sph|ib] [--quick] [--end-ms T]",
+       "stability stress suite: completed / caught / uncaught per parameter (STABILITY)"},
+      {"work-precision", "work_precision.py", "OUTDIR [--quick]",
+       "wall time against error, both methods, CSV + PNG (BENCHMARKS 9)"},
+      {"ib-stability", "ib_stability.py", "OUTDIR [STEPS]",
+       "time-step limits of the explicit and semi-implicit IB coupling (BENCHMARKS 7)"},
+  };
+  const Bench* b = nullptr;
+  for (const Bench& k : kBenches) {
+    if (name == k.name) b = &k;
+  }
+  if (b == nullptr) {
+    if (!name.empty()) std::fprintf(stderr, "error: no benchmark '%s'\n", name.c_str());
+    std::fprintf(name.empty() ? stdout : stderr, "benchmarks (rbcflow bench NAME [ARGS]):\n");
+    for (const Bench& k : kBenches) {
+      std::fprintf(name.empty() ? stdout : stderr, "  %-15s %s\n  %-15s   %s\n", k.name, k.usage, "", k.what);
+    }
+    return name.empty() ? ok : bad_input;
+  }
+  std::vector<std::string> argv;
+  const std::string program = b->program;
+  if (program.ends_with(".py")) {
+    if (std::string(RBC_PYTHON).empty()) {
+      std::fprintf(stderr, "error: no Python with matplotlib was found at configure time (apt-get install "
+                           "python3-matplotlib and reconfigure)\n");
+      return failure;
+    }
+    argv = {RBC_PYTHON, std::string(RBC_TOOLS_DIR) + "/" + program, self};
+  } else {
+    const std::filesystem::path exe = std::filesystem::path(RBC_BENCH_DIR) / program;
+    if (!std::filesystem::exists(exe)) {
+      std::fprintf(stderr, "error: %s is not built (configure with -DRBC_BUILD_BENCHMARKS=ON)\n", exe.c_str());
+      return failure;
+    }
+    argv = {exe.string()};
+  }
+  argv.insert(argv.end(), args.begin(), args.end());
+  return run_program(argv);
+}
+
 std::string method_of_checkpoint(const std::filesystem::path& file) {
   try {
     return io::checkpoint_format(file) == "rbcflow-ib-checkpoint" ? "ib" : "sph";

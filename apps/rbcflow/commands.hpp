@@ -38,6 +38,14 @@ struct CompareArgs {
 };
 int cmd_compare(const CompareArgs& a);
 
+/// `rbcflow bench NAME [ARGS...]`: runs one of the benchmark programs
+/// (docs/BENCHMARKS.md, docs/STABILITY.md) and returns its exit code; no NAME
+/// lists them. `self` is this rbcflow (the Python benchmarks drive it).
+int cmd_bench(const std::string& name, const std::vector<std::string>& args, const std::string& self);
+
+/// Runs a program (argv[0] a path) and returns its exit code (128 + N for a signal).
+int run_program(const std::vector<std::string>& argv);
+
 /// Runs tools/<script> with the plotting Python; false (with a warning) if none.
 bool run_plot_script(const std::string& script, const std::vector<std::string>& args);
 

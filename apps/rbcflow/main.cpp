@@ -54,6 +54,11 @@ int main(int argc, char** argv) {
 
   app.add_subcommand("keys", "print the case-file reference (Markdown) generated from the key table");
 
+  std::string bench_name;
+  auto* bench = app.add_subcommand("bench", "run a benchmark program (no NAME: list them)");
+  bench->add_option("name", bench_name, "poiseuille, stress, work-precision or ib-stability");
+  bench->prefix_command();  // everything after NAME belongs to the benchmark
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -63,6 +68,11 @@ int main(int argc, char** argv) {
   if (check->parsed()) return cmd_check(check_args);
   if (rest->parsed()) return cmd_membrane_rest(rest_args, rest_out, !rest_no_plots);
   if (app.got_subcommand("keys")) return cmd_keys();
+  if (bench->parsed()) {
+    std::error_code ec;
+    const auto self = std::filesystem::read_symlink("/proc/self/exe", ec);
+    return cmd_bench(bench_name, bench->remaining(), ec ? std::string(argv[0]) : self.string());
+  }
   if (cmp->parsed()) {
     cmp_args.run.plots = !cmp_no_plots;
     cmp_args.run.progress = !cmp_quiet;

@@ -3,6 +3,8 @@
 #include <cstdio>
 #include <cstdlib>
 
+#include <sys/wait.h>
+
 namespace rbc::app {
 
 namespace {
@@ -12,6 +14,15 @@ std::string shell_quote(const std::string& s) {
   return q + "'";
 }
 }  // namespace
+
+int run_program(const std::vector<std::string>& argv) {
+  std::string cmd;
+  for (const auto& a : argv) cmd += (cmd.empty() ? "" : " ") + shell_quote(a);
+  const int rc = std::system(cmd.c_str());
+  if (rc == -1) return 1;
+  if (WIFEXITED(rc)) return WEXITSTATUS(rc);
+  return WIFSIGNALED(rc) ? 128 + WTERMSIG(rc) : 1;
+}
 
 bool run_plot_script(const std::string& script, const std::vector<std::string>& args) {
   const std::string python = RBC_PYTHON;

@@ -26,8 +26,10 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   }
   try {
     const rbc::cases::Scene s = rbc::cases::read_case_text(text, "fuzz.toml", overrides);
-    // A scene that was accepted must also be writable and read back.
-    (void)rbc::cases::read_case_text(rbc::cases::to_case_toml(s), "fuzz.used.toml");
+    // A scene that was accepted must also be writable and read back, to the
+    // same values (case.used.toml reproduces the run): the text is a fixed point.
+    const std::string used = rbc::cases::to_case_toml(s);
+    if (rbc::cases::to_case_toml(rbc::cases::read_case_text(used, "fuzz.used.toml")) != used) __builtin_trap();
   } catch (const rbc::cases::CaseError&) {
     // The expected outcome for bad input.
   }

@@ -9,3 +9,8 @@ if(TARGET rbc_ib)
   target_compile_definitions(bench_stress PRIVATE RBC_HAVE_IB)
 endif()
 target_compile_definitions(bench_stress PRIVATE RBC_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# rbcflow bench runs these; its test needs them built.
+if(TARGET test_cli)
+  add_dependencies(test_cli bench_sph_poiseuille bench_stress)
+endif()

@@ -31,6 +31,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <memory>
 #include <optional>
@@ -120,9 +121,16 @@ int main(int argc, char** argv) {
   double end_ms = 0.15;
   std::string method = "sph";
   for (int i = 1; i < argc; ++i) {
-    if (std::strcmp(argv[i], "--quick") == 0) quick = true;
-    if (std::strcmp(argv[i], "--end-ms") == 0 && i + 1 < argc) end_ms = std::stod(argv[++i]);
-    if (std::strcmp(argv[i], "--method") == 0 && i + 1 < argc) method = argv[++i];
+    if (std::strcmp(argv[i], "--quick") == 0) {
+      quick = true;
+    } else if (std::strcmp(argv[i], "--end-ms") == 0 && i + 1 < argc) {
+      end_ms = std::atof(argv[++i]);
+    } else if (std::strcmp(argv[i], "--method") == 0 && i + 1 < argc) {
+      method = argv[++i];
+    } else {
+      std::fprintf(stderr, "usage: bench_stress [--quick] [--end-ms T] [--method sph|ib] (not: %s)\n", argv[i]);
+      return 2;
+    }
   }
 #ifdef RBC_HAVE_IB
   std::optional<dealii::Utilities::MPI::MPI_InitFinalize> mpi;
@@ -188,7 +196,13 @@ int main(int argc, char** argv) {
   for (const auto& v : variants) {
     std::vector<std::string> ov = base;
     ov.insert(ov.end(), v.overrides.begin(), v.overrides.end());
-    const rbc::cases::Scene s = rbc::cases::read_case(base_case, ov);
+    rbc::cases::Scene s;
+    try {
+      s = rbc::cases::read_case(base_case, ov);
+    } catch (const rbc::cases::CaseError& e) {
+      std::fprintf(stderr, "bench_stress: %s\n", e.what());
+      return 2;
+    }
     const double se = s.membrane->area_target();
     const double p0 = s.membrane->nodes * s.membrane->l0;
     const double umax = rbc::cases::poiseuille_u_max(s.driving.pressure_gradient, s.channel.height_inlet, s.fluid.viscosity);
