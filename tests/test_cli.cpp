@@ -90,6 +90,26 @@ TEST(Cli, MembraneRestWritesShapeAndSummary) {
   EXPECT_TRUE(std::filesystem::exists(dir / "case.used.toml"));
 }
 
+// Input only a solver can judge (here: a channel shorter than three SPH
+// neighbour cells) is still bad input: exit 2, the key named, no crash, from
+// check as from run.
+TEST(Cli, SolverSpecificBadInputIsReportedAsBadInput) {
+  for (const char* cmd : {"check", "run"}) {
+    const auto out = temp_dir(std::string("short_") + cmd);
+    const Result r = run(std::string(cmd) + " " + source("cases/poiseuille.toml") + " --set \"geometry.length=1.5 um\"" +
+                         (std::string(cmd) == "run" ? " --quiet --no-plots --out " + out.string() : ""));
+    EXPECT_EQ(r.code, 2) << cmd << ": " << r.output;
+    EXPECT_NE(r.output.find("key 'geometry.length'"), std::string::npos) << r.output;
+    EXPECT_FALSE(std::filesystem::exists(out / "summary.json")) << "no half-written result";
+  }
+  // A scene the IB reference cannot run is still a valid case: check says why and succeeds.
+  const Result contrast = run("check " + source("cases/stenosis_45um.toml") + " --set \"fluid.cytoplasm_viscosity=5e-3 Pa s\"");
+  EXPECT_EQ(contrast.code, 0) << contrast.output;
+#ifdef RBC_HAVE_IB
+  EXPECT_NE(contrast.output.find("not for this scene"), std::string::npos) << contrast.output;
+#endif
+}
+
 TEST(Cli, BenchListsAndRunsTheBenchmarkPrograms) {
   const Result list = run("bench");
   EXPECT_EQ(list.code, 0) << list.output;

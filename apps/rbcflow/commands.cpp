@@ -78,7 +78,7 @@ int cmd_check(const CaseArgs& a) {
   }
   std::printf("time: end %.4g ms, samples every %.4g ms\n", s.time.end * 1e3, s.time.sample_interval * 1e3);
 #ifdef RBC_HAVE_SPH
-  {
+  try {
     const sph::SphNumbers n = sph::sph_numbers(s);
     std::printf("sph\n");
     std::printf("  spacing dx, h, support   %.4g um, %.4g um, %.4g um\n", n.spacing * 1e6, n.h * 1e6, n.support * 1e6);
@@ -88,12 +88,24 @@ int cmd_check(const CaseArgs& a) {
     const double dt = std::min(n.dt_viscous, n.dt_acoustic0);
     std::printf("  estimated steps          %.3g (%.3g particle-steps)\n", s.time.end / dt,
                 s.time.end / dt * n.fluid_particles);
+  } catch (const cases::CaseError& e) {
+    std::fprintf(stderr, "error: %s\n", e.what());
+    return bad_input;
   }
 #endif
 #ifdef RBC_HAVE_IB
-  if (ib::is_root()) {
-    // The mesh as the run starts (the refined band placed around the cell).
-    const ib::IbNumbers n = ib::ib_numbers(s);
+  // The mesh as the run starts (the refined band placed around the cell).
+  // A scene only SPH can run is still a valid case: say why, and go on.
+  std::optional<ib::IbNumbers> ibn;
+  std::string ib_refusal;
+  try {
+    ibn = ib::ib_numbers(s);
+  } catch (const cases::CaseError& e) {
+    ib_refusal = e.what();
+  }
+  if (ib::is_root() && !ibn) std::printf("ib\n  not for this scene: %s\n", ib_refusal.c_str());
+  if (ib::is_root() && ibn) {
+    const ib::IbNumbers& n = *ibn;
     std::printf("ib\n");
     std::printf("  mesh                     %u cells, %llu unknowns (Q%d/Q%d), smallest cell diameter %.4g um\n", n.cells, n.dofs,
                 n.degree, n.degree - 1, n.h_min * 1e6);

@@ -319,6 +319,7 @@ io::RunResult run(const cases::Scene& scene, const io::RunOptions& opt) {
   io::Progress progress("ib", solver.time(), t_end, opt.progress && root);
   const auto t_loop = Clock::now();
   const double eps = 1e-9 * num.dt;
+  double dof_steps = 0.0;  // the band mesh changes size: unknowns summed over the steps
   while (solver.time() < t_end - 0.5 * num.dt) {
     if (const auto bad = solver.step()) {
       res.status = "unstable";
@@ -329,6 +330,7 @@ io::RunResult run(const cases::Scene& scene, const io::RunOptions& opt) {
       checkpoint(opt.out / "last_good_checkpoint.h5", fields ? &*fields : nullptr);
       break;
     }
+    dof_steps += static_cast<double>(num.dofs);  // the mesh this step solved on (a re-fit comes first)
     const double t = solver.time();
     if (t >= cursor.next_sample - eps) {
       sample();
@@ -380,8 +382,7 @@ io::RunResult run(const cases::Scene& scene, const io::RunOptions& opt) {
   res.wall_time_s = std::chrono::duration<double>(Clock::now() - t_start).count();
   res.steps = solver.steps();
   res.unknowns = static_cast<long long>(num.dofs);
-  res.unknown_steps_per_s =
-      loop_s > 0 ? static_cast<double>(num.dofs) * static_cast<double>(res.steps - steps_at_start) / loop_s : 0.0;
+  res.unknown_steps_per_s = loop_s > 0 ? dof_steps / loop_s : 0.0;
   const FlowDiagnostics d = solver.diagnostics();
   if (root) {
     nlohmann::json j{{c::key::status, res.status},

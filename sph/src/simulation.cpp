@@ -1,4 +1,5 @@
 #include <rbc/cases/cell.hpp>
+#include <rbc/cases/reader.hpp>
 #include <rbc/membrane/metrics.hpp>
 #include <rbc/sph/setup.hpp>
 #include <rbc/sph/simulation.hpp>
@@ -65,6 +66,15 @@ SphNumbers derive_numbers(const cases::Scene& s, const cases::ChannelGeometry& g
   n.h = s.sph.smoothing_ratio * s.sph.spacing;
   n.support = 2.0 * n.h;
   n.skin = kSkinFraction * n.support;
+  // The periodic cell lists need three cells of (support + skin) along x.
+  if (g.length() < 3.0 * (n.support + n.skin)) {
+    char msg[256];
+    std::snprintf(msg, sizeof msg,
+                  "is %.4g um, shorter than three SPH neighbour cells (3 x 1.1 x 2h = %.4g um at sph.spacing = %.4g um, "
+                  "sph.smoothing_ratio = %.4g); lengthen the channel or refine sph.spacing",
+                  g.length() * 1e6, 3.0 * (n.support + n.skin) * 1e6, n.spacing * 1e6, s.sph.smoothing_ratio);
+    throw cases::CaseError(s.source_file, 0, "geometry.length", msg);
+  }
   n.rho0 = s.fluid.density;
   n.c0 = s.sph.sound_speed.value_or(default_sound_speed(s, g));
   n.background_pressure = s.sph.background_pressure;
