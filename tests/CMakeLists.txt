@@ -40,12 +40,8 @@ if(TARGET rbc_ib)
   target_compile_definitions(test_resume PRIVATE RBC_HAVE_IB)
 endif()
 
-# The CI subset of the stability stress suite (docs/STABILITY.md): every run
-# either completes physically or is caught by the blow-up detection.
-if(TARGET bench_stress)
-  add_test(NAME StressSuite.QuickSubsetHasNoUncaughtNonPhysicalRun COMMAND bench_stress --quick)
-  set_tests_properties(StressSuite.QuickSubsetHasNoUncaughtNonPhysicalRun PROPERTIES ENVIRONMENT "${RBC_TEST_ENV}")
-endif()
+# The CI subsets of the stability stress suite are registered with the
+# benchmark program, in tools/bench/CMakeLists.txt (added after this folder).
 
 # The IB reference (only when deal.II was found).
 if(TARGET rbc_ib)
@@ -59,8 +55,6 @@ if(TARGET rbc_ib)
   rbc_test(test_compare test_compare.cpp)
   target_link_libraries(test_compare PRIVATE rbc_io nlohmann_json::nlohmann_json)
   add_dependencies(test_compare rbcflow)
-  add_test(NAME StressSuite.IbQuickSubsetHasNoUncaughtNonPhysicalRun COMMAND bench_stress --quick --method ib)
-  set_tests_properties(StressSuite.IbQuickSubsetHasNoUncaughtNonPhysicalRun PROPERTIES ENVIRONMENT "${RBC_TEST_ENV}")
   add_test(NAME IbMpi.TwoRanksGiveTheDiCurveOfOne
            COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/ib_mpi_same_di.sh $<TARGET_FILE:rbcflow> ${PROJECT_SOURCE_DIR}
                    ${CMAKE_CURRENT_BINARY_DIR}/ib_mpi)

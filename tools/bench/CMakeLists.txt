@@ -10,7 +10,17 @@ if(TARGET rbc_ib)
 endif()
 target_compile_definitions(bench_stress PRIVATE RBC_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
-# rbcflow bench runs these; its test needs them built.
-if(TARGET test_cli)
+if(RBC_BUILD_TESTS)
+  # rbcflow bench runs these; its test needs them built.
   add_dependencies(test_cli bench_sph_poiseuille bench_stress)
+  # The CI subsets of the stability stress suite (docs/STABILITY.md): every run
+  # either completes physically or is caught by the blow-up detection.
+  add_test(NAME StressSuite.QuickSubsetHasNoUncaughtNonPhysicalRun COMMAND bench_stress --quick)
+  set(_stress_tests StressSuite.QuickSubsetHasNoUncaughtNonPhysicalRun)
+  if(TARGET rbc_ib)
+    add_test(NAME StressSuite.IbQuickSubsetHasNoUncaughtNonPhysicalRun COMMAND bench_stress --quick --method ib)
+    list(APPEND _stress_tests StressSuite.IbQuickSubsetHasNoUncaughtNonPhysicalRun)
+  endif()
+  # One OpenMP thread each under ctest -j2, as the other tests (tests/CMakeLists.txt).
+  set_tests_properties(${_stress_tests} PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=1")
 endif()
