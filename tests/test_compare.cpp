@@ -116,4 +116,37 @@ TEST(Compare, SphAndIbAgreeOnTheReducedStenosisCase) {
   expect_own_checks(out / "ib", 1e-3);
 }
 
+// A [study] case compares value by value: OUT/<parameter>=<value>/ for each,
+// reusing the per-value folders of an `rbcflow run` study, and one summary row
+// per value. The stiffer cell deforms less in both methods.
+TEST(Compare, StudyComparesEachValueAndReusesTheStudyFolders) {
+  const auto dir = std::filesystem::temp_directory_path() / "rbcflow_test_compare_study";
+  std::filesystem::remove_all(dir);
+  const std::string c = std::string(RBC_SOURCE_DIR) + "/cases/compare_ci.toml";
+  const std::string study =
+      " --set \"time.end=0.05 ms\" --set \"output.shape_times=[0]\" --set \"output.profile_time=0.05 ms\""
+      " --set \"sph.spacing=0.3 um\" --set study.parameter=membrane.kb --set \"study.values=[5e-11, 5e-9]\"";
+  std::string log;
+  ASSERT_EQ(run("run " + c + study + " --method sph --no-plots --quiet --out " + (dir / "sph").string(), log), 0) << log;
+  ASSERT_EQ(run("compare " + c + study + " --sph " + (dir / "sph").string() + " --no-plots --quiet --out " +
+                    (dir / "cmp").string(),
+                log),
+            0)
+      << log;
+  const auto rows = rbc::io::read_csv(dir / "cmp" / "comparison_study.csv");
+  ASSERT_EQ(rows.rows.size(), 2u) << log;
+  const auto peak_sph = rows.column("peak_di_sph"), peak_ib = rows.column("peak_di_ib");
+  std::size_t i = 0;
+  for (const char* sub : {"membrane.kb=5e-11", "membrane.kb=5e-09"}) {
+    const auto j = read_json(dir / "cmp" / sub / "comparison.json");
+    EXPECT_NEAR(peak_sph[i], j["sph"]["peak_di"].get<double>(), 1e-9) << sub;
+    EXPECT_NEAR(peak_ib[i], j["ib"]["peak_di"].get<double>(), 1e-9) << sub;
+    EXPECT_TRUE(std::filesystem::exists(dir / "cmp" / sub / "ib" / "summary.json")) << "IB run per value " << sub;
+    EXPECT_FALSE(std::filesystem::exists(dir / "cmp" / sub / "sph")) << "the SPH study folder is reused " << sub;
+    ++i;
+  }
+  EXPECT_GT(peak_sph[0], peak_sph[1]) << "SPH: the softer cell deforms more";
+  EXPECT_GT(peak_ib[0], peak_ib[1]) << "IB: the softer cell deforms more";
+}
+
 }  // namespace

@@ -341,6 +341,57 @@ int cmd_run(const RunArgs& a) {
   }
 }
 
+namespace {
+
+// Both methods on one scene (or their finished folders), compared into `out`;
+// the comparison JSON, or nullopt with the exit code in `rc`.
+std::optional<nlohmann::json> compare_one(const cases::Scene& scene, const CompareArgs& a, const std::filesystem::path& out,
+                                          std::filesystem::path sph_dir, std::filesystem::path ib_dir, int& rc) {
+  std::filesystem::path dirs[2] = {std::move(sph_dir), std::move(ib_dir)};
+  const char* methods[2] = {"sph", "ib"};
+  for (int m = 0; m < 2; ++m) {
+    if (!dirs[m].empty()) continue;
+    dirs[m] = out / methods[m];
+    RunArgs r = a.run;
+    r.method = methods[m];
+    rc = run_one(scene, r, dirs[m]);
+    if (rc != ok) {
+      std::fprintf(stderr, "error: the %s run did not complete (exit %d); nothing compared\n", methods[m], rc);
+      return std::nullopt;
+    }
+  }
+  rc = ok;
+#ifdef RBC_HAVE_IB
+  if (!ib::is_root()) return std::nullopt;
+#endif
+  const cases::ChannelGeometry g(scene.channel);
+  nlohmann::json j = comparison::compare_runs(dirs[0], dirs[1], g, out);
+  io::write_json_atomic(out / "comparison.json", j);
+  auto num = [](const nlohmann::json& v, double scale) { return v.is_null() ? std::nan("") : v.get<double>() * scale; };
+  std::printf("\n%-28s %14s %14s\n", scene.name.c_str(), "SPH", "IB");
+  std::printf("%-28s %14.4f %14.4f\n", "peak DI", num(j["sph"]["peak_di"], 1), num(j["ib"]["peak_di"], 1));
+  std::printf("%-28s %14.4f %14.4f\n", "  at t (ms)", num(j["sph"]["peak_di_time_s"], 1e3),
+              num(j["ib"]["peak_di_time_s"], 1e3));
+  std::printf("%-28s %14.3f %14.3f\n", "  at centroid x (um)", num(j["sph"]["peak_di_centroid_x_m"], 1e6),
+              num(j["ib"]["peak_di_centroid_x_m"], 1e6));
+  std::printf("%-28s %14.4f %14.4f\n", "transit of stenosis (ms)", num(j["sph"]["transit_time_s"], 1e3),
+              num(j["ib"]["transit_time_s"], 1e3));
+  std::printf("%-28s %14.1f %14.1f\n", "wall time (s)", num(j["sph"]["wall_time_s"], 1), num(j["ib"]["wall_time_s"], 1));
+  std::printf("DI difference over t: max %.4f, RMS %.4f (%zu samples to %.3f ms); peak DI differs by %.2f %%\n",
+              j["di_max_abs_difference"].get<double>(), j["di_rms_difference"].get<double>(),
+              j["samples"].get<std::size_t>(), j["compared_until_s"].get<double>() * 1e3,
+              100 * j["peak_di_relative_difference"].get<double>());
+  if (j.contains("di_of_x_max_abs_difference")) {
+    std::printf("DI difference over centroid x: max %.4f, RMS %.4f\n", j["di_of_x_max_abs_difference"].get<double>(),
+                j["di_of_x_rms_difference"].get<double>());
+  }
+  std::printf("-> %s\n", (out / "comparison.json").string().c_str());
+  if (a.run.plots) run_plot_script("plot_compare.py", {out.string(), dirs[0].string(), dirs[1].string()});
+  return j;
+}
+
+}  // namespace
+
 int cmd_compare(const CompareArgs& a) {
   auto scene = load(a.run.input);
   if (!scene) return bad_input;
@@ -350,45 +401,44 @@ int cmd_compare(const CompareArgs& a) {
                    a.run.input.file.c_str());
       return bad_input;
     }
-    std::filesystem::path dirs[2] = {a.sph_dir, a.ib_dir};
-    const char* methods[2] = {"sph", "ib"};
-    for (int m = 0; m < 2; ++m) {
-      if (!dirs[m].empty()) continue;
-      dirs[m] = a.run.out / methods[m];
-      RunArgs r = a.run;
-      r.method = methods[m];
-      const int rc = run_one(*scene, r, dirs[m]);
-      if (rc != ok) {
-        std::fprintf(stderr, "error: the %s run did not complete (exit %d); nothing compared\n", methods[m], rc);
-        return rc;
-      }
+    int rc = ok;
+    if (!scene->study) {
+      compare_one(*scene, a, a.run.out, a.sph_dir, a.ib_dir, rc);
+      return rc;
+    }
+    // A study: one comparison per value, in OUT/<parameter>=<value>/, reusing
+    // the per-value folders of `rbcflow run` studies given as --sph/--ib; then
+    // comparison_study.csv with one row per value.
+    const auto& st = *scene->study;
+    std::vector<std::pair<std::string, nlohmann::json>> rows;
+    for (const auto& v : st.values) {
+      auto overrides = a.run.input.overrides;
+      overrides.push_back(st.parameter + "=" + v);
+      const cases::Scene sv = cases::read_case(a.run.input.file, overrides);
+      const std::string sub = sanitize(st.parameter) + "=" + sanitize(v);
+      auto reuse = [&](const std::filesystem::path& d) { return d.empty() ? d : d / sub; };
+      const auto j = compare_one(sv, a, a.run.out / sub, reuse(a.sph_dir), reuse(a.ib_dir), rc);
+      if (rc != ok) return rc;
+      if (j) rows.emplace_back(v, *j);
     }
 #ifdef RBC_HAVE_IB
     if (!ib::is_root()) return ok;
 #endif
-    const cases::ChannelGeometry g(scene->channel);
-    const nlohmann::json j = comparison::compare_runs(dirs[0], dirs[1], g, a.run.out);
-    io::write_json_atomic(a.run.out / "comparison.json", j);
-    auto num = [](const nlohmann::json& v, double scale) { return v.is_null() ? std::nan("") : v.get<double>() * scale; };
-    std::printf("\n%-28s %14s %14s\n", scene->name.c_str(), "SPH", "IB");
-    std::printf("%-28s %14.4f %14.4f\n", "peak DI", num(j["sph"]["peak_di"], 1), num(j["ib"]["peak_di"], 1));
-    std::printf("%-28s %14.4f %14.4f\n", "  at t (ms)", num(j["sph"]["peak_di_time_s"], 1e3),
-                num(j["ib"]["peak_di_time_s"], 1e3));
-    std::printf("%-28s %14.3f %14.3f\n", "  at centroid x (um)", num(j["sph"]["peak_di_centroid_x_m"], 1e6),
-                num(j["ib"]["peak_di_centroid_x_m"], 1e6));
-    std::printf("%-28s %14.4f %14.4f\n", "transit of stenosis (ms)", num(j["sph"]["transit_time_s"], 1e3),
-                num(j["ib"]["transit_time_s"], 1e3));
-    std::printf("%-28s %14.1f %14.1f\n", "wall time (s)", num(j["sph"]["wall_time_s"], 1), num(j["ib"]["wall_time_s"], 1));
-    std::printf("DI difference over t: max %.4f, RMS %.4f (%zu samples to %.3f ms); peak DI differs by %.2f %%\n",
-                j["di_max_abs_difference"].get<double>(), j["di_rms_difference"].get<double>(),
-                j["samples"].get<std::size_t>(), j["compared_until_s"].get<double>() * 1e3,
-                100 * j["peak_di_relative_difference"].get<double>());
-    if (j.contains("di_of_x_max_abs_difference")) {
-      std::printf("DI difference over centroid x: max %.4f, RMS %.4f\n", j["di_of_x_max_abs_difference"].get<double>(),
-                  j["di_of_x_rms_difference"].get<double>());
+    std::string csv = "value,peak_di_sph,peak_di_ib,peak_di_relative_difference,di_rms_difference,di_of_x_rms_difference\n";
+    std::printf("\n%s study: SPH against IB\n%-16s %10s %10s %10s %12s %12s\n", st.parameter.c_str(), "value", "peak SPH",
+                "peak IB", "differ %", "DI(t) RMS", "DI(x) RMS");
+    for (const auto& [v, j] : rows) {
+      auto get = [&](const nlohmann::json& x) { return x.is_number() ? x.get<double>() : std::nan(""); };
+      const double ps = get(j["sph"]["peak_di"]), pi = get(j["ib"]["peak_di"]);
+      const double rel = get(j["peak_di_relative_difference"]), rms = get(j["di_rms_difference"]);
+      const double rms_x = j.contains("di_of_x_rms_difference") ? get(j["di_of_x_rms_difference"]) : std::nan("");
+      std::printf("%-16s %10.4f %10.4f %10.2f %12.4f %12.4f\n", v.c_str(), ps, pi, 100 * rel, rms, rms_x);
+      char line[256];
+      std::snprintf(line, sizeof line, "%s,%.10g,%.10g,%.10g,%.10g,%.10g\n", v.c_str(), ps, pi, rel, rms, rms_x);
+      csv += line;
     }
-    std::printf("-> %s\n", (a.run.out / "comparison.json").string().c_str());
-    if (a.run.plots) run_plot_script("plot_compare.py", {a.run.out.string(), dirs[0].string(), dirs[1].string()});
+    io::write_text_atomic(a.run.out / "comparison_study.csv", csv);
+    std::printf("-> %s\n", (a.run.out / "comparison_study.csv").string().c_str());
     return ok;
   } catch (const cases::CaseError& e) {
     std::fprintf(stderr, "error: %s\n", e.what());

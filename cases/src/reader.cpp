@@ -5,6 +5,7 @@
 #include <toml++/toml.h>
 
 #include <algorithm>
+#include <charconv>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -428,6 +429,12 @@ struct Source {
 };
 
 std::string node_text(const toml::node& n) {
+  if (const auto* f = n.as_floating_point()) {
+    // Shortest digits that read back as the same double ("5e-11", not toml++'s 17 digits).
+    char buf[64];
+    const auto r = std::to_chars(buf, buf + sizeof buf, f->get());
+    return {buf, r.ptr};
+  }
   std::ostringstream os;
   n.visit([&os](const auto& x) { os << x; });
   return os.str();
