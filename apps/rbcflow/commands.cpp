@@ -196,6 +196,39 @@ std::string sanitize(const std::string& v) {
   return out;
 }
 
+// One value of a [study]: its scene (the case with parameter=value) and the
+// subfolder its run goes to.
+struct StudyPoint {
+  std::string value;
+  cases::Scene scene;
+  std::string folder;
+};
+
+std::vector<StudyPoint> study_points(const CaseArgs& input, const cases::StudyParams& st) {
+  std::vector<StudyPoint> points;
+  for (const auto& v : st.values) {
+    auto overrides = input.overrides;
+    overrides.push_back(st.parameter + "=" + v);
+    points.push_back({v, cases::read_case(input.file, overrides), sanitize(st.parameter) + "=" + sanitize(v)});
+  }
+  return points;
+}
+
+// Runs a command body, turning what it throws into the exit code: bad input
+// (a CaseError, its message naming file and key) or a runtime failure.
+template <class Body>
+int guarded(Body&& body) {
+  try {
+    return body();
+  } catch (const cases::CaseError& e) {
+    std::fprintf(stderr, "error: %s\n", e.what());
+    return bad_input;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "error: %s\n", e.what());
+    return failure;
+  }
+}
+
 // The exit code of a finished run, with its messages on stderr.
 int exit_code(const io::RunResult& r, const std::string& last_good) {
   if (r.status == "interrupted") {
@@ -311,34 +344,22 @@ std::string method_of_checkpoint(const std::filesystem::path& file) {
 int cmd_run(const RunArgs& a) {
   auto scene = load(a.input);
   if (!scene) return bad_input;
-  try {
+  return guarded([&]() -> int {
     if (!scene->study || a.resume) return run_one(*scene, a, a.out);
     // A one-parameter study: one subfolder per value, then the combined plots.
     const auto& st = *scene->study;
     std::vector<std::string> dirs;
     int worst = ok;
-    for (const auto& v : st.values) {
-      auto overrides = a.input.overrides;
-      overrides.push_back(st.parameter + "=" + v);
-      const cases::Scene sv = cases::read_case(a.input.file, overrides);
-      const auto dir = a.out / (sanitize(st.parameter) + "=" + sanitize(v));
+    for (const StudyPoint& p : study_points(a.input, st)) {
+      const auto dir = a.out / p.folder;
       dirs.push_back(dir.string());
-      worst = std::max(worst, run_one(sv, a, dir));
+      worst = std::max(worst, run_one(p.scene, a, dir));
     }
     nlohmann::json j{{"parameter", st.parameter}, {"values", st.values}, {"runs", dirs}};
     io::write_json_atomic(a.out / "study.json", j);
-    if (a.plots) {
-      std::vector<std::string> args{a.out.string()};
-      run_plot_script("plot_study.py", args);
-    }
+    if (a.plots) run_plot_script("plot_study.py", {a.out.string()});
     return worst;
-  } catch (const cases::CaseError& e) {
-    std::fprintf(stderr, "error: %s\n", e.what());
-    return bad_input;
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "error: %s\n", e.what());
-    return failure;
-  }
+  });
 }
 
 namespace {
@@ -395,7 +416,7 @@ std::optional<nlohmann::json> compare_one(const cases::Scene& scene, const Compa
 int cmd_compare(const CompareArgs& a) {
   auto scene = load(a.run.input);
   if (!scene) return bad_input;
-  try {
+  return guarded([&]() -> int {
     if (!scene->membrane) {
       std::fprintf(stderr, "error: %s: compare needs a [membrane] (it compares the cell's deformation)\n",
                    a.run.input.file.c_str());
@@ -411,15 +432,11 @@ int cmd_compare(const CompareArgs& a) {
     // comparison_study.csv with one row per value.
     const auto& st = *scene->study;
     std::vector<std::pair<std::string, nlohmann::json>> rows;
-    for (const auto& v : st.values) {
-      auto overrides = a.run.input.overrides;
-      overrides.push_back(st.parameter + "=" + v);
-      const cases::Scene sv = cases::read_case(a.run.input.file, overrides);
-      const std::string sub = sanitize(st.parameter) + "=" + sanitize(v);
-      auto reuse = [&](const std::filesystem::path& d) { return d.empty() ? d : d / sub; };
-      const auto j = compare_one(sv, a, a.run.out / sub, reuse(a.sph_dir), reuse(a.ib_dir), rc);
+    for (const StudyPoint& p : study_points(a.run.input, st)) {
+      auto reuse = [&](const std::filesystem::path& d) { return d.empty() ? d : d / p.folder; };
+      const auto j = compare_one(p.scene, a, a.run.out / p.folder, reuse(a.sph_dir), reuse(a.ib_dir), rc);
       if (rc != ok) return rc;
-      if (j) rows.emplace_back(v, *j);
+      if (j) rows.emplace_back(p.value, *j);
     }
 #ifdef RBC_HAVE_IB
     if (!ib::is_root()) return ok;
@@ -440,13 +457,7 @@ int cmd_compare(const CompareArgs& a) {
     io::write_text_atomic(a.run.out / "comparison_study.csv", csv);
     std::printf("-> %s\n", (a.run.out / "comparison_study.csv").string().c_str());
     return ok;
-  } catch (const cases::CaseError& e) {
-    std::fprintf(stderr, "error: %s\n", e.what());
-    return bad_input;
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "error: %s\n", e.what());
-    return failure;
-  }
+  });
 }
 
 int cmd_keys() {
