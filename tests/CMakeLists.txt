@@ -55,7 +55,7 @@ if(TARGET rbc_ib)
   rbc_test(test_compare test_compare.cpp)
   target_link_libraries(test_compare PRIVATE rbc_io nlohmann_json::nlohmann_json)
   add_dependencies(test_compare rbcflow)
-  add_test(NAME IbMpi.TwoRanksGiveTheDiCurveOfOne
+  add_test(NAME IbMpi.TwoRanksGiveTheDiCurveOfOneAndResumeOnOne
            COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/ib_mpi_same_di.sh $<TARGET_FILE:rbcflow> ${PROJECT_SOURCE_DIR}
                    ${CMAKE_CURRENT_BINARY_DIR}/ib_mpi)
 endif()

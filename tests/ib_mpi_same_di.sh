@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The IB reference on 2 MPI ranks gives the DI curve of 1 rank (to round-off:
-# the distributed LU orders its sums differently); its checkpoint needs 2 ranks.
+# the distributed LU orders its sums differently), and a 2-rank checkpoint
+# resumes on 1 rank onto the same curve.
 # usage: ib_mpi_same_di.sh RBCFLOW SOURCE_DIR WORKDIR
 set -euo pipefail
 rbcflow="$1"; src="$2"; work="$3"
@@ -26,10 +27,31 @@ assert ranks == 2
 assert a[-1] - a[0] > 1e-3, "the cell must deform for the check to mean something"
 assert diff < 1e-6, diff
 PY
-# A 2-rank checkpoint is refused by 1 rank (its solution is numbered by the
-# 2-rank partition), with a message that says how to resume it.
-set +e
-msg=$("$rbcflow" run --resume "$work/np2" --quiet 2>&1); rc=$?
-set -e
-echo "resume of the 2-rank run on 1 rank: exit $rc: $msg"
-[ "$rc" -eq 1 ] && grep -q "same number of ranks" <<<"$msg"
+# A 2-rank run stopped by SIGTERM after its first checkpoint, resumed on 1
+# rank (the unknowns found by support point), ends on the DI curve of an
+# uninterrupted 1-rank run: the same bound as above.
+cut=(run "$src/cases/stenosis_45um.toml" --method ib --no-plots --quiet
+     --set "time.end=0.06 ms" --set "time.sample_interval=0.002 ms" --set "output.shape_times=[0]"
+     --set "output.profile_time=0.06 ms" --set output.fields=false --set ib.refinement=1 --set "ib.time_step=1e-3 ms"
+     --set "membrane.x0=20 um" --set "output.checkpoint_interval=0.01 ms")
+"$rbcflow" "${cut[@]}" --out "$work/cut_ref"
+mpirun -np 2 "$rbcflow" "${cut[@]}" --out "$work/cut" &
+pid=$!
+for _ in $(seq 600); do [ -f "$work/cut/checkpoint.h5" ] && break; sleep 0.05; done
+kill -TERM "$pid"
+wait "$pid" || true   # mpirun reports the ranks' exit 143
+grep -q '"status": "interrupted"' "$work/cut/summary.json"
+"$rbcflow" run --resume "$work/cut" --quiet
+python3 - "$work" <<'PY'
+import csv, json, sys
+w = sys.argv[1]
+def col(d, name):
+    return [float(r[name]) for r in csv.DictReader(open(f"{w}/{d}/timeseries.csv"))]
+a, b = col("cut_ref", "di"), col("cut", "di")
+s = json.load(open(f"{w}/cut/summary.json"))
+assert s["status"] == "completed" and s["resumed"] and s["mpi_ranks"] == 1, s
+assert len(a) == len(b) and len(a) > 20, (len(a), len(b))
+diff = max(abs(x - y) for x, y in zip(a, b))
+print(f"2 ranks stopped, resumed on 1: {len(b)} samples, DI {b[-1]:.6f} (uninterrupted 1 rank {a[-1]:.6f}); max |difference| {diff:.3g}")
+assert diff < 1e-6, diff
+PY

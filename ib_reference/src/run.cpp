@@ -167,6 +167,9 @@ io::Record to_record(const SolverState& st, const io::OutputCursor& cursor, cons
   std::vector<double>& fits = r.reals["band_fit_positions"];
   for (const membrane::Nodes& f : st.band_fits) fits.insert(fits.end(), f.data(), f.data() + f.size());
   r.reals["solution"] = st.solution;
+  r.reals["support_x"] = st.support_x;
+  r.reals["support_y"] = st.support_y;
+  r.reals["component"] = st.component;
   if (fields) fields->put(r);
   return r;
 }
@@ -193,6 +196,9 @@ std::pair<SolverState, io::OutputCursor> from_record(const io::Record& r, const 
                                   fits.begin() + static_cast<long>((k + 1) * per_fit)}));
   }
   st.solution = r.real("solution");
+  st.support_x = r.real("support_x");
+  st.support_y = r.real("support_y");
+  st.component = r.real("component");
   return {st, io::get_cursor(r)};
 }
 
@@ -363,7 +369,7 @@ io::RunResult run(const cases::Scene& scene, const io::RunOptions& opt) {
       res.signal = sig;
       res.message = std::string(sig == SIGINT ? "SIGINT" : "SIGTERM") + " at t = " + std::to_string(t * 1e3) +
                     " ms; resume with: rbcflow run --resume " + opt.out.string() +
-                    (num.ranks > 1 ? " (on " + std::to_string(num.ranks) + " MPI ranks)" : std::string());
+                    (num.ranks > 1 ? " (on " + std::to_string(num.ranks) + " MPI ranks: bit for bit on as many)" : std::string());
       break;
     }
     char detail[160];

@@ -35,6 +35,7 @@
 #include <limits>
 #include <sstream>
 #include <stdexcept>
+#include <tuple>
 
 namespace rbc::ib {
 
@@ -923,21 +924,35 @@ SolverState Solver::state() const {
   s.band_fits = m.band_fits;
   s.dofs = m.dof.n_dofs();
   s.ranks = m.ranks;
-  // Each rank contributes its own unknowns, zero elsewhere: the sum on rank 0 is exact.
-  std::vector<double> mine(m.dof.n_dofs(), 0.0);
-  for (const dof_t i : m.owned) mine[i] = m.solution[i];
-  s.solution.assign(mine.size(), 0.0);
-  MPI_Reduce(mine.data(), s.solution.data(), static_cast<int>(mine.size()), MPI_DOUBLE, MPI_SUM, 0, m.comm);
-  if (m.rank != 0) s.solution.clear();
+  // Each rank contributes its own unknowns, zero elsewhere: the sums on rank 0 are exact.
+  const std::size_t n = m.dof.n_dofs();
+  std::map<dof_t, Point<2>> points;
+  DoFTools::map_dofs_to_support_points(m.mapping, m.dof, points);
+  std::vector<double> mine(4 * n, 0.0);  // value, x, y, component
+  for (unsigned c = 0; c < 3; ++c) {
+    const IndexSet of_c = DoFTools::extract_dofs(m.dof, m.fe.component_mask(FEValuesExtractors::Scalar(c)));
+    for (const dof_t i : of_c) {
+      if (m.owned.is_element(i)) mine[3 * n + i] = c;
+    }
+  }
+  for (const dof_t i : m.owned) {
+    mine[i] = m.solution[i];
+    mine[n + i] = points.at(i)[0];
+    mine[2 * n + i] = points.at(i)[1];
+  }
+  std::vector<double> all(m.rank == 0 ? 4 * n : 0);
+  MPI_Reduce(mine.data(), all.data(), static_cast<int>(mine.size()), MPI_DOUBLE, MPI_SUM, 0, m.comm);
+  if (m.rank == 0) {
+    s.solution.assign(all.begin(), all.begin() + static_cast<long>(n));
+    s.support_x.assign(all.begin() + static_cast<long>(n), all.begin() + static_cast<long>(2 * n));
+    s.support_y.assign(all.begin() + static_cast<long>(2 * n), all.begin() + static_cast<long>(3 * n));
+    s.component.assign(all.begin() + static_cast<long>(3 * n), all.end());
+  }
   return s;
 }
 
 void Solver::restore(const SolverState& s) {
   Impl& m = *impl_;
-  if (s.ranks != m.ranks) {
-    throw std::runtime_error("the checkpoint was written by " + std::to_string(s.ranks) + " MPI rank(s), this run has " +
-                             std::to_string(m.ranks) + "; resume with the same number of ranks");
-  }
   if (static_cast<bool>(m.mem) != (s.x.cols() > 0) || (m.mem && s.x.cols() != m.x.cols())) {
     throw std::runtime_error("the checkpoint's membrane does not match the case's");
   }
@@ -966,8 +981,51 @@ void Solver::restore(const SolverState& s) {
                              std::to_string(s.dofs) + "), the replayed mesh " + std::to_string(m.dof.n_dofs()) +
                              " (corrupt, or another version)");
   }
-  for (const dof_t i : m.owned) m.solution[i] = s.solution[i];
+  if (s.ranks == m.ranks) {
+    // The same partition: the same numbering.
+    for (const dof_t i : m.owned) m.solution[i] = s.solution[i];
+  } else {
+    // Another partition numbers the unknowns differently: find each velocity
+    // unknown by component and support point (bucketed on a grid far finer
+    // than a cell; a point computed from another cell may differ in its last
+    // bits, so the neighbouring buckets are searched too). The pressure is not
+    // carried over: a step's right-hand side needs the velocity only.
+    if (s.support_x.size() != s.dofs || s.support_y.size() != s.dofs || s.component.size() != s.dofs) {
+      throw std::runtime_error("the checkpoint has no support points (corrupt?)");
+    }
+    const double q = 1e-6 * m.num.h_min;
+    auto key = [q](int c, double x, double y) {
+      return std::tuple<int, long long, long long>(c, std::llround(x / q), std::llround(y / q));
+    };
+    std::map<std::tuple<int, long long, long long>, double> by_point;
+    for (std::size_t i = 0; i < s.dofs; ++i) {
+      const int c = static_cast<int>(s.component[i]);
+      if (c < 2) by_point[key(c, s.support_x[i], s.support_y[i])] = s.solution[i];
+    }
+    std::map<dof_t, Point<2>> points;
+    DoFTools::map_dofs_to_support_points(m.mapping, m.dof, points);
+    for (unsigned c = 0; c < 2; ++c) {
+      const IndexSet of_c = DoFTools::extract_dofs(m.dof, m.fe.component_mask(FEValuesExtractors::Scalar(c)));
+      for (const dof_t i : of_c) {
+        if (!m.owned.is_element(i)) continue;
+        const Point<2>& p = points.at(i);
+        const auto [kc, kx, ky] = key(static_cast<int>(c), p[0], p[1]);
+        std::optional<double> found;
+        for (long long dx = -1; dx <= 1 && !found; ++dx) {
+          for (long long dy = -1; dy <= 1 && !found; ++dy) {
+            if (const auto it = by_point.find({kc, kx + dx, ky + dy}); it != by_point.end()) found = it->second;
+          }
+        }
+        if (!found) {
+          throw std::runtime_error("no unknown in the checkpoint at (" + std::to_string(p[0] * 1e6) + ", " +
+                                   std::to_string(p[1] * 1e6) + ") um (corrupt, or another mesh)");
+        }
+        m.solution[i] = *found;
+      }
+    }
+  }
   m.solution.compress(VectorOperation::insert);
+  if (s.ranks != m.ranks) m.constraints.distribute(m.solution);
   m.ghosted = m.solution;
   m.ghosted.update_ghost_values();
   if (m.mem) {

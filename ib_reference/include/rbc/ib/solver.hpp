@@ -64,9 +64,11 @@ struct Failure {
 /// \brief Everything a run needs to continue as if never stopped: time,
 /// membrane, the velocity–pressure solution and the history of the refined
 /// band (the node positions at each re-fit, replayed on restore so that the
-/// mesh, its cell order and the unknowns' numbering are the same as the
-/// original's). The solution is indexed by unknown, so a restore needs the
-/// same number of MPI ranks.
+/// mesh and its cell order are the original's). On the same number of MPI
+/// ranks the unknowns are numbered as before and the solution is restored by
+/// index (the continued run is the same computation, bit for bit); on another
+/// number each velocity unknown is found by its component and support point
+/// (the continued run then agrees to round-off).
 struct SolverState {
   double time = 0.0;
   long steps = 0;
@@ -74,6 +76,8 @@ struct SolverState {
   membrane::Nodes x_at_adapt;           ///< positions at the last band fit
   std::vector<membrane::Nodes> band_fits;  ///< positions at each re-fit, in order
   std::vector<double> solution;         ///< all unknowns (complete on rank 0 only)
+  std::vector<double> support_x, support_y;  ///< each unknown's support point, m (rank 0 only)
+  std::vector<double> component;        ///< each unknown's component: 0, 1 velocity, 2 pressure (rank 0 only)
   unsigned long long dofs = 0;
   int ranks = 1;
 };
@@ -129,7 +133,7 @@ class Solver {
   [[nodiscard]] SolverState state() const;
   /// \brief Continues from a state of this scene (the solution complete on
   /// every rank). Collective. Throws std::runtime_error when the state does
-  /// not fit (other rank count, other mesh).
+  /// not fit (another mesh, an unknown without a match).
   void restore(const SolverState& s);
 
  private:
