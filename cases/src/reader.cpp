@@ -5,7 +5,6 @@
 #include <toml++/toml.h>
 
 #include <algorithm>
-#include <charconv>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -428,13 +427,18 @@ struct Source {
   int line = 0;
 };
 
+// A double with 15 digits where they read back as the same value, else 17
+// (case.used.toml must reproduce the run).
+std::string number_text(double x) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.15g", x);
+  if (std::strtod(buf, nullptr) != x) std::snprintf(buf, sizeof buf, "%.17g", x);
+  return buf;
+}
+
 std::string node_text(const toml::node& n) {
-  if (const auto* f = n.as_floating_point()) {
-    // Shortest digits that read back as the same double ("5e-11", not toml++'s 17 digits).
-    char buf[64];
-    const auto r = std::to_chars(buf, buf + sizeof buf, f->get());
-    return {buf, r.ptr};
-  }
+  // Floats as number_text ("5e-11"), not toml++'s 17 digits.
+  if (const auto* f = n.as_floating_point()) return number_text(f->get());
   std::ostringstream os;
   n.visit([&os](const auto& x) { os << x; });
   return os.str();
@@ -609,13 +613,8 @@ class Reader {
   }
 
  public:
-  static std::string format_number(double x) {
-    char buf[64];
-    // 15 digits where they read back as x, else 17 (case.used.toml must reproduce the run).
-    std::snprintf(buf, sizeof buf, "%.15g", x);
-    if (std::strtod(buf, nullptr) != x) std::snprintf(buf, sizeof buf, "%.17g", x);
-    return buf;
-  }
+  static std::string format_number(double x) { return number_text(x); }
+
 
  private:
   static std::string show(const toml::node& n) {

@@ -99,32 +99,16 @@ Dimension add(const Dimension& a, const Dimension& b) {
 
 bool is_unit_char(unsigned char c) { return std::isalpha(c) != 0 || c >= 0x80; }
 
-}  // namespace
-
-Quantity parse_quantity(std::string_view text) {
-  const std::string original(text);
-  auto trim = [](std::string_view s) {
-    while (!s.empty() && std::isspace(static_cast<unsigned char>(s.front()))) s.remove_prefix(1);
-    while (!s.empty() && std::isspace(static_cast<unsigned char>(s.back()))) s.remove_suffix(1);
-    return s;
-  };
-  text = trim(text);
-  if (text.empty()) throw UnitError("empty value: expected a number with an optional unit, e.g. \"2.8 um\"");
-
-  double number = 0.0;
-  const auto* begin = text.data();
-  const auto* end = text.data() + text.size();
-  const auto res = std::from_chars(begin, end, number);
-  if (res.ec != std::errc() || res.ptr == begin) {
-    throw UnitError("\"" + original + "\" does not start with a number (expected e.g. \"2.8 um\")");
-  }
-  if (!std::isfinite(number)) throw UnitError("\"" + original + "\" is not a finite number");
-  const std::string_view number_text(begin, static_cast<std::size_t>(res.ptr - begin));
-  std::string_view rest = trim(std::string_view(res.ptr, static_cast<std::size_t>(end - res.ptr)));
-
+// A unit expression ("um", "Pa/m", "kg m^-3", or empty): its factor to SI as
+// residual · 10^exp10, and its dimension. `original` is the whole value, for messages.
+struct UnitScale {
   long exp10 = 0;
   double residual = 1.0;
-  Dimension d = dim::none;
+  Dimension dim = dim::none;
+};
+
+UnitScale parse_unit(std::string_view rest, const std::string& original) {
+  UnitScale u;
   int sign = 1;  // +1 numerator, −1 after '/'
   bool expect_factor = !rest.empty();
   while (!rest.empty()) {
@@ -166,41 +150,58 @@ Quantity parse_quantity(std::string_view text) {
       rest.remove_prefix(static_cast<std::size_t>(pr.ptr - rest.data()));
     }
     const int k = sign * power;
-    exp10 += static_cast<long>(k) * ue;
-    residual *= std::pow(ur, k);
-    d = add(d, scaled(ud, k));
+    u.exp10 += static_cast<long>(k) * ue;
+    u.residual *= std::pow(ur, k);
+    u.dim = add(u.dim, scaled(ud, k));
     sign = 1;
     expect_factor = false;
   }
   if (expect_factor) throw UnitError("unit of \"" + original + "\" ends with '/' (expected a unit after it)");
-  const std::optional<double> scaled_number = shifted_decimal(number_text, exp10);
-  const double value = scaled_number ? *scaled_number : number * std::pow(10.0, static_cast<double>(exp10));
-  return {value * residual, d};
+  return u;
+}
+
+}  // namespace
+
+Quantity parse_quantity(std::string_view text) {
+  const std::string original(text);
+  auto trim = [](std::string_view s) {
+    while (!s.empty() && std::isspace(static_cast<unsigned char>(s.front()))) s.remove_prefix(1);
+    while (!s.empty() && std::isspace(static_cast<unsigned char>(s.back()))) s.remove_suffix(1);
+    return s;
+  };
+  text = trim(text);
+  if (text.empty()) throw UnitError("empty value: expected a number with an optional unit, e.g. \"2.8 um\"");
+
+  double number = 0.0;
+  const auto* begin = text.data();
+  const auto* end = text.data() + text.size();
+  const auto res = std::from_chars(begin, end, number);
+  if (res.ec != std::errc() || res.ptr == begin) {
+    throw UnitError("\"" + original + "\" does not start with a number (expected e.g. \"2.8 um\")");
+  }
+  if (!std::isfinite(number)) throw UnitError("\"" + original + "\" is not a finite number");
+  const std::string_view number_text(begin, static_cast<std::size_t>(res.ptr - begin));
+  std::string_view rest = trim(std::string_view(res.ptr, static_cast<std::size_t>(end - res.ptr)));
+
+  const UnitScale u = parse_unit(rest, original);
+  const std::optional<double> scaled_number = shifted_decimal(number_text, u.exp10);
+  const double value = scaled_number ? *scaled_number : number * std::pow(10.0, static_cast<double>(u.exp10));
+  return {value * u.residual, u.dim};
 }
 
 std::string format_quantity(double si_value, std::string_view unit) {
-  // The unit's factor, from the same parser.
-  long exp10 = 0;
-  double residual = 1.0;
-  {
-    const Quantity one = parse_quantity("1 " + std::string(unit));
-    const auto e = std::lround(std::log10(one.value));
-    if (std::abs(one.value - std::pow(10.0, static_cast<double>(e))) <= 1e-15 * one.value) {
-      exp10 = e;
-    } else {
-      residual = one.value;
-    }
-  }
+  const UnitScale u = parse_unit(unit, std::string(unit));
+  const double x = si_value / u.residual;  // exact for the powers of ten (residual 1)
   char buf[64];
-  if (residual != 1.0 || !std::isfinite(si_value) || si_value == 0.0) {
-    const auto r = std::to_chars(buf, buf + sizeof buf, si_value / residual);
+  if (!std::isfinite(x) || x == 0.0) {
+    const auto r = std::to_chars(buf, buf + sizeof buf, x);
     return std::string(buf, r.ptr) + " " + std::string(unit);
   }
-  // Shortest digits that read back as si_value, then the decimal exponent moved by the unit's.
-  const auto r = std::to_chars(buf, buf + sizeof buf, si_value, std::chars_format::scientific);
+  // Shortest digits that read back as x, then the decimal exponent moved by the unit's.
+  const auto r = std::to_chars(buf, buf + sizeof buf, x, std::chars_format::scientific);
   std::string mant(buf, r.ptr);
   const auto epos = mant.find('e');
-  long e = std::stol(mant.substr(epos + 1)) - exp10;
+  const long e = std::stol(mant.substr(epos + 1)) - u.exp10;
   mant.resize(epos);
   std::string sign;
   if (mant.front() == '-') {

@@ -146,10 +146,6 @@ class SnapshotRecord {
 constexpr const char* kCheckpointFormat = "rbcflow-ib-checkpoint";
 constexpr double kCheckpointVersion = 1.0;
 
-std::vector<double> flat(const membrane::Nodes& x) { return {x.data(), x.data() + x.size()}; }
-membrane::Nodes nodes(const std::vector<double>& v) {
-  return Eigen::Map<const membrane::Nodes>(v.data(), 2, static_cast<Eigen::Index>(v.size() / 2));
-}
 
 io::Record to_record(const SolverState& st, const io::OutputCursor& cursor, const SnapshotRecord* fields,
                      const std::string& case_text) {
@@ -160,9 +156,9 @@ io::Record to_record(const SolverState& st, const io::OutputCursor& cursor, cons
   r.scalars["steps"] = static_cast<double>(st.steps);
   r.scalars["dofs"] = static_cast<double>(st.dofs);
   r.scalars["ranks"] = st.ranks;
-  r.reals["x"] = flat(st.x);
-  r.reals["v"] = flat(st.v);
-  r.reals["x_at_adapt"] = flat(st.x_at_adapt);
+  r.reals["x"] = io::flatten(st.x);
+  r.reals["v"] = io::flatten(st.v);
+  r.reals["x_at_adapt"] = io::flatten(st.x_at_adapt);
   r.scalars["band_fits"] = static_cast<double>(st.band_fits.size());
   std::vector<double>& fits = r.reals["band_fit_positions"];
   for (const membrane::Nodes& f : st.band_fits) fits.insert(fits.end(), f.data(), f.data() + f.size());
@@ -182,9 +178,9 @@ std::pair<SolverState, io::OutputCursor> from_record(const io::Record& r, const 
   st.steps = static_cast<long>(r.scalar("steps"));
   st.dofs = static_cast<unsigned long long>(r.scalar("dofs"));
   st.ranks = static_cast<int>(r.scalar("ranks"));
-  st.x = nodes(r.real("x"));
-  st.v = nodes(r.real("v"));
-  st.x_at_adapt = nodes(r.real("x_at_adapt"));
+  st.x = io::unflatten(r.real("x"));
+  st.v = io::unflatten(r.real("v"));
+  st.x_at_adapt = io::unflatten(r.real("x_at_adapt"));
   const auto n_fits = static_cast<std::size_t>(r.scalar("band_fits"));
   const std::vector<double>& fits = r.real("band_fit_positions");
   const auto per_fit = static_cast<std::size_t>(st.x.size());
@@ -192,7 +188,7 @@ std::pair<SolverState, io::OutputCursor> from_record(const io::Record& r, const 
     throw std::runtime_error(file.string() + ": membrane arrays of inconsistent length (corrupt?)");
   }
   for (std::size_t k = 0; k < n_fits; ++k) {
-    st.band_fits.push_back(nodes({fits.begin() + static_cast<long>(k * per_fit),
+    st.band_fits.push_back(io::unflatten({fits.begin() + static_cast<long>(k * per_fit),
                                   fits.begin() + static_cast<long>((k + 1) * per_fit)}));
   }
   st.solution = r.real("solution");

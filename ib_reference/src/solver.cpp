@@ -85,6 +85,9 @@ struct Solver::Impl {
   void mark_for_membrane();
   void adapt_to_membrane();  // re-fits the refined band, moving the solution across
   void update_numbers();
+  void rebuild_for_mesh();  // caches, constant matrices, locator and numbers after the mesh changed
+  // The locally owned unknowns of components 0 .. n_components-1, with their component.
+  [[nodiscard]] std::vector<std::pair<dof_t, unsigned>> owned_components(unsigned n_components) const;
 
   // ---- per step
   [[nodiscard]] std::optional<std::pair<typename DoFHandler<2>::active_cell_iterator, Point<2>>> locate(
@@ -186,10 +189,7 @@ Solver::Impl::Impl(const cases::Scene& s, MPI_Comm c)
     x_at_adapt = x;
   }
   setup_dofs();
-  build_cell_cache();
-  assemble_constant();
-  build_locator();
-  update_numbers();
+  rebuild_for_mesh();
 }
 
 void Solver::Impl::update_numbers() {
@@ -239,6 +239,12 @@ void Solver::Impl::adapt_to_membrane() {
   solution = moved;
   ghosted = moved;
   ghosted.update_ghost_values();
+  rebuild_for_mesh();
+  x_at_adapt = x;
+  ++adaptations;
+}
+
+void Solver::Impl::rebuild_for_mesh() {
   build_cell_cache();
   assemble_constant();
   build_locator();
@@ -246,8 +252,17 @@ void Solver::Impl::adapt_to_membrane() {
   matrix_fixed = false;
   if (ksp != nullptr) KSPDestroy(&ksp);  // the matrix sizes changed: a new solver
   ksp = nullptr;
-  x_at_adapt = x;
-  ++adaptations;
+}
+
+std::vector<std::pair<dof_t, unsigned>> Solver::Impl::owned_components(unsigned n_components) const {
+  std::vector<std::pair<dof_t, unsigned>> out;
+  for (unsigned c = 0; c < n_components; ++c) {
+    const IndexSet of_c = DoFTools::extract_dofs(dof, fe.component_mask(FEValuesExtractors::Scalar(c)));
+    for (const dof_t i : of_c) {
+      if (owned.is_element(i)) out.emplace_back(i, c);
+    }
+  }
+  return out;
 }
 
 void Solver::Impl::setup_dofs() {
@@ -929,16 +944,11 @@ SolverState Solver::state() const {
   std::map<dof_t, Point<2>> points;
   DoFTools::map_dofs_to_support_points(m.mapping, m.dof, points);
   std::vector<double> mine(4 * n, 0.0);  // value, x, y, component
-  for (unsigned c = 0; c < 3; ++c) {
-    const IndexSet of_c = DoFTools::extract_dofs(m.dof, m.fe.component_mask(FEValuesExtractors::Scalar(c)));
-    for (const dof_t i : of_c) {
-      if (m.owned.is_element(i)) mine[3 * n + i] = c;
-    }
-  }
-  for (const dof_t i : m.owned) {
+  for (const auto& [i, c] : m.owned_components(3)) {
     mine[i] = m.solution[i];
     mine[n + i] = points.at(i)[0];
     mine[2 * n + i] = points.at(i)[1];
+    mine[3 * n + i] = c;
   }
   std::vector<double> all(m.rank == 0 ? 4 * n : 0);
   MPI_Reduce(mine.data(), all.data(), static_cast<int>(mine.size()), MPI_DOUBLE, MPI_SUM, 0, m.comm);
@@ -968,13 +978,7 @@ void Solver::restore(const SolverState& s) {
   m.adaptations = static_cast<int>(s.band_fits.size());
   if (!s.band_fits.empty()) {
     m.setup_dofs();
-    m.build_cell_cache();
-    m.assemble_constant();
-    m.build_locator();
-    m.update_numbers();
-    m.matrix_fixed = false;
-    if (m.ksp != nullptr) KSPDestroy(&m.ksp);
-    m.ksp = nullptr;
+    m.rebuild_for_mesh();
   }
   if (s.dofs != m.dof.n_dofs() || s.solution.size() != m.dof.n_dofs()) {
     throw std::runtime_error("the checkpoint has " + std::to_string(s.solution.size()) + " unknowns (of " +
@@ -1004,24 +1008,23 @@ void Solver::restore(const SolverState& s) {
     }
     std::map<dof_t, Point<2>> points;
     DoFTools::map_dofs_to_support_points(m.mapping, m.dof, points);
-    for (unsigned c = 0; c < 2; ++c) {
-      const IndexSet of_c = DoFTools::extract_dofs(m.dof, m.fe.component_mask(FEValuesExtractors::Scalar(c)));
-      for (const dof_t i : of_c) {
-        if (!m.owned.is_element(i)) continue;
-        const Point<2>& p = points.at(i);
-        const auto [kc, kx, ky] = key(static_cast<int>(c), p[0], p[1]);
-        std::optional<double> found;
-        for (long long dx = -1; dx <= 1 && !found; ++dx) {
-          for (long long dy = -1; dy <= 1 && !found; ++dy) {
-            if (const auto it = by_point.find({kc, kx + dx, ky + dy}); it != by_point.end()) found = it->second;
-          }
+    auto lookup = [&](int c, const Point<2>& p) -> std::optional<double> {
+      const auto [kc, kx, ky] = key(c, p[0], p[1]);
+      for (long long dx = -1; dx <= 1; ++dx) {
+        for (long long dy = -1; dy <= 1; ++dy) {
+          if (const auto it = by_point.find({kc, kx + dx, ky + dy}); it != by_point.end()) return it->second;
         }
-        if (!found) {
-          throw std::runtime_error("no unknown in the checkpoint at (" + std::to_string(p[0] * 1e6) + ", " +
-                                   std::to_string(p[1] * 1e6) + ") um (corrupt, or another mesh)");
-        }
-        m.solution[i] = *found;
       }
+      return std::nullopt;
+    };
+    for (const auto& [i, c] : m.owned_components(2)) {
+      const Point<2>& p = points.at(i);
+      const std::optional<double> found = lookup(static_cast<int>(c), p);
+      if (!found) {
+        throw std::runtime_error("no unknown in the checkpoint at (" + std::to_string(p[0] * 1e6) + ", " +
+                                 std::to_string(p[1] * 1e6) + ") um (corrupt, or another mesh)");
+      }
+      m.solution[i] = *found;
     }
   }
   m.solution.compress(VectorOperation::insert);

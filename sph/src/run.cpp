@@ -108,7 +108,7 @@ io::Record to_record(const SimulationState& st, const DriverState& ds, const std
   r.integers["index"] = to_ll(st.index);
   r.integers["wall_start"] = to_ll(st.wall_start);
   r.integers["wall_index"] = to_ll(st.wall_index);
-  r.reals["membrane"] = std::vector<double>(st.membrane.data(), st.membrane.data() + st.membrane.size());
+  r.reals["membrane"] = io::flatten(st.membrane);
   return r;
 }
 
@@ -148,8 +148,7 @@ std::pair<SimulationState, DriverState> from_record(const io::Record& r, const s
   st.index.assign(r.integer("index").begin(), r.integer("index").end());
   st.wall_start.assign(r.integer("wall_start").begin(), r.integer("wall_start").end());
   st.wall_index.assign(r.integer("wall_index").begin(), r.integer("wall_index").end());
-  const auto& m = r.real("membrane");
-  st.membrane = Eigen::Map<const Eigen::Matrix2Xd>(m.data(), 2, static_cast<Eigen::Index>(m.size() / 2));
+  st.membrane = io::unflatten(r.real("membrane"));
   return {st, ds};
 }
 

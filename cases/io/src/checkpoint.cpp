@@ -26,11 +26,12 @@ void check_stamp(const Record& r, const std::string& format, double version, con
   }
 }
 
-std::string checkpoint_format(const std::filesystem::path& file) {
-  const Record r = read_record(file);
-  const auto it = r.texts.find("format");
-  if (it == r.texts.end()) throw std::runtime_error(file.string() + ": not an rbcflow checkpoint");
-  return it->second;
+std::string checkpoint_format(const std::filesystem::path& file) { return read_record_text(file, "format"); }
+
+std::vector<double> flatten(const Eigen::Matrix2Xd& x) { return {x.data(), x.data() + x.size()}; }
+
+Eigen::Matrix2Xd unflatten(const std::vector<double>& v) {
+  return Eigen::Map<const Eigen::Matrix2Xd>(v.data(), 2, static_cast<Eigen::Index>(v.size() / 2));
 }
 
 void put(Record& r, const OutputCursor& c) {

@@ -15,6 +15,8 @@ struct Handle {
   Handle(hid_t i, herr_t (*c)(hid_t)) : id(i), close(c) {}
   Handle(const Handle&) = delete;
   Handle& operator=(const Handle&) = delete;
+  Handle(Handle&& o) noexcept : id(o.id), close(o.close) { o.id = -1; }
+  Handle& operator=(Handle&&) = delete;
   ~Handle() {
     if (id >= 0) close(id);
   }
@@ -62,6 +64,16 @@ std::vector<std::string> members(hid_t g) {
   return names;
 }
 
+// Opens a record file read-only; throws naming the file when it is missing or not HDF5.
+Handle open_record(const std::filesystem::path& path) {
+  H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+  if (!std::filesystem::exists(path)) throw std::runtime_error(path.string() + ": no such file");
+  if (H5Fis_hdf5(path.c_str()) <= 0) throw std::runtime_error(path.string() + ": not an HDF5 file (corrupt?)");
+  Handle f(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose);
+  if (f.id < 0) throw std::runtime_error(path.string() + ": cannot open (corrupt?)");
+  return f;
+}
+
 }  // namespace
 
 const std::vector<double>& Record::real(const std::string& name) const { return find(reals, name, "array"); }
@@ -95,11 +107,7 @@ void write_record_atomic(const std::filesystem::path& path, const Record& r) {
 }
 
 Record read_record(const std::filesystem::path& path) {
-  H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
-  if (!std::filesystem::exists(path)) throw std::runtime_error(path.string() + ": no such file");
-  if (H5Fis_hdf5(path.c_str()) <= 0) throw std::runtime_error(path.string() + ": not an HDF5 file (corrupt?)");
-  Handle f(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose);
-  if (f.id < 0) throw std::runtime_error(path.string() + ": cannot open (corrupt?)");
+  Handle f = open_record(path);
   Record r;
   try {
     for (const char* group : {"reals", "integers", "scalars", "texts"}) {
@@ -120,6 +128,18 @@ Record read_record(const std::filesystem::path& path) {
     throw std::runtime_error(path.string() + ": not a valid record: " + e.what());
   }
   return r;
+}
+
+std::string read_record_text(const std::filesystem::path& path, const std::string& name) {
+  Handle f = open_record(path);
+  Handle g(H5Gopen2(f.id, "texts", H5P_DEFAULT), H5Gclose);
+  if (g.id < 0) throw std::runtime_error(path.string() + ": not a valid record: missing group /texts");
+  try {
+    const auto c = read_array<char>(g.id, name, H5T_NATIVE_CHAR);
+    return {c.begin(), c.end()};
+  } catch (const std::exception& e) {
+    throw std::runtime_error(path.string() + ": " + e.what());
+  }
 }
 
 std::string fingerprint(const std::string& text) {

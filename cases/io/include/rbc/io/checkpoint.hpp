@@ -6,6 +6,8 @@
 
 #include <rbc/io/record.hpp>
 
+#include <Eigen/Core>
+
 #include <cstddef>
 #include <filesystem>
 #include <string>
@@ -36,6 +38,10 @@ void check_stamp(const Record& r, const std::string& format, double version, con
 /// "rbcflow-ib-checkpoint"); throws std::runtime_error naming the file when it
 /// cannot be read or is no checkpoint.
 [[nodiscard]] std::string checkpoint_format(const std::filesystem::path& file);
+
+/// \brief Points (2 × n, column-major) as a record array, and back.
+[[nodiscard]] std::vector<double> flatten(const Eigen::Matrix2Xd& x);
+[[nodiscard]] Eigen::Matrix2Xd unflatten(const std::vector<double>& v);
 
 void put(Record& r, const OutputCursor& c);
 [[nodiscard]] OutputCursor get_cursor(const Record& r);

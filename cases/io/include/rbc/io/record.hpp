@@ -30,6 +30,10 @@ void write_record_atomic(const std::filesystem::path& path, const Record& r);
 /// missing, not HDF5, or not a record.
 [[nodiscard]] Record read_record(const std::filesystem::path& path);
 
+/// \brief One text entry of a record, read without the rest of the file;
+/// throws std::runtime_error naming the file and the entry.
+[[nodiscard]] std::string read_record_text(const std::filesystem::path& path, const std::string& name);
+
 /// \brief FNV-1a 64-bit hash of a text, as 16 hex digits (stable across builds).
 [[nodiscard]] std::string fingerprint(const std::string& text);
 
