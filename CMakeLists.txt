@@ -48,9 +48,11 @@ find_package(OpenMP REQUIRED COMPONENTS CXX)
 
 # ---- the libraries, in dependency order -------------------------------------
 add_subdirectory(shared_membrane)   # rbc_membrane : Eigen only
-add_subdirectory(cases)             # rbc_cases (reader, units, geometry), rbc_io (outputs)
-add_subdirectory(sph)               # rbc_sph      : membrane + cases
-add_subdirectory(comparison)        # rbc_compare  : output format only
+add_subdirectory(io)                # rbc_io       : generic file formats (CSV, HDF5 records and fields, snapshot lists)
+add_subdirectory(cases)             # rbc_cases    : reader, units, geometry (membrane)
+add_subdirectory(run)               # rbc_run      : the run driver and its outputs (io + cases + membrane)
+add_subdirectory(sph)               # rbc_sph      : core (membrane + cases) and its run adapter
+add_subdirectory(comparison)        # rbc_comparison : output contract + io only
 
 # The deal.II reference is optional: SPH users build without it.
 set(RBC_HAVE_IB OFF)

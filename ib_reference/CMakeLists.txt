@@ -14,7 +14,6 @@ add_library(rbc_ib
 add_library(rbc::ib ALIAS rbc_ib)
 target_include_directories(rbc_ib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_include_directories(rbc_ib SYSTEM PUBLIC ${DEAL_II_INCLUDE_DIRS})
-target_link_libraries(rbc_ib PUBLIC rbc_cases rbc_io rbc_membrane Eigen3::Eigen ${DEAL_II_TARGET_RELEASE} MPI::MPI_C
+target_link_libraries(rbc_ib PUBLIC rbc_cases rbc_io rbc_run rbc_membrane Eigen3::Eigen ${DEAL_II_TARGET_RELEASE} MPI::MPI_C
                       PRIVATE nlohmann_json::nlohmann_json rbc_warnings)
 target_compile_options(rbc_ib PRIVATE -g -Wno-shadow -Wno-conversion)
-target_compile_definitions(rbc_ib PRIVATE RBC_VERSION_STRING="${PROJECT_VERSION}")

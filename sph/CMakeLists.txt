@@ -1,5 +1,5 @@
-# rbc_sph: the SPH solver (core: particles, neighbours, kernel, simulation;
-# run.cpp drives a simulation and writes the shared output contract).
+# rbc_sph: the SPH solver (core: particles, neighbours, kernel, cell,
+# simulation; run.cpp is the method adapter the run driver calls).
 add_library(rbc_sph
   src/particles.cpp
   src/neighbours.cpp
@@ -9,7 +9,6 @@ add_library(rbc_sph
   src/run.cpp)
 add_library(rbc::sph ALIAS rbc_sph)
 target_include_directories(rbc_sph PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(rbc_sph PUBLIC rbc_cases rbc_io rbc_membrane Eigen3::Eigen OpenMP::OpenMP_CXX
+target_link_libraries(rbc_sph PUBLIC rbc_cases rbc_io rbc_run rbc_membrane Eigen3::Eigen OpenMP::OpenMP_CXX
                       PRIVATE nlohmann_json::nlohmann_json rbc_warnings)
 target_compile_options(rbc_sph PRIVATE -O3)
-target_compile_definitions(rbc_sph PRIVATE RBC_VERSION_STRING="${PROJECT_VERSION}")

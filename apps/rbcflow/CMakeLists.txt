@@ -21,7 +21,7 @@ add_executable(rbcflow main.cpp commands.cpp plots.cpp)
 target_compile_definitions(rbcflow PRIVATE RBC_PYTHON="${RBC_PYTHON}"
                            RBC_TOOLS_DIR="${PROJECT_SOURCE_DIR}/tools" RBC_VERSION="${PROJECT_VERSION}"
                            RBC_BENCH_DIR="${PROJECT_BINARY_DIR}/tools/bench")
-target_link_libraries(rbcflow PRIVATE rbc_cases rbc_io rbc_membrane rbc_comparison CLI11::CLI11 rbc_warnings)
+target_link_libraries(rbcflow PRIVATE rbc_cases rbc_io rbc_run rbc_membrane rbc_comparison CLI11::CLI11 rbc_warnings)
 if(TARGET rbc_sph)
   target_link_libraries(rbcflow PRIVATE rbc_sph)
   target_compile_definitions(rbcflow PRIVATE RBC_HAVE_SPH=1)

@@ -5,9 +5,9 @@
 #include <rbc/cases/reader.hpp>
 #include <rbc/comparison/compare.hpp>
 #include <rbc/io/atomic_file.hpp>
-#include <rbc/io/checkpoint.hpp>
 #include <rbc/io/csv.hpp>
-#include <rbc/io/run_support.hpp>
+#include <rbc/run/checkpoint.hpp>
+#include <rbc/run/driver.hpp>
 #include <rbc/membrane/metrics.hpp>
 
 #include <nlohmann/json.hpp>
@@ -230,12 +230,12 @@ int guarded(Body&& body) {
 }
 
 // The exit code of a finished run, with its messages on stderr.
-int exit_code(const io::RunResult& r, const std::string& last_good) {
-  if (r.status == "interrupted") {
+int exit_code(const run::RunResult& r, const std::string& last_good) {
+  if (r.status == run::Status::interrupted) {
     std::fprintf(stderr, "stopped: %s\n", r.message.c_str());
     return 128 + r.signal;
   }
-  if (r.status != "completed") {
+  if (r.status != run::Status::completed) {
     std::fprintf(stderr, "error: the run went unstable: %s\n  last good state: %s\n", r.message.c_str(),
                  last_good.c_str());
     return unstable;
@@ -243,42 +243,51 @@ int exit_code(const io::RunResult& r, const std::string& last_good) {
   return ok;
 }
 
+// The methods this build has: how to run one, what its unknowns are called,
+// where it keeps the last good state, and whether this process prints.
+struct MethodEntry {
+  const char* name;
+  run::RunResult (*run)(const cases::Scene&, const run::RunOptions&);
+  const char* unknown;     // what its unknowns are: "particle", "dof"
+  const char* last_good;   // the fields file of the last good state
+  bool (*prints)();        // false on the other MPI ranks
+};
+
+constexpr MethodEntry kMethods[] = {
+#ifdef RBC_HAVE_SPH
+    {"sph", &sph::run, "particle", "last_good.xdmf", [] { return true; }},
+#endif
+#ifdef RBC_HAVE_IB
+    {"ib", &ib::run, "dof", "last_good.pvd", &ib::is_root},
+#endif
+};
+
 // One method on one scene; the exit code of the run.
 int run_one(const cases::Scene& scene, const RunArgs& a, const std::filesystem::path& out) {
-  io::RunOptions opt;
+  const MethodEntry* m = nullptr;
+  std::string known;
+  for (const MethodEntry& e : kMethods) {
+    if (a.method == e.name) m = &e;
+    known += (known.empty() ? "" : ", ") + std::string(e.name);
+  }
+  if (m == nullptr) {
+    std::fprintf(stderr, "error: --method %s is not available in this build (known: %s)\n", a.method.c_str(),
+                 known.c_str());
+    return bad_input;
+  }
+  run::RunOptions opt;
   opt.out = out;
   opt.progress = a.progress;
   opt.resume = a.resume;
   if (a.plots) opt.plot = [](const std::filesystem::path& d) { run_plot_script("plot_run.py", {d.string()}); };
-  if (a.method == "sph") {
-#ifdef RBC_HAVE_SPH
-    const io::RunResult r = sph::run(scene, opt);
-    std::printf("[sph] %s: %s in %.2f s, %ld steps, %lld particles, %.3g particle-steps/s -> %s\n", scene.name.c_str(),
-                r.status.c_str(), r.wall_time_s, r.steps, r.unknowns, r.unknown_steps_per_s, out.string().c_str());
-    return exit_code(r, (out / "last_good.xdmf").string() + " (checkpoint " +
-                            (out / "last_good_checkpoint.h5").string() + ")");
-#else
-    std::fprintf(stderr, "error: this rbcflow was built without the SPH solver\n");
-    return failure;
-#endif
+  const run::RunResult r = m->run(scene, opt);
+  if (!m->prints()) {
+    return r.status == run::Status::completed ? ok : r.status == run::Status::interrupted ? 128 + r.signal : unstable;
   }
-  if (a.method == "ib") {
-#ifdef RBC_HAVE_IB
-    const io::RunResult r = ib::run(scene, opt);
-    if (!ib::is_root()) return r.status == "completed" ? ok : r.status == "interrupted" ? 128 + r.signal : unstable;
-    std::printf("[ib] %s: %s in %.2f s, %ld steps, %lld dofs -> %s\n", scene.name.c_str(), r.status.c_str(),
-                r.wall_time_s, r.steps, r.unknowns, out.string().c_str());
-    return exit_code(r, (out / "last_good.pvd").string());
-#endif
-  }
-  std::fprintf(stderr, "error: --method %s is not available in this build (known: sph%s)\n", a.method.c_str(),
-#ifdef RBC_HAVE_IB
-               ", ib"
-#else
-               ""
-#endif
-  );
-  return bad_input;
+  std::printf("[%s] %s: %s in %.2f s, %ld steps, %lld %ss, %.3g %s-steps/s -> %s\n", m->name, scene.name.c_str(),
+              std::string(run::to_string(r.status)).c_str(), r.wall_time_s, r.steps, r.unknowns, m->unknown,
+              r.unknown_steps_per_s, m->unknown, out.string().c_str());
+  return exit_code(r, (out / m->last_good).string() + " (checkpoint " + (out / "last_good_checkpoint.h5").string() + ")");
 }
 
 }  // namespace
@@ -335,7 +344,7 @@ int cmd_bench(const std::string& name, const std::vector<std::string>& args, con
 
 std::string method_of_checkpoint(const std::filesystem::path& file) {
   try {
-    return io::checkpoint_format(file) == "rbcflow-ib-checkpoint" ? "ib" : "sph";
+    return run::checkpoint_format(file) == "rbcflow-ib-checkpoint" ? "ib" : "sph";
   } catch (const std::exception&) {
     return "sph";
   }

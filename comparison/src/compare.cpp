@@ -1,5 +1,5 @@
 #include <rbc/comparison/compare.hpp>
-#include <rbc/io/contract.hpp>
+#include <rbc/run/contract.hpp>
 #include <rbc/io/csv.hpp>
 
 #include <algorithm>
@@ -12,7 +12,7 @@ namespace rbc::comparison {
 
 namespace {
 
-namespace c = io::contract;
+namespace c = run::contract;
 
 struct Series {
   std::vector<double> t, di, cx, u;

@@ -65,12 +65,6 @@ struct CellCache {
 
 }  // namespace
 
-std::string Failure::message() const {
-  std::ostringstream os;
-  os << what << " (t = " << time * 1e3 << " ms, step " << step << ")";
-  return os.str();
-}
-
 struct Solver::Impl {
   Impl(const cases::Scene& s, MPI_Comm c);
   ~Impl() {

@@ -73,4 +73,18 @@ double thickness_at(const Nodes& x, double c) {
   return t;
 }
 
+CellMetrics measure_cell(const Nodes& x, double u_cell,
+                         const std::function<double(const Eigen::Vector2d&)>& signed_distance) {
+  CellMetrics d;
+  d.centroid = centroid(x);
+  d.length = length_x(x);
+  d.height = height_y(x);
+  d.di = d.length / d.height;
+  d.area = area(x);
+  d.perimeter = perimeter(x);
+  d.u_cell = u_cell;
+  d.gap = min_wall_distance(x, signed_distance);
+  return d;
+}
+
 }  // namespace rbc::membrane

@@ -71,10 +71,14 @@ double CellCoupling::advance(ParticleArrays& p, double dt, int substeps) {
   return std::sqrt(v2max);
 }
 
-CellDiagnostics CellCoupling::diagnostics(const ParticleArrays& p, const cases::ChannelGeometry& g) const {
+double CellCoupling::mean_velocity_x(const ParticleArrays& p) const {
   double u = 0.0;
   for (const int i : index_) u += p.vx[i];
-  return io::measure_cell(x_, u / node_count(), [&](const Eigen::Vector2d& q) { return g.signed_distance(q); });
+  return u / node_count();
+}
+
+CellDiagnostics CellCoupling::diagnostics(const ParticleArrays& p, const cases::ChannelGeometry& g) const {
+  return membrane::measure_cell(x_, mean_velocity_x(p), [&](const Eigen::Vector2d& q) { return g.signed_distance(q); });
 }
 
 Eigen::Vector4d CellCoupling::bounds() const {

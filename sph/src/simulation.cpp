@@ -25,13 +25,6 @@ std::string_view to_string(StepLimit l) {
   return "?";
 }
 
-std::string Blowup::message() const {
-  char buf[512];
-  std::snprintf(buf, sizeof buf, "%s at particle %d, position (%.4g, %.4g) um, t = %.6g ms, step %ld", what.c_str(),
-                particle, x * 1e6, y * 1e6, time * 1e3, step);
-  return buf;
-}
-
 namespace {
 
 constexpr double kSkinFraction = 0.1;  // Verlet skin as a fraction of the kernel support
@@ -101,15 +94,7 @@ Simulation::Simulation(const cases::Scene& scene)
     : channel_(scene.channel),
       kernel_(scene.sph.smoothing_ratio * scene.sph.spacing),
       num_(derive_numbers(scene, channel_)),
-      mu_plasma_(scene.fluid.viscosity),
-      mu_cytoplasm_(scene.fluid.cytoplasm_viscosity),
-      cfl_acoustic_(scene.sph.cfl_acoustic),
-      cfl_viscous_(scene.sph.cfl_viscous),
-      cfl_force_(scene.sph.cfl_force),
-      cfl_membrane_(scene.sph.cfl_membrane),
-      wall_repulsion_(scene.sph.wall_repulsion),
-      shifting_(scene.sph.shifting),
-      density_diffusion_(scene.sph.density_diffusion),
+      par_{scene.sph, scene.fluid, scene.membrane},
       lists_(channel_.length(), num_.support + num_.skin, -0.5 * channel_.inlet_height() - 2.0 * num_.support,
              0.5 * channel_.inlet_height() + 2.0 * num_.support) {
 #ifdef _OPENMP
@@ -177,8 +162,6 @@ Simulation::Simulation(const cases::Scene& scene)
   }
   if (scene.membrane) {
     cell_.emplace(*scene.membrane, nodes, num_.mass, channel_.length(), num_.fluid_particles);
-    area_target_ = scene.membrane->area_target();
-    perimeter_rest_ = scene.membrane->nodes * scene.membrane->l0;
   }
   wall_u_ = lat.wall_velocity_x;
   for (int w = 0; w < num_.wall_particles; ++w) {
@@ -200,14 +183,66 @@ Simulation::Simulation(const cases::Scene& scene)
   choose_dt(std::numeric_limits<double>::infinity());
 }
 
-double Simulation::viscosity_of(Kind k) const { return k == Kind::cytoplasm ? mu_cytoplasm_ : mu_plasma_; }
+template <class State, class Visit>
+void SimulationState::describe(State& s, Visit&& v) {
+  auto& st = s.step;
+  v("time", st.time);
+  v("steps", st.steps);
+  v("rebuilds", st.rebuilds);
+  v("displacement_bound", st.displacement_bound);
+  v("v2max", st.v2max);
+  v("a2max", st.a2max);
+  v("shift_max", st.shift_max);
+  v("dt", st.dt.dt);
+  v("dt_limit", st.dt.limit);
+  v("dt_acoustic", st.dt.acoustic);
+  v("dt_viscous", st.dt.viscous);
+  v("dt_force", st.dt.force);
+  v("dt_membrane", st.dt.membrane);
+  v("substeps", st.dt.substeps);
+  auto& p = s.particles;
+  v("x", p.x);
+  v("y", p.y);
+  v("vx", p.vx);
+  v("vy", p.vy);
+  v("ax", p.ax);
+  v("ay", p.ay);
+  v("rho", p.rho);
+  v("p", p.p);
+  v("drho", p.drho);
+  v("sx", p.sx);
+  v("sy", p.sy);
+  v("kind", p.kind);
+  v("id", p.id);
+  v("start", s.start);
+  v("index", s.index);
+  v("wall_start", s.wall_start);
+  v("wall_index", s.wall_index);
+  v("membrane", s.membrane);
+}
+
+void SimulationState::save(io::Record& r) const { describe(*this, io::RecordWriter(r)); }
+
+SimulationState SimulationState::load(const io::Record& r) {
+  SimulationState s;
+  describe(s, io::RecordReader(r));
+  const ParticleArrays& p = s.particles;
+  const std::size_t n = p.x.size();
+  for (const auto* a : {&p.y, &p.vx, &p.vy, &p.ax, &p.ay, &p.rho, &p.p, &p.drho, &p.sx, &p.sy}) {
+    if (a->size() != n) throw std::runtime_error("particle arrays of different lengths (corrupt?)");
+  }
+  if (p.kind.size() != n || p.id.size() != n) throw std::runtime_error("particle kinds or ids have the wrong length (corrupt?)");
+  return s;
+}
+
+double Simulation::viscosity_of(Kind k) const { return k == Kind::cytoplasm ? par_.fluid.cytoplasm_viscosity : par_.fluid.viscosity; }
 
 void Simulation::rebuild_lists() {
   // Sorting permutes the moving particles; the shift gradients follow them.
   lists_.rebuild(p_, n_moving_);
   if (cell_) cell_->map_particles(p_, n_moving_);
-  displacement_bound_ = 0.0;
-  ++rebuilds_;
+  st_.displacement_bound = 0.0;
+  ++st_.rebuilds;
 }
 
 void Simulation::equation_of_state() {
@@ -265,7 +300,7 @@ void Simulation::interactions_impl() {
   const double gx = num_.body_force;
   const double length = channel_.length();
   const double s2 = kernel_.support() * kernel_.support();
-  const double delta_term = 2.0 * density_diffusion_ * kernel_.h() * num_.c0;  // 2 δ h c0
+  const double delta_term = 2.0 * par_.sph.density_diffusion * kernel_.h() * num_.c0;  // 2 δ h c0
   const double inv_wdx = 1.0 / w_dx_;
   const int* start = lists_.start.data();
   const int* index = lists_.index.data();
@@ -339,14 +374,14 @@ void Simulation::interactions_impl() {
     grad_cy_[i] = gcy;
     a2max = std::max(a2max, ax * ax + ay * ay);
   }
-  a2max_ = a2max;
+  st_.a2max = a2max;
 }
 
 void Simulation::compute_interactions() {
-  const bool uniform = mu_plasma_ == mu_cytoplasm_;
-  if (uniform && !wall_repulsion_) interactions_impl<true, false>();
+  const bool uniform = par_.fluid.viscosity == par_.fluid.cytoplasm_viscosity;
+  if (uniform && !par_.sph.wall_repulsion) interactions_impl<true, false>();
   else if (uniform) interactions_impl<true, true>();
-  else if (!wall_repulsion_) interactions_impl<false, false>();
+  else if (!par_.sph.wall_repulsion) interactions_impl<false, false>();
   else interactions_impl<false, true>();
   if (cell_) membrane_repulsion();
 }
@@ -392,8 +427,8 @@ void Simulation::membrane_repulsion() {
 
 // Particle shifting: δr_i = −A h |v_i| Δt ∇C_i, at most 5 % of dx per step.
 void Simulation::compute_shift(double dt) {
-  if (shifting_ == 0.0) return;
-  const double a_shift = shifting_;
+  if (par_.sph.shifting == 0.0) return;
+  const double a_shift = par_.sph.shifting;
   const double cap = 0.05 * num_.spacing;
   const double k = a_shift * kernel_.h() * dt;
   double smax = 0.0;
@@ -412,33 +447,33 @@ void Simulation::compute_shift(double dt) {
     p_.sy[i] = sy;
     smax = std::max(smax, std::min(s, cap));
   }
-  shift_max_ = smax;
+  st_.shift_max = smax;
 }
 
 void Simulation::choose_dt(double limit_to) {
-  dt_.acoustic = cfl_acoustic_ * kernel_.h() / (num_.c0 + std::sqrt(v2max_));
-  dt_.viscous = num_.dt_viscous;
-  dt_.force = a2max_ > 0.0 ? cfl_force_ * std::sqrt(kernel_.h() / std::sqrt(a2max_))
+  st_.dt.acoustic = par_.sph.cfl_acoustic * kernel_.h() / (num_.c0 + std::sqrt(st_.v2max));
+  st_.dt.viscous = num_.dt_viscous;
+  st_.dt.force = st_.a2max > 0.0 ? par_.sph.cfl_force * std::sqrt(kernel_.h() / std::sqrt(st_.a2max))
                            : std::numeric_limits<double>::infinity();
-  dt_.dt = dt_.viscous;
-  dt_.limit = StepLimit::viscous;
-  if (dt_.acoustic < dt_.dt) {
-    dt_.dt = dt_.acoustic;
-    dt_.limit = StepLimit::acoustic;
+  st_.dt.dt = st_.dt.viscous;
+  st_.dt.limit = StepLimit::viscous;
+  if (st_.dt.acoustic < st_.dt.dt) {
+    st_.dt.dt = st_.dt.acoustic;
+    st_.dt.limit = StepLimit::acoustic;
   }
-  if (dt_.force < dt_.dt) {
-    dt_.dt = dt_.force;
-    dt_.limit = StepLimit::force;
+  if (st_.dt.force < st_.dt.dt) {
+    st_.dt.dt = st_.dt.force;
+    st_.dt.limit = StepLimit::force;
   }
-  dt_.dt = std::min(dt_.dt, limit_to);
+  st_.dt.dt = std::min(st_.dt.dt, limit_to);
   if (cell_) {
-    dt_.membrane = cfl_membrane_ * cell_->dt_limit();
-    dt_.substeps = std::max(1, static_cast<int>(std::ceil(dt_.dt / dt_.membrane)));
+    st_.dt.membrane = par_.sph.cfl_membrane * cell_->dt_limit();
+    st_.dt.substeps = std::max(1, static_cast<int>(std::ceil(st_.dt.dt / st_.dt.membrane)));
   }
 }
 
 void Simulation::step() {
-  const double dt = dt_.dt;
+  const double dt = st_.dt.dt;
   const double half = 0.5 * dt;
   const double length = channel_.length();
   double v2max = 0.0;
@@ -457,9 +492,9 @@ void Simulation::step() {
     v2max = std::max(v2max, p_.vx[i] * p_.vx[i] + p_.vy[i] * p_.vy[i]);
   }
   double vmax = std::sqrt(v2max);
-  if (cell_) vmax = std::max(vmax, cell_->advance(p_, dt, dt_.substeps));
-  displacement_bound_ += vmax * dt + shift_max_;
-  if (2.0 * displacement_bound_ > num_.skin) rebuild_lists();
+  if (cell_) vmax = std::max(vmax, cell_->advance(p_, dt, st_.dt.substeps));
+  st_.displacement_bound += vmax * dt + st_.shift_max;
+  if (2.0 * st_.displacement_bound > num_.skin) rebuild_lists();
   equation_of_state();
   extrapolate_walls();
   compute_interactions();
@@ -472,19 +507,19 @@ void Simulation::step() {
     p_.rho[i] += half * p_.drho[i];
     v2max = std::max(v2max, p_.vx[i] * p_.vx[i] + p_.vy[i] * p_.vy[i]);
   }
-  v2max_ = v2max;
-  t_ += dt;
-  ++steps_;
+  st_.v2max = v2max;
+  st_.time += dt;
+  ++st_.steps;
   choose_dt(std::numeric_limits<double>::infinity());
-  compute_shift(dt_.dt);
+  compute_shift(st_.dt.dt);
 }
 
 void Simulation::advance_to(double t) {
-  while (t_ < t * (1.0 - 1e-12)) {
-    choose_dt(t - t_);
+  while (st_.time < t * (1.0 - 1e-12)) {
+    choose_dt(t - st_.time);
     // A step that collapsed far below the viscous bound means a force has
     // blown up: stop here and let check() say so, instead of crawling on.
-    if (dt_.dt < kCollapse * num_.dt_viscous && t - t_ > kCollapse * num_.dt_viscous) return;
+    if (st_.dt.dt < kCollapse * num_.dt_viscous && t - st_.time > kCollapse * num_.dt_viscous) return;
     step();
   }
 }
@@ -511,14 +546,7 @@ FlowDiagnostics Simulation::diagnostics() const {
 
 SimulationState Simulation::state() const {
   SimulationState s;
-  s.time = t_;
-  s.steps = steps_;
-  s.rebuilds = rebuilds_;
-  s.displacement_bound = displacement_bound_;
-  s.v2max = v2max_;
-  s.a2max = a2max_;
-  s.shift_max = shift_max_;
-  s.dt = dt_;
+  s.step = st_;
   s.particles = p_;
   s.start = lists_.start;
   s.index = lists_.index;
@@ -533,14 +561,7 @@ void Simulation::restore(const SimulationState& s) {
       s.membrane.cols() != (cell_ ? cell_->node_count() : 0)) {
     throw std::invalid_argument("the state belongs to another scene (particle or membrane node counts differ)");
   }
-  t_ = s.time;
-  steps_ = s.steps;
-  rebuilds_ = s.rebuilds;
-  displacement_bound_ = s.displacement_bound;
-  v2max_ = s.v2max;
-  a2max_ = s.a2max;
-  shift_max_ = s.shift_max;
-  dt_ = s.dt;
+  st_ = s.step;
   p_ = s.particles;
   lists_.start = s.start;
   lists_.index = s.index;
@@ -590,9 +611,9 @@ double Simulation::volume_flux(double x, int n) const {
   return q;
 }
 
-std::optional<Blowup> Simulation::check() const {
+std::optional<cases::Failure> Simulation::check() const {
   auto at = [&](int i, std::string what) {
-    return Blowup{std::move(what), p_.id[i], p_.x[i], p_.y[i], t_, steps_};
+    return cases::Failure{std::move(what), st_.time, st_.steps, p_.id[i], {p_.x[i], p_.y[i]}};
   };
   for (int i = 0; i < n_moving_; ++i) {
     if (!std::isfinite(p_.x[i]) || !std::isfinite(p_.y[i]) || !std::isfinite(p_.vx[i]) || !std::isfinite(p_.vy[i]) ||
@@ -600,10 +621,10 @@ std::optional<Blowup> Simulation::check() const {
       return at(i, "non-finite position, velocity or density");
     }
   }
-  if (dt_.dt < kCollapse * num_.dt_viscous) {
+  if (st_.dt.dt < kCollapse * num_.dt_viscous) {
     char buf[160];
-    std::snprintf(buf, sizeof buf, "time step collapsed to %.3g s (limit: %s), a force has blown up", dt_.dt,
-                  std::string(to_string(dt_.limit)).c_str());
+    std::snprintf(buf, sizeof buf, "time step collapsed to %.3g s (limit: %s), a force has blown up", st_.dt.dt,
+                  std::string(to_string(st_.dt.limit)).c_str());
     int worst = 0;
     for (int i = 0; i < n_moving_; ++i) {
       if (p_.ax[i] * p_.ax[i] + p_.ay[i] * p_.ay[i] > p_.ax[worst] * p_.ax[worst] + p_.ay[worst] * p_.ay[worst]) worst = i;
@@ -640,20 +661,22 @@ std::optional<Blowup> Simulation::check() const {
       char buf[128];
       std::snprintf(buf, sizeof buf, "membrane fold: turning angle %.1f deg at node %d", f->angle * 180 / std::numbers::pi,
                     f->node);
-      return Blowup{buf, cell_->first_id() + f->node, x(0, f->node), x(1, f->node), t_, steps_};
+      return cases::Failure{buf, st_.time, st_.steps, cell_->first_id() + f->node, x.col(f->node)};
     }
     // The cell's area is held by the incompressible cytoplasm and the area
     // term; a drift past 5 % means fluid leaks through the membrane. The
     // perimeter may stretch physically, but not by a quarter.
     const double area = membrane::area(x);
     const double perimeter = membrane::perimeter(x);
-    if (std::abs(area / area_target_ - 1.0) > 0.05 || std::abs(perimeter / perimeter_rest_ - 1.0) > 0.25 ||
+    const double area_target = par_.membrane->area_target();
+    const double perimeter_rest = par_.membrane->nodes * par_.membrane->l0;
+    if (std::abs(area / area_target - 1.0) > 0.05 || std::abs(perimeter / perimeter_rest - 1.0) > 0.25 ||
         !std::isfinite(area)) {
       char buf[160];
       std::snprintf(buf, sizeof buf, "cell area %.4g um^2 (target %.4g) or perimeter %.4g um (rest %.4g) out of bounds",
-                    area * 1e12, area_target_ * 1e12, perimeter * 1e6, perimeter_rest_ * 1e6);
+                    area * 1e12, area_target * 1e12, perimeter * 1e6, perimeter_rest * 1e6);
       const Eigen::Vector2d c = membrane::centroid(x);
-      return Blowup{buf, cell_->first_id(), c.x(), c.y(), t_, steps_};
+      return cases::Failure{buf, st_.time, st_.steps, cell_->first_id(), c};
     }
     // Plasma inside the cell or cytoplasm outside it: a particle crossed the membrane.
     const Eigen::Vector4d box = cell_->bounds();

@@ -3,7 +3,7 @@ add_executable(bench_sph_poiseuille bench_sph_poiseuille.cpp)
 target_link_libraries(bench_sph_poiseuille PRIVATE rbc_sph rbc_cases rbc_warnings)
 
 add_executable(bench_stress bench_stress.cpp)
-target_link_libraries(bench_stress PRIVATE rbc_sph rbc_cases rbc_io rbc_membrane rbc_warnings)
+target_link_libraries(bench_stress PRIVATE rbc_sph rbc_cases rbc_membrane rbc_warnings)
 if(TARGET rbc_ib)
   target_link_libraries(bench_stress PRIVATE rbc_ib)
   target_compile_definitions(bench_stress PRIVATE RBC_HAVE_IB)

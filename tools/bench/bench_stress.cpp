@@ -16,7 +16,6 @@
 //
 //   bench_stress [--quick] [--end-ms 0.15] [--method sph|ib]
 #include <rbc/cases/reader.hpp>
-#include <rbc/io/run_support.hpp>
 #include <rbc/membrane/metrics.hpp>
 #include <rbc/sph/simulation.hpp>
 #ifdef RBC_HAVE_IB
@@ -71,7 +70,7 @@ class Stepper {
   virtual ~Stepper() = default;
   /// Advances to t; returns the solver's failure message, empty if none.
   virtual std::string advance_to(double t) = 0;
-  [[nodiscard]] virtual rbc::io::CellMetrics cell() const = 0;
+  [[nodiscard]] virtual rbc::membrane::CellMetrics cell() const = 0;
   [[nodiscard]] virtual const rbc::membrane::Nodes& nodes() const = 0;
   [[nodiscard]] virtual long steps() const = 0;
 };
@@ -84,7 +83,7 @@ class SphStepper final : public Stepper {
     const auto bad = sim_.check();
     return bad ? bad->message() : std::string();
   }
-  [[nodiscard]] rbc::io::CellMetrics cell() const override { return sim_.cell_diagnostics().value(); }
+  [[nodiscard]] rbc::membrane::CellMetrics cell() const override { return sim_.cell_diagnostics().value(); }
   [[nodiscard]] const rbc::membrane::Nodes& nodes() const override { return sim_.cell()->positions(); }
   [[nodiscard]] long steps() const override { return sim_.steps(); }
 
@@ -102,9 +101,9 @@ class IbStepper final : public Stepper {
     }
     return {};
   }
-  [[nodiscard]] rbc::io::CellMetrics cell() const override {
+  [[nodiscard]] rbc::membrane::CellMetrics cell() const override {
     const double u = rbc::membrane::mean_velocity(solver_.node_velocity()).x();
-    return rbc::io::measure_cell(*solver_.cell(), u, [&](const Eigen::Vector2d& q) { return solver_.channel().signed_distance(q); });
+    return rbc::membrane::measure_cell(*solver_.cell(), u, [&](const Eigen::Vector2d& q) { return solver_.channel().signed_distance(q); });
   }
   [[nodiscard]] const rbc::membrane::Nodes& nodes() const override { return *solver_.cell(); }
   [[nodiscard]] long steps() const override { return solver_.steps(); }

@@ -1,13 +1,13 @@
 #pragma once
 /// \file
 /// \brief A complete IB run of a scene with the shared output contract
-/// (io/contract.hpp): case.used.toml, timeseries.csv, shapes.csv,
+/// (rbc/run/contract.hpp), by the run driver (rbc/run/driver.hpp): case.used.toml, timeseries.csv, shapes.csv,
 /// profile.csv, summary.json (with `dofs`), PNG plots, and the velocity and
 /// pressure fields as VTU/PVTU with a PVD time record (fields.pvd).
 
 #include <rbc/cases/scene.hpp>
 #include <rbc/ib/solver.hpp>
-#include <rbc/io/run_support.hpp>
+#include <rbc/run/driver.hpp>
 
 namespace rbc::ib {
 
@@ -17,7 +17,7 @@ namespace rbc::ib {
 /// when, and the last good fields (last_good.pvd). SIGINT/SIGTERM stop the run
 /// with status "interrupted" and complete outputs up to that time.
 /// Throws cases::CaseError for a scene this method cannot run.
-[[nodiscard]] io::RunResult run(const cases::Scene& scene, const io::RunOptions& options);
+[[nodiscard]] run::RunResult run(const cases::Scene& scene, const run::RunOptions& options);
 
 /// \brief The mesh and step sizes a run of the scene starts with (builds the
 /// mesh; MPI is initialised here when the caller has not). Collective.

@@ -21,6 +21,7 @@
 /// asked for, is explicit (Re ≈ 1 here).
 
 #include <rbc/cases/channel.hpp>
+#include <rbc/cases/failure.hpp>
 #include <rbc/cases/scene.hpp>
 #include <rbc/membrane/membrane.hpp>
 
@@ -53,13 +54,9 @@ struct IbNumbers {
   int ranks = 1;
 };
 
-/// \brief A failed step: what, where (membrane node or position) and when.
-struct Failure {
-  std::string what;
-  double time = 0.0;
-  long step = 0;
-  [[nodiscard]] std::string message() const;
-};
+/// \brief A failed step: what and where (membrane node or position) in
+/// `what`, and when.
+using Failure = cases::Failure;
 
 /// \brief Everything a run needs to continue as if never stopped: time,
 /// membrane, the velocity–pressure solution and the history of the refined

@@ -30,4 +30,18 @@ namespace rbc::membrane {
 /// (the cell's thickness along x at height c; 0 if the line misses it).
 [[nodiscard]] double thickness_at(const Nodes& x, double c);
 
+/// \brief The measured shape and motion of a cell (MODEL.md §5).
+struct CellMetrics {
+  Eigen::Vector2d centroid{0.0, 0.0};  ///< area centroid, x unwrapped
+  double di = 0.0, length = 0.0, height = 0.0;
+  double u_cell = 0.0;                 ///< mean x-velocity of the nodes
+  double area = 0.0, perimeter = 0.0;
+  double gap = 0.0;                    ///< smallest node–wall distance
+};
+
+/// \brief Measures the ring `x` moving with mean x-velocity `u_cell`;
+/// `signed_distance` is the channel's (positive in the fluid).
+[[nodiscard]] CellMetrics measure_cell(const Nodes& x, double u_cell,
+                                       const std::function<double(const Eigen::Vector2d&)>& signed_distance);
+
 }  // namespace rbc::membrane

@@ -11,10 +11,10 @@
 /// Verlet with the membrane force alone. The fluid pays nothing for the
 /// membrane's stiffness; 88 nodes cost a few microseconds per substep.
 
-#include <rbc/io/run_support.hpp>
 #include <rbc/cases/channel.hpp>
 #include <rbc/cases/scene.hpp>
 #include <rbc/membrane/membrane.hpp>
+#include <rbc/membrane/metrics.hpp>
 #include <rbc/sph/particles.hpp>
 
 #include <Eigen/Core>
@@ -24,7 +24,7 @@
 
 namespace rbc::sph {
 
-using CellDiagnostics = io::CellMetrics;  ///< shape and motion of the cell (MODEL.md §5)
+using CellDiagnostics = membrane::CellMetrics;  ///< shape and motion of the cell (MODEL.md §5)
 
 /// \brief The membrane and its nodes' place among the SPH particles.
 class CellCoupling {
@@ -54,6 +54,8 @@ class CellCoupling {
   /// Returns the largest node speed met.
   double advance(ParticleArrays& p, double dt, int substeps);
 
+  /// \brief Mean x-velocity of the node particles.
+  [[nodiscard]] double mean_velocity_x(const ParticleArrays& p) const;
   [[nodiscard]] CellDiagnostics diagnostics(const ParticleArrays& p, const cases::ChannelGeometry& g) const;
   /// \brief True if (x, y) (any periodic image) is inside the membrane polygon.
   [[nodiscard]] bool contains(double x, double y) const;

@@ -22,11 +22,13 @@
 /// density advanced at the half steps, adaptive step.
 
 #include <rbc/cases/channel.hpp>
+#include <rbc/cases/failure.hpp>
 #include <rbc/cases/scene.hpp>
 #include <rbc/sph/cell.hpp>
 #include <rbc/sph/kernel.hpp>
 #include <rbc/sph/neighbours.hpp>
 #include <rbc/sph/particles.hpp>
+#include <rbc/io/record.hpp>
 
 #include <Eigen/Core>
 
@@ -60,16 +62,6 @@ struct FlowDiagnostics {
   double max_density_error = 0.0;  ///< max |ρ/ρ0 − 1|
 };
 
-/// \brief A detected numerical failure: what, where, when.
-struct Blowup {
-  std::string what;
-  int particle = -1;  ///< particle id
-  double x = 0.0, y = 0.0;
-  double time = 0.0;
-  long step = 0;
-  [[nodiscard]] std::string message() const;
-};
-
 /// \brief Derived numerical parameters (SI), reported by `check` and in summaries.
 struct SphNumbers {
   double spacing = 0.0, h = 0.0, support = 0.0, skin = 0.0;
@@ -85,18 +77,42 @@ struct SphNumbers {
 /// beyond counting them (for `rbcflow check`).
 [[nodiscard]] SphNumbers sph_numbers(const cases::Scene& scene);
 
-/// \brief Everything that determines the future of a simulation: restoring it
-/// continues bit for bit as if never interrupted (the neighbour lists are part
-/// of it, since their order sets the order of every sum).
-struct SimulationState {
+/// \brief The scalars of a simulation's step-to-step state.
+struct StepState {
   double time = 0.0;
   long steps = 0;
-  int rebuilds = 0;
-  double displacement_bound = 0.0, v2max = 0.0, a2max = 0.0, shift_max = 0.0;
-  TimeStep dt;
+  int rebuilds = 0;                  ///< neighbour-list rebuilds so far
+  double displacement_bound = 0.0;   ///< largest displacement since the last rebuild (bound)
+  double v2max = 0.0, a2max = 0.0;   ///< largest |v|² and |a|² of the last step
+  double shift_max = 0.0;            ///< largest particle shift of the next drift
+  TimeStep dt;                       ///< the step to take next and its limits
+};
+
+/// \brief Everything that determines the future of a simulation: restoring it
+/// continues bit for bit as if never interrupted (the neighbour lists are part
+/// of it, since their order sets the order of every sum). Described once, by
+/// describe(); save() and load() are its two readings.
+struct SimulationState {
+  StepState step;
   ParticleArrays particles;
   std::vector<int> start, index, wall_start, wall_index;
   Eigen::Matrix2Xd membrane;  ///< unwrapped node positions (0 columns without a cell)
+
+  /// \brief Calls visit(name, member) for every member (the one table of the state).
+  template <class State, class Visit>
+  static void describe(State& s, Visit&& visit);
+  /// \brief Into a checkpoint record, and back; load throws
+  /// std::runtime_error for arrays of inconsistent length.
+  void save(io::Record& r) const;
+  [[nodiscard]] static SimulationState load(const io::Record& r);
+};
+
+/// \brief The scene's parameters a simulation uses, held once and never
+/// changed (as deal.II's step-70 holds its parameter object).
+struct Params {
+  cases::SphParams sph;
+  cases::FluidParams fluid;
+  std::optional<cases::MembraneSpec> membrane;
 };
 
 /// \brief One SPH simulation of a scene.
@@ -109,15 +125,15 @@ class Simulation {
   /// \brief Advances until time() ≥ t (the last step is shortened to land on t).
   void advance_to(double t);
 
-  [[nodiscard]] double time() const { return t_; }
-  [[nodiscard]] long steps() const { return steps_; }
+  [[nodiscard]] double time() const { return st_.time; }
+  [[nodiscard]] long steps() const { return st_.steps; }
   [[nodiscard]] const ParticleArrays& particles() const { return p_; }
   [[nodiscard]] int moving_count() const { return n_moving_; }
   [[nodiscard]] int wall_count() const { return p_.size() - n_moving_; }
-  [[nodiscard]] const TimeStep& last_step() const { return dt_; }
+  [[nodiscard]] const TimeStep& last_step() const { return st_.dt; }
   [[nodiscard]] const SphNumbers& numbers() const { return num_; }
   [[nodiscard]] const cases::ChannelGeometry& channel() const { return channel_; }
-  [[nodiscard]] int neighbour_rebuilds() const { return rebuilds_; }
+  [[nodiscard]] int neighbour_rebuilds() const { return st_.rebuilds; }
   /// \brief The cell, or nullptr in a scene without one.
   [[nodiscard]] const CellCoupling* cell() const { return cell_ ? &*cell_ : nullptr; }
   [[nodiscard]] std::optional<CellDiagnostics> cell_diagnostics() const;
@@ -139,7 +155,7 @@ class Simulation {
   /// than 20 % off ρ0, fluid or membrane inside a wall, a folded membrane
   /// (|θ| > 0.95π), cell area more than 5 % or perimeter more than 25 % off,
   /// plasma inside the cell or cytoplasm outside it. Returns the first failure.
-  [[nodiscard]] std::optional<Blowup> check() const;
+  [[nodiscard]] std::optional<cases::Failure> check() const;
 
  private:
   void rebuild_lists();
@@ -159,11 +175,7 @@ class Simulation {
   cases::ChannelGeometry channel_;
   CubicSpline2D kernel_;
   SphNumbers num_;
-  double mu_plasma_, mu_cytoplasm_;
-  double cfl_acoustic_, cfl_viscous_, cfl_force_, cfl_membrane_;
-  double area_target_ = 0.0, perimeter_rest_ = 0.0;
-  bool wall_repulsion_;
-  double shifting_, density_diffusion_;
+  const Params par_;
   ParticleArrays p_;
   int n_moving_ = 0;
   std::vector<double> wall_u_;  ///< prescribed wall x-velocity, by wall index
@@ -171,12 +183,7 @@ class Simulation {
   NeighbourLists lists_;
   std::vector<double> grad_cx_, grad_cy_;  ///< ∇C_i of the last interaction pass
   double w_dx_ = 0.0;                      ///< W(dx), for the anti-clumping weight
-  double t_ = 0.0;
-  long steps_ = 0;
-  int rebuilds_ = 0;
-  double displacement_bound_ = 0.0;
-  double v2max_ = 0.0, a2max_ = 0.0, shift_max_ = 0.0;
-  TimeStep dt_;
+  StepState st_;
 };
 
 }  // namespace rbc::sph

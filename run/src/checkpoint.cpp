@@ -1,17 +1,17 @@
-#include <rbc/io/checkpoint.hpp>
+#include <rbc/run/checkpoint.hpp>
 
 #include <stdexcept>
 
-namespace rbc::io {
+namespace rbc::run {
 
-void stamp(Record& r, const std::string& format, double version, const std::string& case_text) {
+void stamp(io::Record& r, const std::string& format, double version, const std::string& case_text) {
   r.texts["format"] = format;
   r.texts["rbcflow_version"] = RBC_VERSION_STRING;
-  r.texts["case_fingerprint"] = fingerprint(case_text);
+  r.texts["case_fingerprint"] = io::fingerprint(case_text);
   r.scalars["format_version"] = version;
 }
 
-void check_stamp(const Record& r, const std::string& format, double version, const std::string& case_text,
+void check_stamp(const io::Record& r, const std::string& format, double version, const std::string& case_text,
                  const std::filesystem::path& file) {
   auto refuse = [&](const std::string& why) { return std::runtime_error(file.string() + ": " + why); };
   const auto it = r.texts.find("format");
@@ -21,20 +21,14 @@ void check_stamp(const Record& r, const std::string& format, double version, con
     throw refuse("checkpoint format version " + std::to_string(r.scalar("format_version")) + ", this rbcflow reads " +
                  std::to_string(version));
   }
-  if (r.text("case_fingerprint") != fingerprint(case_text)) {
+  if (r.text("case_fingerprint") != io::fingerprint(case_text)) {
     throw refuse("the checkpoint was written for another case (its case.used.toml differs); it cannot be resumed here");
   }
 }
 
-std::string checkpoint_format(const std::filesystem::path& file) { return read_record_text(file, "format"); }
+std::string checkpoint_format(const std::filesystem::path& file) { return io::read_record_text(file, "format"); }
 
-std::vector<double> flatten(const Eigen::Matrix2Xd& x) { return {x.data(), x.data() + x.size()}; }
-
-Eigen::Matrix2Xd unflatten(const std::vector<double>& v) {
-  return Eigen::Map<const Eigen::Matrix2Xd>(v.data(), 2, static_cast<Eigen::Index>(v.size() / 2));
-}
-
-void put(Record& r, const OutputCursor& c) {
+void put(io::Record& r, const OutputCursor& c) {
   r.scalars["next_sample"] = c.next_sample;
   r.scalars["next_field"] = c.next_field;
   r.scalars["next_shape"] = static_cast<double>(c.next_shape);
@@ -42,7 +36,7 @@ void put(Record& r, const OutputCursor& c) {
   r.scalars["throat_done"] = c.throat_done ? 1.0 : 0.0;
 }
 
-OutputCursor get_cursor(const Record& r) {
+OutputCursor get_cursor(const io::Record& r) {
   OutputCursor c;
   c.next_sample = r.scalar("next_sample");
   c.next_field = r.scalar("next_field");
@@ -52,4 +46,4 @@ OutputCursor get_cursor(const Record& r) {
   return c;
 }
 
-}  // namespace rbc::io
+}  // namespace rbc::run

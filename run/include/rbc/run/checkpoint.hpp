@@ -6,13 +6,11 @@
 
 #include <rbc/io/record.hpp>
 
-#include <Eigen/Core>
-
 #include <cstddef>
 #include <filesystem>
 #include <string>
 
-namespace rbc::io {
+namespace rbc::run {
 
 /// \brief Where the run driver is in its outputs: the next sample, field
 /// snapshot and shape times, and whether the profile and the throat shape are
@@ -26,12 +24,12 @@ struct OutputCursor {
 /// \brief Marks a record as a checkpoint of `format` (e.g.
 /// "rbcflow-sph-checkpoint") at `version`, written by this rbcflow for the
 /// case whose case.used.toml is `case_text`.
-void stamp(Record& r, const std::string& format, double version, const std::string& case_text);
+void stamp(io::Record& r, const std::string& format, double version, const std::string& case_text);
 
 /// \brief Throws std::runtime_error naming `file` and the reason when the
 /// record is not a `format` checkpoint, has another version, or was written
 /// for another case.
-void check_stamp(const Record& r, const std::string& format, double version, const std::string& case_text,
+void check_stamp(const io::Record& r, const std::string& format, double version, const std::string& case_text,
                  const std::filesystem::path& file);
 
 /// \brief The checkpoint format named in a checkpoint file (e.g.
@@ -39,11 +37,7 @@ void check_stamp(const Record& r, const std::string& format, double version, con
 /// cannot be read or is no checkpoint.
 [[nodiscard]] std::string checkpoint_format(const std::filesystem::path& file);
 
-/// \brief Points (2 × n, column-major) as a record array, and back.
-[[nodiscard]] std::vector<double> flatten(const Eigen::Matrix2Xd& x);
-[[nodiscard]] Eigen::Matrix2Xd unflatten(const std::vector<double>& v);
+void put(io::Record& r, const OutputCursor& c);
+[[nodiscard]] OutputCursor get_cursor(const io::Record& r);
 
-void put(Record& r, const OutputCursor& c);
-[[nodiscard]] OutputCursor get_cursor(const Record& r);
-
-}  // namespace rbc::io
+}  // namespace rbc::run

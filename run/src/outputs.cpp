@@ -1,66 +1,14 @@
 #include <rbc/cases/analytic.hpp>
-#include <rbc/io/contract.hpp>
 #include <rbc/io/csv.hpp>
-#include <rbc/io/run_support.hpp>
-#include <rbc/membrane/metrics.hpp>
+#include <rbc/run/contract.hpp>
+#include <rbc/run/outputs.hpp>
 
 #include <cmath>
-#include <cstdio>
-#include <unistd.h>
 
-namespace rbc::io {
+namespace rbc::run {
 
-std::string format_duration(double s) {
-  char buf[32];
-  if (s >= 3600) std::snprintf(buf, sizeof buf, "%dh%02dm", static_cast<int>(s / 3600), static_cast<int>(s / 60) % 60);
-  else if (s >= 60) std::snprintf(buf, sizeof buf, "%dm%02ds", static_cast<int>(s / 60), static_cast<int>(s) % 60);
-  else std::snprintf(buf, sizeof buf, "%.0fs", s);
-  return buf;
-}
-
-Progress::Progress(std::string tag, double t_start, double t_end, bool enabled)
-    : tag_(std::move(tag)),
-      t0_(t_start),
-      t_end_(t_end),
-      enabled_(enabled),
-      tty_(isatty(fileno(stderr)) != 0),
-      last_decile_(static_cast<int>(t_start / t_end * 10)),
-      start_(std::chrono::steady_clock::now()),
-      last_print_(start_) {}
-
-void Progress::update(double t, const std::string& detail) {
-  if (!enabled_) return;
-  const auto now = std::chrono::steady_clock::now();
-  const int decile = static_cast<int>(t / t_end_ * 10);
-  if (!((tty_ && now - last_print_ > std::chrono::milliseconds(500)) || (!tty_ && decile > last_decile_))) return;
-  const double elapsed = std::chrono::duration<double>(now - start_).count();
-  const double eta = t > t0_ ? elapsed / (t - t0_) * (t_end_ - t) : 0.0;
-  std::fprintf(stderr, "%s[%s] t = %.4f / %.4f ms (%5.1f %%)  %s  ETA %s%s", tty_ ? "\r" : "", tag_.c_str(), t * 1e3,
-               t_end_ * 1e3, 100 * t / t_end_, detail.c_str(), format_duration(eta).c_str(), tty_ ? "   " : "\n");
-  last_print_ = now;
-  last_decile_ = decile;
-}
-
-void Progress::finish() {
-  if (enabled_ && tty_) std::fputc('\n', stderr);
-}
-
-std::vector<double> CellMetrics::row() const {
-  return {centroid.x(), centroid.y(), di, length, height, u_cell, area, perimeter, gap};
-}
-
-CellMetrics measure_cell(const Eigen::Matrix2Xd& x, double u_cell,
-                         const std::function<double(const Eigen::Vector2d&)>& signed_distance) {
-  CellMetrics d;
-  d.centroid = membrane::centroid(x);
-  d.length = membrane::length_x(x);
-  d.height = membrane::height_y(x);
-  d.di = d.length / d.height;
-  d.area = membrane::area(x);
-  d.perimeter = membrane::perimeter(x);
-  d.u_cell = u_cell;
-  d.gap = membrane::min_wall_distance(x, signed_distance);
-  return d;
+std::vector<double> cell_row(const membrane::CellMetrics& m) {
+  return {m.centroid.x(), m.centroid.y(), m.di, m.length, m.height, m.u_cell, m.area, m.perimeter, m.gap};
 }
 
 std::vector<std::string> cell_columns() {
@@ -72,7 +20,7 @@ std::vector<std::string> cell_columns() {
   return cols;
 }
 
-nlohmann::json cell_json(const CellMetrics& m, double area_target, double perimeter_rest) {
+nlohmann::json cell_json(const membrane::CellMetrics& m, double area_target, double perimeter_rest) {
   return {{"di", m.di},
           {"centroid_x_m", m.centroid.x()},
           {"centroid_y_m", m.centroid.y()},
@@ -88,7 +36,7 @@ CellOutputs::CellOutputs(const std::filesystem::path& out, const std::vector<Eig
                          bool append)
     : out_(out) {
   shapes_.emplace(out / contract::shapes, std::vector<std::string>{"t_s", "node", "x_m", "y_m"}, append);
-  CsvWriter outline(out / "channel.csv", {"x_m", "y_top_m"});
+  io::CsvWriter outline(out / "channel.csv", {"x_m", "y_top_m"});
   for (const auto& q : upper_outline) outline.row({q.x(), q.y()});
 }
 
@@ -99,7 +47,7 @@ void CellOutputs::keep_shape(double t, const Eigen::Matrix2Xd& x) {
 void CellOutputs::keep_throat_shape(double t, const Eigen::Matrix2Xd& x, double cx, double x_throat, double length) {
   if (throat_done) return;
   if (cx - length * std::floor(cx / length) < x_throat) return;
-  CsvWriter th(out_ / "throat_shape.csv", {"t_s", "node", "x_m", "y_m"});
+  io::CsvWriter th(out_ / "throat_shape.csv", {"t_s", "node", "x_m", "y_m"});
   for (Eigen::Index k = 0; k < x.cols(); ++k) th.row({t, static_cast<double>(k), x(0, k), x(1, k)});
   throat_done = true;
 }
@@ -114,7 +62,7 @@ void write_profile(const std::filesystem::path& file, const cases::Scene& scene,
   const bool straight = !g.is_stenosed() && !centroid_x;
   std::vector<std::string> cols{"x_m", "y_m", "u_mps", "v_mps"};
   if (straight) cols.emplace_back("u_analytic_mps");
-  std::optional<CsvWriter> csv;
+  std::optional<io::CsvWriter> csv;
   if (!file.empty()) csv.emplace(file, cols);
   for (const double x : lines) {
     const double half = g.half_height(x);
@@ -135,4 +83,4 @@ void write_profile(const std::filesystem::path& file, const cases::Scene& scene,
   }
 }
 
-}  // namespace rbc::io
+}  // namespace rbc::run

@@ -7,6 +7,12 @@
 
 namespace rbc::io {
 
+std::vector<double> flatten(const Eigen::Matrix2Xd& x) { return {x.data(), x.data() + x.size()}; }
+
+Eigen::Matrix2Xd unflatten(const std::vector<double>& v) {
+  return Eigen::Map<const Eigen::Matrix2Xd>(v.data(), 2, static_cast<Eigen::Index>(v.size() / 2));
+}
+
 namespace {
 
 struct Handle {

@@ -5,7 +5,7 @@
 
 #include <string_view>
 
-namespace rbc::io::contract {
+namespace rbc::run::contract {
 
 // ---- files in a run folder
 inline constexpr std::string_view case_used = "case.used.toml";
@@ -45,4 +45,4 @@ inline constexpr std::string_view u_max = "u_max_mps";
 inline constexpr std::string_view t_end = "t_end_s";
 }  // namespace key
 
-}  // namespace rbc::io::contract
+}  // namespace rbc::run::contract

@@ -1,0 +1,100 @@
+#pragma once
+/// \file
+/// \brief A flat record of named arrays and scalars in one HDF5 file: the
+/// storage behind checkpoints. Written atomically (temporary file, rename).
+
+#include <Eigen/Core>
+
+#include <filesystem>
+#include <map>
+#include <type_traits>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace rbc::io {
+
+struct Record {
+  std::map<std::string, std::vector<double>> reals;
+  std::map<std::string, std::vector<long long>> integers;
+  std::map<std::string, double> scalars;
+  std::map<std::string, std::string> texts;
+
+  /// Accessors that throw std::runtime_error naming the missing entry.
+  [[nodiscard]] const std::vector<double>& real(const std::string& name) const;
+  [[nodiscard]] const std::vector<long long>& integer(const std::string& name) const;
+  [[nodiscard]] double scalar(const std::string& name) const;
+  [[nodiscard]] const std::string& text(const std::string& name) const;
+};
+
+/// \brief Writes the record to `path` (via `path`.tmp and a rename).
+void write_record_atomic(const std::filesystem::path& path, const Record& r);
+/// \brief Reads a record; throws std::runtime_error naming the file if it is
+/// missing, not HDF5, or not a record.
+[[nodiscard]] Record read_record(const std::filesystem::path& path);
+
+/// \brief One text entry of a record, read without the rest of the file;
+/// throws std::runtime_error naming the file and the entry.
+[[nodiscard]] std::string read_record_text(const std::filesystem::path& path, const std::string& name);
+
+/// \brief Points (2 × n, column-major) as a record array, and back.
+[[nodiscard]] std::vector<double> flatten(const Eigen::Matrix2Xd& x);
+[[nodiscard]] Eigen::Matrix2Xd unflatten(const std::vector<double>& v);
+
+/// \brief Stores the fields of a state struct in a record. A state is
+/// described once, by a function `describe(state, visit)` that calls
+/// `visit("name", member)` for every member; `RecordWriter` and `RecordReader`
+/// are the two visitors, so saving and restoring cannot drift apart.
+/// Scalars (floating, integral, bool, enums) go to `scalars`, arrays of
+/// doubles and point sets to `reals`, integral or enum arrays to `integers`.
+class RecordWriter {
+ public:
+  explicit RecordWriter(Record& r) : r_(r) {}
+  template <class T>
+  void operator()(const std::string& name, const T& v) {
+    if constexpr (std::is_enum_v<T> || std::is_arithmetic_v<T>) {
+      r_.scalars[name] = static_cast<double>(v);
+    } else if constexpr (std::is_same_v<T, std::vector<double>>) {
+      r_.reals[name] = v;
+    } else if constexpr (std::is_same_v<T, Eigen::Matrix2Xd>) {
+      r_.reals[name] = flatten(v);
+    } else {
+      std::vector<long long>& out = r_.integers[name];
+      out.clear();
+      for (const auto& e : v) out.push_back(static_cast<long long>(e));
+    }
+  }
+
+ private:
+  Record& r_;
+};
+
+/// \brief The reading visitor (see RecordWriter); throws std::runtime_error
+/// naming a missing entry.
+class RecordReader {
+ public:
+  explicit RecordReader(const Record& r) : r_(r) {}
+  template <class T>
+  void operator()(const std::string& name, T& v) const {
+    if constexpr (std::is_enum_v<T>) {
+      v = static_cast<T>(static_cast<std::underlying_type_t<T>>(r_.scalar(name)));
+    } else if constexpr (std::is_arithmetic_v<T>) {
+      v = static_cast<T>(r_.scalar(name));
+    } else if constexpr (std::is_same_v<T, std::vector<double>>) {
+      v = r_.real(name);
+    } else if constexpr (std::is_same_v<T, Eigen::Matrix2Xd>) {
+      v = unflatten(r_.real(name));
+    } else {
+      v.clear();
+      for (const long long e : r_.integer(name)) v.push_back(static_cast<typename T::value_type>(e));
+    }
+  }
+
+ private:
+  const Record& r_;
+};
+
+/// \brief FNV-1a 64-bit hash of a text, as 16 hex digits (stable across builds).
+[[nodiscard]] std::string fingerprint(const std::string& text);
+
+}  // namespace rbc::io

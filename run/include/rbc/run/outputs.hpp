@@ -1,0 +1,56 @@
+#pragma once
+/// \file
+/// \brief The cell's outputs of a run (either method): its timeseries.csv
+/// columns, shapes.csv, throat_shape.csv, channel.csv, the "cell" block of
+/// summary.json, and profile.csv (u(y) on vertical lines).
+
+#include <rbc/cases/channel.hpp>
+#include <rbc/cases/scene.hpp>
+#include <rbc/io/csv.hpp>
+#include <rbc/membrane/metrics.hpp>
+
+#include <Eigen/Core>
+#include <nlohmann/json.hpp>
+
+#include <filesystem>
+#include <functional>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace rbc::run {
+
+/// \brief The timeseries.csv columns of the cell, in cell_row order.
+[[nodiscard]] std::vector<std::string> cell_columns();
+/// \brief The metrics in contract::col order (centroid_x … gap).
+[[nodiscard]] std::vector<double> cell_row(const membrane::CellMetrics& m);
+
+/// \brief The "cell" block of summary.json.
+[[nodiscard]] nlohmann::json cell_json(const membrane::CellMetrics& m, double area_target, double perimeter_rest);
+
+/// \brief shapes.csv at the requested times, throat_shape.csv once the
+/// centroid passes the throat's middle, and channel.csv (the wall outline).
+class CellOutputs {
+ public:
+  CellOutputs(const std::filesystem::path& out, const std::vector<Eigen::Vector2d>& upper_outline, bool append);
+  void keep_shape(double t, const Eigen::Matrix2Xd& nodes);
+  /// Writes throat_shape.csv the first time the wrapped centroid x reaches x_throat.
+  void keep_throat_shape(double t, const Eigen::Matrix2Xd& nodes, double centroid_x, double x_throat, double length);
+  bool throat_done = false;
+
+ private:
+  std::filesystem::path out_;
+  std::optional<io::CsvWriter> shapes_;
+};
+
+/// \brief profile.csv: u(y) on vertical lines, 101 points each. With a cell,
+/// the lines pass through its centroid and 10 um upstream of it; without one,
+/// mid-channel (straight, with the start-up series solution as a column) or
+/// upstream of the stenosis and in its throat. `probe` gives the velocity at a point.
+/// An empty `file` probes every point without writing (the other MPI ranks of
+/// a collective probe).
+void write_profile(const std::filesystem::path& file, const cases::Scene& scene, const cases::ChannelGeometry& g,
+                   std::optional<double> centroid_x, double t,
+                   const std::function<Eigen::Vector2d(const Eigen::Vector2d&)>& probe);
+
+}  // namespace rbc::run

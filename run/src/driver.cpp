@@ -1,0 +1,252 @@
+#include <rbc/cases/analytic.hpp>
+#include <rbc/cases/reader.hpp>
+#include <rbc/io/atomic_file.hpp>
+#include <rbc/io/csv.hpp>
+#include <rbc/membrane/metrics.hpp>
+#include <rbc/run/checkpoint.hpp>
+#include <rbc/run/contract.hpp>
+#include <rbc/run/driver.hpp>
+#include <rbc/run/outputs.hpp>
+#include <rbc/run/progress.hpp>
+
+#include <chrono>
+#include <cmath>
+#include <csignal>
+#include <limits>
+
+namespace rbc::run {
+
+std::string_view to_string(Status s) {
+  switch (s) {
+    case Status::completed: return "completed";
+    case Status::unstable: return "unstable";
+    case Status::interrupted: return "interrupted";
+  }
+  return "?";
+}
+
+namespace {
+
+namespace c = contract;
+using Clock = std::chrono::steady_clock;
+
+volatile std::sig_atomic_t g_signal = 0;
+extern "C" void on_stop_signal(int sig) { g_signal = sig; }
+
+// SIGINT and SIGTERM set g_signal while the loop runs; the old handlers come back after it.
+class StopSignals {
+ public:
+  StopSignals() : int_(std::signal(SIGINT, on_stop_signal)), term_(std::signal(SIGTERM, on_stop_signal)) { g_signal = 0; }
+  ~StopSignals() {
+    std::signal(SIGINT, int_);
+    std::signal(SIGTERM, term_);
+  }
+  StopSignals(const StopSignals&) = delete;
+  StopSignals& operator=(const StopSignals&) = delete;
+
+ private:
+  void (*int_)(int);
+  void (*term_)(int);
+};
+
+// An output time is due once the method has reached it to round-off.
+bool due(double t, double t_event) { return t >= t_event - 1e-9 * std::abs(t_event); }
+
+}  // namespace
+
+RunResult drive(Method& m, const cases::Scene& scene, const RunOptions& opt) {
+  const auto t_start = Clock::now();
+  const bool root = m.writes();
+  if (root) std::filesystem::create_directories(opt.out);
+  m.synchronise();
+  const std::string case_text = cases::to_case_toml(scene);
+  const auto checkpoint_file = opt.out / "checkpoint.h5";
+  const auto& g = m.channel();
+  const bool has_cell = m.cell() != nullptr;
+  OutputCursor cursor{scene.time.sample_interval, scene.time.field_interval, 0, false, !has_cell || !g.is_stenosed()};
+
+  // ---- start, or continue from the checkpoint (every rank reads it)
+  std::optional<io::Record> resumed;
+  if (opt.resume) {
+    resumed = io::read_record(checkpoint_file);
+    check_stamp(*resumed, std::string(m.checkpoint_format()), m.checkpoint_version(), case_text, checkpoint_file);
+    cursor = get_cursor(*resumed);
+    try {
+      m.restore(*resumed);
+    } catch (const std::exception& e) {
+      throw std::runtime_error(checkpoint_file.string() + ": " + e.what());
+    }
+  } else if (root) {
+    io::write_text_atomic(opt.out / c::case_used, case_text);
+  }
+  const double setup_s = m.setup_seconds() + std::chrono::duration<double>(Clock::now() - t_start).count();
+  const double t_end = scene.time.end;
+  const long steps_at_start = m.steps();
+
+  // ---- the outputs
+  std::vector<std::string> cols{std::string(c::col::t), std::string(c::col::dt), std::string(c::col::u_max),
+                                std::string(c::col::u_mean), std::string(c::col::kinetic_energy)};
+  for (auto& k : m.extra_columns()) cols.push_back(k);
+  if (has_cell) {
+    for (auto& k : cell_columns()) cols.push_back(k);
+  }
+  std::optional<io::CsvWriter> ts;
+  std::optional<CellOutputs> cell_out;
+  if (root) {
+    // A resumed run drops what was written after its checkpoint, then appends.
+    if (opt.resume) {
+      io::truncate_csv_after(opt.out / c::timeseries, m.time() * (1 + 1e-12));
+      if (has_cell) io::truncate_csv_after(opt.out / c::shapes, m.time() * (1 + 1e-12));
+    }
+    ts.emplace(opt.out / c::timeseries, cols, opt.resume);
+    if (has_cell) {
+      cell_out.emplace(opt.out, g.upper_outline(901), opt.resume);
+      cell_out->throat_done = cursor.throat_done;
+    }
+  }
+  if (scene.output.fields) m.open_fields(opt.out, resumed ? &*resumed : nullptr);
+  resumed.reset();
+
+  auto metrics = [&] {
+    return membrane::measure_cell(*m.cell(), m.cell_velocity(), [&](const Eigen::Vector2d& q) { return g.signed_distance(q); });
+  };
+  auto sample = [&] {
+    const FlowSample s = m.sample();  // collective
+    if (!root) return;
+    std::vector<double> row{m.time(), s.dt, s.u_max, s.u_mean, s.kinetic_energy};
+    row.insert(row.end(), s.extra.begin(), s.extra.end());
+    if (has_cell) {
+      const auto r = cell_row(metrics());
+      row.insert(row.end(), r.begin(), r.end());
+    }
+    ts->row(row);
+  };
+  auto profile = [&] {
+    std::optional<double> cx;
+    if (has_cell) cx = membrane::centroid(*m.cell()).x();
+    // Every rank probes (collective); the writing rank writes.
+    write_profile(root ? opt.out / c::profile : std::filesystem::path(), scene, g, cx, m.time(),
+                  [&](const Eigen::Vector2d& q) { return m.probe_velocity(q); });
+  };
+  auto checkpoint = [&](const std::filesystem::path& file) {
+    io::Record r;
+    stamp(r, std::string(m.checkpoint_format()), m.checkpoint_version(), case_text);
+    put(r, cursor);
+    m.save(r);  // collective
+    if (root) io::write_record_atomic(file, r);
+  };
+  auto keep_shapes_due = [&](double t) {
+    const std::vector<double>& shape_times = scene.output.shape_times;
+    while (has_cell && cursor.next_shape < shape_times.size() && due(t, shape_times[cursor.next_shape])) {
+      if (root) cell_out->keep_shape(t, *m.cell());
+      ++cursor.next_shape;
+    }
+  };
+
+  RunResult res;
+  if (!opt.resume) {
+    sample();
+    if (scene.output.fields) m.write_fields();
+    keep_shapes_due(0.0);
+  }
+  const double checkpoint_interval = scene.output.checkpoint_interval;
+  double next_checkpoint = checkpoint_interval > 0
+                               ? (std::floor(m.time() / checkpoint_interval + 1e-9) + 1) * checkpoint_interval
+                               : std::numeric_limits<double>::infinity();
+  const double x_throat = 0.5 * (g.throat_start() + g.throat_end());
+
+  // ---- the time loop
+  {
+    const StopSignals signals;
+    Progress progress(std::string(m.name()), m.time(), t_end, opt.progress && root);
+    const auto t_loop = Clock::now();
+    while (!due(m.time(), t_end)) {
+      const std::vector<double>& shape_times = scene.output.shape_times;
+      const double next_shape_t = has_cell && cursor.next_shape < shape_times.size() ? shape_times[cursor.next_shape] : t_end;
+      const double target = std::min({cursor.next_sample, cursor.next_field, t_end, next_shape_t,
+                                      cursor.profile_done ? t_end : scene.output.profile_time});
+      if (const auto bad = m.advance(target)) {
+        res.status = Status::unstable;
+        res.message = bad->message();
+        break;
+      }
+      const double t = m.time();
+      if (due(t, cursor.next_sample)) {
+        sample();
+        if (cell_out) {
+          cell_out->keep_throat_shape(t, *m.cell(), membrane::centroid(*m.cell()).x(), x_throat, g.length());
+          cursor.throat_done = cell_out->throat_done;  // the writing rank's cursor is the one checkpointed
+        }
+        m.keep_last_good();
+        cursor.next_sample += scene.time.sample_interval;
+      }
+      if (due(t, cursor.next_field)) {
+        if (scene.output.fields) m.write_fields();
+        cursor.next_field += scene.time.field_interval;
+      }
+      keep_shapes_due(t);
+      if (!cursor.profile_done && due(t, scene.output.profile_time)) {
+        profile();
+        cursor.profile_done = true;
+      }
+      if (due(t, next_checkpoint)) {
+        checkpoint(checkpoint_file);
+        next_checkpoint += checkpoint_interval;
+      }
+      if (const int sig = m.agree_on_signal(static_cast<int>(g_signal)); sig != 0) {
+        checkpoint(checkpoint_file);
+        res.status = Status::interrupted;
+        res.signal = sig;
+        res.message = std::string(sig == SIGINT ? "SIGINT" : "SIGTERM") + " at t = " + std::to_string(t * 1e3) +
+                      " ms; resume with: rbcflow run --resume " + opt.out.string() + m.resume_note();
+        break;
+      }
+      progress.update(t, m.progress_detail(std::chrono::duration<double>(Clock::now() - t_loop).count(),
+                                           m.steps() - steps_at_start));
+    }
+    progress.finish();
+    if (res.status == Status::completed && !cursor.profile_done) profile();
+    if (res.status == Status::completed) checkpoint(checkpoint_file);
+
+    const double loop_s = std::chrono::duration<double>(Clock::now() - t_loop).count();
+    res.wall_time_s = m.setup_seconds() + std::chrono::duration<double>(Clock::now() - t_start).count();
+    res.steps = m.steps();
+    res.unknowns = m.unknowns();
+    res.unknown_steps_per_s = loop_s > 0 ? m.unknown_steps() / loop_s : 0.0;
+
+    // ---- summary.json: the common keys, then the method's own
+    const FlowSample last = m.sample();  // collective
+    nlohmann::json j{{c::key::status, to_string(res.status)},
+                     {c::key::method, m.name()},
+                     {"case", scene.name},
+                     {c::key::wall_time, res.wall_time_s},
+                     {"setup_time_s", setup_s},
+                     {c::key::steps, res.steps},
+                     {c::key::u_max, last.u_max},
+                     {"u_mean_mps", last.u_mean},
+                     {c::key::t_end, m.time()},
+                     {"resumed", opt.resume},
+                     {"profile_time_s", scene.output.profile_time}};
+    m.summarise(j, last, {loop_s, steps_at_start, res.unknown_steps_per_s});
+    if (has_cell) j["cell"] = cell_json(metrics(), scene.membrane->area_target(), scene.membrane->nodes * scene.membrane->l0);
+    if (!g.is_stenosed() && scene.driving.top_wall_velocity == 0.0) {
+      j["u_max_poiseuille_mps"] =
+          cases::poiseuille_u_max(scene.driving.pressure_gradient, g.inlet_height(), scene.fluid.viscosity);
+    }
+    if (!res.message.empty()) j["message"] = res.message;
+
+    // ---- a failed run keeps its last good state, as fields and as a checkpoint
+    if (res.status == Status::unstable) {
+      m.revert_to_last_good();
+      m.write_fields_once(opt.out, "last_good");
+      checkpoint(opt.out / "last_good_checkpoint.h5");
+    }
+    if (root) {
+      io::write_json_atomic(opt.out / c::summary, j);
+      if (res.status == Status::completed && scene.output.plots && opt.plot) opt.plot(opt.out);
+    }
+  }
+  return res;
+}
+
+}  // namespace rbc::run
