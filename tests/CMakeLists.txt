@@ -20,6 +20,9 @@ target_link_libraries(test_membrane PRIVATE rbc_membrane)
 rbc_test(test_cases test_units.cpp test_channel.cpp test_reader.cpp)
 target_link_libraries(test_cases PRIVATE rbc_cases rbc_membrane)
 
+rbc_test(test_driver test_driver.cpp)
+target_link_libraries(test_driver PRIVATE rbc_run rbc_io rbc_cases nlohmann_json::nlohmann_json)
+
 rbc_test(test_cli test_cli.cpp)
 target_link_libraries(test_cli PRIVATE rbc_io nlohmann_json::nlohmann_json)
 add_dependencies(test_cli rbcflow)
