@@ -54,7 +54,8 @@ TEST(Cli, BadInputExitsWithTwoAndNamesFileLineAndKey) {
   std::ofstream(file) << "[time]\nend = \"1 ms\"\n[membrane]\nkb = \"2.8 s\"\n";
   const Result r = run("check " + file.string());
   EXPECT_EQ(r.code, 2);
-  EXPECT_NE(r.output.find(file.string() + ":4: key 'membrane.kb': expected an energy per unit depth"), std::string::npos)
+  EXPECT_NE(r.output.find(file.string() + ":4: key 'membrane.kb': expected an energy per unit depth"),
+            std::string::npos)
       << r.output;
   EXPECT_EQ(r.output.find("terminate"), std::string::npos) << "no crash, no stack trace";
 
@@ -78,8 +79,8 @@ TEST(Cli, MembraneRestWritesShapeAndSummary) {
   EXPECT_EQ(shape.rows.size(), 88u);
   std::ifstream in(dir / "summary.json");
   const auto j = nlohmann::json::parse(in);
-  for (const char* key : {"di", "length_m", "height_m", "area_m2", "perimeter_m", "energy_J_per_m", "max_force_N_per_m",
-                          "iterations"}) {
+  for (const char* key :
+       {"di", "length_m", "height_m", "area_m2", "perimeter_m", "energy_J_per_m", "max_force_N_per_m", "iterations"}) {
     EXPECT_TRUE(j.contains(key)) << key;
   }
   EXPECT_EQ(j["status"], "converged");
@@ -96,14 +97,16 @@ TEST(Cli, MembraneRestWritesShapeAndSummary) {
 TEST(Cli, SolverSpecificBadInputIsReportedAsBadInput) {
   for (const char* cmd : {"check", "run"}) {
     const auto out = temp_dir(std::string("short_") + cmd);
-    const Result r = run(std::string(cmd) + " " + source("cases/poiseuille.toml") + " --set \"geometry.length=1.5 um\"" +
-                         (std::string(cmd) == "run" ? " --quiet --no-plots --out " + out.string() : ""));
+    const Result r =
+        run(std::string(cmd) + " " + source("cases/poiseuille.toml") + " --set \"geometry.length=1.5 um\"" +
+            (std::string(cmd) == "run" ? " --quiet --no-plots --out " + out.string() : ""));
     EXPECT_EQ(r.code, 2) << cmd << ": " << r.output;
     EXPECT_NE(r.output.find("key 'geometry.length'"), std::string::npos) << r.output;
     EXPECT_FALSE(std::filesystem::exists(out / "summary.json")) << "no half-written result";
   }
   // A scene the IB reference cannot run is still a valid case: check says why and succeeds.
-  const Result contrast = run("check " + source("cases/stenosis_45um.toml") + " --set \"fluid.cytoplasm_viscosity=5e-3 Pa s\"");
+  const Result contrast =
+      run("check " + source("cases/stenosis_45um.toml") + " --set \"fluid.cytoplasm_viscosity=5e-3 Pa s\"");
   EXPECT_EQ(contrast.code, 0) << contrast.output;
 #ifdef RBC_HAVE_IB
   EXPECT_NE(contrast.output.find("not for this scene"), std::string::npos) << contrast.output;

@@ -55,7 +55,8 @@ TEST(IbRun, WritesTheSameContractAsSphAndRefusesWhatItCannotRun) {
   std::filesystem::remove_all(out);
   const std::string c = std::string(RBC_SOURCE_DIR) + "/cases/compare_ci.toml";
   const std::string shorten =
-      " --set \"time.end=0.02 ms\" --set \"output.shape_times=[0, \\\"0.02 ms\\\"]\" --set \"output.profile_time=0.02 ms\"";
+      " --set \"time.end=0.02 ms\" --set \"output.shape_times=[0, \\\"0.02 ms\\\"]\" --set \"output.profile_time=0.02 "
+      "ms\"";
   std::string log;
   ASSERT_EQ(run("run " + c + " --method ib --no-plots --quiet --out " + out.string() + shorten +
                     " --set output.fields=true --set \"time.field_interval=0.01 ms\"",
@@ -91,14 +92,14 @@ TEST(Compare, SphAndIbAgreeOnTheReducedStenosisCase) {
   const auto out = std::filesystem::temp_directory_path() / "rbcflow_test_compare";
   std::filesystem::remove_all(out);
   std::string log;
-  const int code = run("compare " + std::string(RBC_SOURCE_DIR) + "/cases/compare_ci.toml --out " + out.string() +
-                           " --no-plots --quiet",
-                       log);
+  const int code = run(
+      "compare " + std::string(RBC_SOURCE_DIR) + "/cases/compare_ci.toml --out " + out.string() + " --no-plots --quiet",
+      log);
   ASSERT_EQ(code, 0) << log;
   std::printf("%s", log.c_str());
   const auto csv = rbc::io::read_csv(out / "comparison.csv");
-  const std::vector<std::string> cols{"t_s",           "di_sph",          "di_ib",        "centroid_x_sph_m",
-                                      "centroid_x_ib_m", "u_cell_sph_mps", "u_cell_ib_mps"};
+  const std::vector<std::string> cols{
+      "t_s", "di_sph", "di_ib", "centroid_x_sph_m", "centroid_x_ib_m", "u_cell_sph_mps", "u_cell_ib_mps"};
   EXPECT_EQ(csv.columns, cols);
   EXPECT_EQ(csv.rows.size(), 51u);
   const auto j = read_json(out / "comparison.json");
@@ -127,7 +128,8 @@ TEST(Compare, StudyComparesEachValueAndReusesTheStudyFolders) {
       " --set \"time.end=0.05 ms\" --set \"output.shape_times=[0]\" --set \"output.profile_time=0.05 ms\""
       " --set \"sph.spacing=0.3 um\" --set study.parameter=membrane.kb --set \"study.values=[5e-11, 5e-9]\"";
   std::string log;
-  ASSERT_EQ(run("run " + c + study + " --method sph --no-plots --quiet --out " + (dir / "sph").string(), log), 0) << log;
+  ASSERT_EQ(run("run " + c + study + " --method sph --no-plots --quiet --out " + (dir / "sph").string(), log), 0)
+      << log;
   ASSERT_EQ(run("compare " + c + study + " --sph " + (dir / "sph").string() + " --no-plots --quiet --out " +
                     (dir / "cmp").string(),
                 log),

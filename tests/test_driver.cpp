@@ -43,9 +43,9 @@ cases::Scene scene() { return cases::read_case_text(kCase, "<driver test>"); }
 class FakeMethod final : public run::Method {
  public:
   struct Options {
-    double step = 1e-6;          // fixed step (s); 0: land on every target
-    double fail_at = -1.0;       // fail at the first step at or after this time
-    double signal_at = -1.0;     // raise SIGTERM at the first step at or after this time
+    double step = 1e-6;       // fixed step (s); 0: land on every target
+    double fail_at = -1.0;    // fail at the first step at or after this time
+    double signal_at = -1.0;  // raise SIGTERM at the first step at or after this time
   };
   FakeMethod(const cases::Scene& s, Options o) : channel_(s.channel), o_(o) {
     ring_.resize(2, 16);
@@ -132,9 +132,7 @@ fs::path fresh_dir(const std::string& name) {
   return d;
 }
 
-nlohmann::json summary(const fs::path& d) {
-  return nlohmann::json::parse(std::ifstream(d / run::contract::summary));
-}
+nlohmann::json summary(const fs::path& d) { return nlohmann::json::parse(std::ifstream(d / run::contract::summary)); }
 
 run::RunOptions options(const fs::path& d, bool resume = false) {
   run::RunOptions o;
@@ -223,7 +221,8 @@ TEST(Driver, ASignalStopsAfterACheckpointAndTheResumedRunEqualsTheUninterruptedO
       EXPECT_DOUBLE_EQ(a.rows[k][c], b.rows[k][c]) << a.columns[c] << " row " << k;
     }
   }
-  EXPECT_EQ(io::read_csv(whole / run::contract::shapes).rows.size(), io::read_csv(split / run::contract::shapes).rows.size());
+  EXPECT_EQ(io::read_csv(whole / run::contract::shapes).rows.size(),
+            io::read_csv(split / run::contract::shapes).rows.size());
   EXPECT_TRUE(summary(split)["resumed"].get<bool>());
   fs::remove_all(whole);
   fs::remove_all(split);
@@ -262,7 +261,7 @@ TEST(Driver, AFailureKeepsTheLastGoodStateAndSaysWhatWhereWhen) {
   EXPECT_EQ(j["status"], "unstable");
   EXPECT_NEAR(j["t_end_s"].get<double>(), 3.4e-5, 1e-12);
   EXPECT_EQ(io::read_csv(d / run::contract::timeseries).rows.size(), 4u);  // 0 .. 0.03 ms
-  EXPECT_FALSE(fs::exists(d / run::contract::profile));  // due at 0.06 ms, never reached
+  EXPECT_FALSE(fs::exists(d / run::contract::profile));                    // due at 0.06 ms, never reached
   fs::remove_all(d);
 }
 

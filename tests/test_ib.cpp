@@ -19,10 +19,11 @@ namespace {
 
 cases::Scene straight(double length_um, double height_um, const std::string& extra) {
   char buf[512];
-  std::snprintf(buf, sizeof buf,
-                "[geometry]\nshape = \"straight\"\nlength = \"%g um\"\nheight_inlet = \"%g um\"\nheight_outlet = \"%g um\"\n"
-                "[time]\nend = \"1 ms\"\n",
-                length_um, height_um, height_um);
+  std::snprintf(
+      buf, sizeof buf,
+      "[geometry]\nshape = \"straight\"\nlength = \"%g um\"\nheight_inlet = \"%g um\"\nheight_outlet = \"%g um\"\n"
+      "[time]\nend = \"1 ms\"\n",
+      length_um, height_um, height_um);
   return cases::read_case_text(std::string(buf) + extra, "test.toml");
 }
 
@@ -44,13 +45,14 @@ TEST(IbStokes, SteadyPoiseuilleIsExact) {
   EXPECT_LT(worst, 1e-9 * 0.12005) << "Q2 holds the parabola exactly";
   EXPECT_LT(solver.velocity_error_l2([&](const Eigen::Vector2d& q) {
     return Eigen::Vector2d(g / (2 * mu) * (half * half - q.y() * q.y()), 0.0);
-  }), 1e-9 * 0.12005 * std::sqrt(2.45e-6 * 9.8e-6));
+  }),
+            1e-9 * 0.12005 * std::sqrt(2.45e-6 * 9.8e-6));
 }
 
 TEST(IbStokes, PressureInletAndOutletGiveThePoiseuilleOfTheSameGradient) {
   // Not periodic: traction P_I = G L on the inlet, 0 on the outlet.
-  const cases::Scene s = straight(9.8, 9.8,
-                                  "[ib]\ndriving = \"pressure\"\ntime_step = \"1e4 ms\"\ncells_across = 4\nrefinement = 1\n");
+  const cases::Scene s =
+      straight(9.8, 9.8, "[ib]\ndriving = \"pressure\"\ntime_step = \"1e4 ms\"\ncells_across = 4\nrefinement = 1\n");
   Solver solver(s, MPI_COMM_WORLD);
   ASSERT_FALSE(solver.step().has_value());
   ASSERT_FALSE(solver.step().has_value());
@@ -84,9 +86,9 @@ TEST(IbStokes, ManufacturedSolutionConvergesAtOrderThree) {
   };
   std::vector<double> err;
   for (int r = 0; r <= 2; ++r) {
-    const cases::Scene s =
-        straight(9.8, 9.8, "[ib]\ntime_step = \"1e4 ms\"\nconvection = false\ncells_across = 2\nrefinement = " +
-                               std::to_string(r) + "\n");
+    const cases::Scene s = straight(
+        9.8, 9.8,
+        "[ib]\ntime_step = \"1e4 ms\"\nconvection = false\ncells_across = 2\nrefinement = " + std::to_string(r) + "\n");
     Solver solver(s, MPI_COMM_WORLD);
     solver.set_body_force(force);
     ASSERT_FALSE(solver.step().has_value());
@@ -102,9 +104,10 @@ TEST(IbStokes, ManufacturedSolutionConvergesAtOrderThree) {
 
 TEST(IbCell, DeformedCellRelaxesToTheRestShapeInFluidAtRest) {
   // A 20 × 20 um periodic box with the fluid at rest; K_b = 5e-9 relaxes in ~0.1 ms.
-  const cases::Scene s = straight(20, 20,
-                                  "[driving]\npressure_gradient = \"0 Pa/m\"\n[membrane]\nkb = \"5e-9 J/m\"\nx0 = \"10 um\"\n"
-                                  "[ib]\ntime_step = \"2e-3 ms\"\ncells_across = 16\nrefinement = 1\n");
+  const cases::Scene s =
+      straight(20, 20,
+               "[driving]\npressure_gradient = \"0 Pa/m\"\n[membrane]\nkb = \"5e-9 J/m\"\nx0 = \"10 um\"\n"
+               "[ib]\ntime_step = \"2e-3 ms\"\ncells_across = 16\nrefinement = 1\n");
   Solver solver(s, MPI_COMM_WORLD);
   const membrane::Nodes rest = *solver.cell();
   const double di_rest = membrane::deformation_index(rest);

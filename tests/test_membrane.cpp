@@ -15,9 +15,7 @@ namespace {
 constexpr double kR0 = 2.8e-6;
 constexpr double kL0 = 0.2e-6;
 
-MembraneParameters model_parameters() {
-  return {88, 5e-8, 5e-10, 1e-5, kL0, 0.55 * std::numbers::pi * kR0 * kR0};
-}
+MembraneParameters model_parameters() { return {88, 5e-8, 5e-10, 1e-5, kL0, 0.55 * std::numbers::pi * kR0 * kR0}; }
 
 // A circle with random radial and tangential noise: no symmetry left.
 Nodes random_shape(unsigned seed, double amplitude = 0.15) {
@@ -54,9 +52,10 @@ TEST(MembraneTerms, StretchingForceIsMinusGradient) {
   const StretchingTerm t{5e-8, kL0};
   for (unsigned seed : {1u, 2u, 3u}) {
     const Nodes x = random_shape(seed);
-    EXPECT_LT(fd_relative_error(x, [&](const Nodes& y) { return t.energy(y); },
-                                [&](const Nodes& y, Nodes& f) { t.add_forces(y, f); }),
-              kFdTolerance);
+    EXPECT_LT(
+        fd_relative_error(
+            x, [&](const Nodes& y) { return t.energy(y); }, [&](const Nodes& y, Nodes& f) { t.add_forces(y, f); }),
+        kFdTolerance);
   }
 }
 
@@ -64,9 +63,10 @@ TEST(MembraneTerms, BendingForceIsMinusGradient) {
   const BendingTerm t{5e-10};
   for (unsigned seed : {4u, 5u, 6u}) {
     const Nodes x = random_shape(seed, 0.4);
-    EXPECT_LT(fd_relative_error(x, [&](const Nodes& y) { return t.energy(y); },
-                                [&](const Nodes& y, Nodes& f) { t.add_forces(y, f); }),
-              kFdTolerance);
+    EXPECT_LT(
+        fd_relative_error(
+            x, [&](const Nodes& y) { return t.energy(y); }, [&](const Nodes& y, Nodes& f) { t.add_forces(y, f); }),
+        kFdTolerance);
   }
 }
 
@@ -74,17 +74,18 @@ TEST(MembraneTerms, AreaForceIsMinusGradient) {
   const AreaTerm t{1e-5, 0.55 * std::numbers::pi * kR0 * kR0};
   for (unsigned seed : {7u, 8u}) {
     const Nodes x = random_shape(seed);
-    EXPECT_LT(fd_relative_error(x, [&](const Nodes& y) { return t.energy(y); },
-                                [&](const Nodes& y, Nodes& f) { t.add_forces(y, f); }),
-              kFdTolerance);
+    EXPECT_LT(
+        fd_relative_error(
+            x, [&](const Nodes& y) { return t.energy(y); }, [&](const Nodes& y, Nodes& f) { t.add_forces(y, f); }),
+        kFdTolerance);
   }
 }
 
 TEST(MembraneTerms, WholeMembraneForceIsMinusGradient) {
   const Membrane m(model_parameters());
   const Nodes x = random_shape(11, 0.3);
-  EXPECT_LT(fd_relative_error(x, [&](const Nodes& y) { return m.energy(y); },
-                              [&](const Nodes& y, Nodes& f) { m.forces(y, f); }),
+  EXPECT_LT(fd_relative_error(
+                x, [&](const Nodes& y) { return m.energy(y); }, [&](const Nodes& y, Nodes& f) { m.forces(y, f); }),
             kFdTolerance);
 }
 
@@ -163,7 +164,8 @@ TEST(RestShape, ConvergesToABiconcaveShapeOfTheTargetAreaAndPerimeter) {
   // Biconcave: thinner at the centre than at its thickest.
   const double centre = thickness_at(r.nodes, 0.0);
   double thickest = 0.0;
-  for (int k = -50; k <= 50; ++k) thickest = std::max(thickest, thickness_at(r.nodes, 0.45 * height_y(r.nodes) * k / 50));
+  for (int k = -50; k <= 50; ++k)
+    thickest = std::max(thickest, thickness_at(r.nodes, 0.45 * height_y(r.nodes) * k / 50));
   EXPECT_LT(centre, 0.9 * thickest);
   // The forces really vanish at the result (not just in the optimiser's units).
   Nodes f;

@@ -42,7 +42,8 @@ TEST(Reader, DefaultsAreTheModel) {
 }
 
 TEST(Reader, UnitsAreConvertedAndBareNumbersAreSI) {
-  const Scene s = read_case_text(kMinimal + "[membrane]\nradius = \"2.5 um\"\nkb = 5e-9\n[fluid]\nviscosity = \"1.2 mPa s\"\n", "u.toml");
+  const Scene s = read_case_text(
+      kMinimal + "[membrane]\nradius = \"2.5 um\"\nkb = 5e-9\n[fluid]\nviscosity = \"1.2 mPa s\"\n", "u.toml");
   EXPECT_DOUBLE_EQ(s.membrane->radius, 2.5e-6);
   EXPECT_DOUBLE_EQ(s.membrane->kb, 5e-9);
   EXPECT_DOUBLE_EQ(s.fluid.viscosity, 1.2e-3);
@@ -50,7 +51,8 @@ TEST(Reader, UnitsAreConvertedAndBareNumbersAreSI) {
 }
 
 TEST(Reader, CommandLineOverridesAreCheckedTheSameWay) {
-  const Scene s = read_case_text(kMinimal, "o.toml", {"membrane.kb=5e-9", "fluid.viscosity=2e-3 Pa s", "output.plots=false"});
+  const Scene s =
+      read_case_text(kMinimal, "o.toml", {"membrane.kb=5e-9", "fluid.viscosity=2e-3 Pa s", "output.plots=false"});
   ASSERT_TRUE(s.membrane.has_value());
   EXPECT_DOUBLE_EQ(s.membrane->kb, 5e-9);
   EXPECT_DOUBLE_EQ(s.fluid.viscosity, 2e-3);
@@ -88,7 +90,8 @@ TEST(Reader, WrongTypeAndWrongDimension) {
   expect_message_has(e, "expected a length");
   expect_message_has(e, "which is a time");
   expect_message_has(error_of(kMinimal + "[output]\nplots = 1\n"), "expected true or false");
-  expect_message_has(error_of(kMinimal + "[geometry]\nshape = \"round\"\n"), "expected one of \"stenosis\", \"straight\"");
+  expect_message_has(error_of(kMinimal + "[geometry]\nshape = \"round\"\n"),
+                     "expected one of \"stenosis\", \"straight\"");
   expect_message_has(error_of(kMinimal + "[membrane]\nradius = \"2.8 parsecs\"\n"), "unknown unit");
 }
 
@@ -130,7 +133,8 @@ TEST(Reader, SyntaxErrorNamesTheLine) {
 }
 
 TEST(Reader, StudyValuesAreCheckedUpFront) {
-  const Scene s = read_case_text(kMinimal + "[membrane]\n[study]\nparameter = \"membrane.kb\"\nvalues = [5e-9, \"5e-10 J/m\"]\n", "s.toml");
+  const Scene s = read_case_text(
+      kMinimal + "[membrane]\n[study]\nparameter = \"membrane.kb\"\nvalues = [5e-9, \"5e-10 J/m\"]\n", "s.toml");
   ASSERT_TRUE(s.study.has_value());
   EXPECT_EQ(s.study->values.size(), 2u);
   expect_message_has(error_of(kMinimal + "[membrane]\n[study]\nparameter = \"membrane.kb\"\nvalues = [\"1 s\"]\n"),
@@ -139,14 +143,18 @@ TEST(Reader, StudyValuesAreCheckedUpFront) {
 }
 
 TEST(Reader, UsedCaseReadsBackToTheSameScene) {
-  const Scene a = read_case_text(kMinimal + "[membrane]\nkb = \"5e-9 J/m\"\n[geometry]\nthroat_height = \"5 um\"\n", "a.toml");
+  const Scene a =
+      read_case_text(kMinimal + "[membrane]\nkb = \"5e-9 J/m\"\n[geometry]\nthroat_height = \"5 um\"\n", "a.toml");
   const std::string text = to_case_toml(a);
   const Scene b = read_case_text(text, "case.used.toml");
   EXPECT_EQ(to_case_toml(b), text);
   EXPECT_NEAR(b.membrane->kb, 5e-9, 1e-22);
   EXPECT_NEAR(*b.channel.throat_height, 5e-6, 1e-19);
   // A straight channel with a cell and a study reads back too.
-  const Scene c = read_case_text(kMinimal + "[geometry]\nshape = \"straight\"\n[membrane]\n[study]\nparameter = \"membrane.kb\"\nvalues = [1e-9]\n", "c.toml");
+  const Scene c = read_case_text(
+      kMinimal +
+          "[geometry]\nshape = \"straight\"\n[membrane]\n[study]\nparameter = \"membrane.kb\"\nvalues = [1e-9]\n",
+      "c.toml");
   EXPECT_EQ(to_case_toml(read_case_text(to_case_toml(c), "c.used.toml")), to_case_toml(c));
 }
 
@@ -198,7 +206,8 @@ TEST(Reader, DocsAreGeneratedFromTheKeyTable) {
   ASSERT_TRUE(in.good()) << "docs/CASE_FILE.md is missing: run `rbcflow keys > docs/CASE_FILE.md`";
   std::stringstream ss;
   ss << in.rdbuf();
-  EXPECT_EQ(ss.str(), case_reference_markdown()) << "docs/CASE_FILE.md is stale: run `rbcflow keys > docs/CASE_FILE.md`";
+  EXPECT_EQ(ss.str(), case_reference_markdown())
+      << "docs/CASE_FILE.md is stale: run `rbcflow keys > docs/CASE_FILE.md`";
 }
 
 }  // namespace

@@ -106,8 +106,7 @@ TEST(Resume, StoppedAndResumedEqualsUninterrupted) {
   for (std::size_t r = 0; r < a.rows.size(); ++r) {
     for (std::size_t c = 0; c < a.columns.size(); ++c) {
       const double x = a.rows[r][c], y = b.rows[r][c];
-      EXPECT_LE(std::abs(x - y), 1e-12 * std::max(std::abs(x), std::abs(y)) + 1e-18)
-          << a.columns[c] << " at row " << r;
+      EXPECT_LE(std::abs(x - y), 1e-12 * std::max(std::abs(x), std::abs(y)) + 1e-18) << a.columns[c] << " at row " << r;
     }
   }
   EXPECT_EQ(slurp(full / "shapes.csv"), slurp(cut / "shapes.csv"));

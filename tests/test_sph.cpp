@@ -8,8 +8,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
-#include <numbers>
 #include <cstdio>
+#include <numbers>
 #include <sstream>
 
 namespace rbc::sph {
@@ -75,7 +75,8 @@ TEST(Kernel, LatticeSumsAreConsistent) {
 cases::Scene straight_channel(double spacing_um, double end_ms, const std::string& extra = "") {
   std::ostringstream t;
   t << "[geometry]\nshape = \"straight\"\nlength = \"" << std::max(4.0, 18 * spacing_um) << " um\"\n"
-    << "[time]\nend = \"" << end_ms << " ms\"\n[sph]\nspacing = \"" << spacing_um << " um\"\n" << extra;
+    << "[time]\nend = \"" << end_ms << " ms\"\n[sph]\nspacing = \"" << spacing_um << " um\"\n"
+    << extra;
   return cases::read_case_text(t.str(), "test");
 }
 
@@ -116,9 +117,10 @@ TEST(Poiseuille, ConvergesUnderRefinement) {
   for (double dx : {0.8, 0.4, 0.2}) {
     Simulation sim(straight_channel(dx, 0.02));
     sim.advance_to(0.02e-3);
-    err.push_back(profile_error(sim, [](double y, double t) { return poiseuille_startup(y, t, 1e7, 9.8e-6, 1e-3, 1000.0); },
-                                kUmax)
-                      .second);
+    err.push_back(
+        profile_error(
+            sim, [](double y, double t) { return poiseuille_startup(y, t, 1e7, 9.8e-6, 1e-3, 1000.0); }, kUmax)
+            .second);
   }
   const double order = std::log(err[0] / err[2]) / std::log(4.0);
   EXPECT_GE(order, 1.0) << "errors " << err[0] << " " << err[1] << " " << err[2];
@@ -128,7 +130,8 @@ TEST(Poiseuille, ConvergesUnderRefinement) {
 
 TEST(Couette, StartUpAndSteadyLinearProfile) {
   const double u_wall = 0.05;
-  const cases::Scene s = straight_channel(0.2, 0.1, "[driving]\npressure_gradient = 0\ntop_wall_velocity = \"0.05 m/s\"\n");
+  const cases::Scene s =
+      straight_channel(0.2, 0.1, "[driving]\npressure_gradient = 0\ntop_wall_velocity = \"0.05 m/s\"\n");
   Simulation sim(s);
   auto exact = [&](double y, double t) { return couette_startup(y, t, u_wall, 9.8e-6, 1e-3, 1000.0); };
   for (double t : {0.01e-3, 0.1e-3}) {

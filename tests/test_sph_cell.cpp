@@ -13,7 +13,7 @@ namespace rbc::sph {
 namespace {
 
 constexpr double kSe = 0.55 * 3.14159265358979323846 * 2.8e-6 * 2.8e-6;  // s_e
-constexpr double kPerimeter = 88 * 0.2e-6;                                // N l0
+constexpr double kPerimeter = 88 * 0.2e-6;                               // N l0
 
 TEST(SphCell, ParticlesAreLaidOutAroundTheMembrane) {
   const auto s = cases::read_case_text("[time]\nend = \"0.01 ms\"\n[membrane]\n", "cell");
@@ -29,7 +29,8 @@ TEST(SphCell, ParticlesAreLaidOutAroundTheMembrane) {
       continue;
     }
     if (p.kind[i] == Kind::cytoplasm) ++cytoplasm;
-    for (Eigen::Index k = 0; k < nodes.cols(); ++k) closest = std::min(closest, std::hypot(p.x[i] - nodes(0, k), p.y[i] - nodes(1, k)));
+    for (Eigen::Index k = 0; k < nodes.cols(); ++k)
+      closest = std::min(closest, std::hypot(p.x[i] - nodes(0, k), p.y[i] - nodes(1, k)));
   }
   EXPECT_EQ(membrane, 88);
   // Cytoplasm fills the cell: its particles' lattice volume is the cell area
@@ -41,7 +42,8 @@ TEST(SphCell, ParticlesAreLaidOutAroundTheMembrane) {
 }
 
 TEST(SphCell, CellAtRestInFluidAtRestKeepsItsShape) {
-  const auto s = cases::read_case_text("[time]\nend = \"0.02 ms\"\n[driving]\npressure_gradient = 0\n[membrane]\n", "rest");
+  const auto s =
+      cases::read_case_text("[time]\nend = \"0.02 ms\"\n[driving]\npressure_gradient = 0\n[membrane]\n", "rest");
   Simulation sim(s);
   const membrane::Nodes x0 = sim.cell()->positions();
   sim.advance_to(0.02e-3);

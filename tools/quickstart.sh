@@ -56,10 +56,11 @@ case "${1:-run}" in
     asan="${build}-asan"
     [ -f "$asan/CMakeCache.txt" ] || cmake -S "$here" -B "$asan" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
       -DRBC_SANITIZE=ON -DRBC_WITH_IB=OFF -DRBC_BUILD_BENCHMARKS=OFF
-    cmake --build "$asan" -j "$jobs" --target test_membrane test_cases test_sph test_sph_cell
+    cmake --build "$asan" -j "$jobs" --target test_membrane test_cases test_driver test_sph test_sph_cell
     export ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
     "$asan/tests/test_membrane"
     "$asan/tests/test_cases"
+    "$asan/tests/test_driver"
     "$asan/tests/test_sph"
     # The long passage through the stenosis is left to the optimised build.
     "$asan/tests/test_sph_cell" --gtest_filter=-*IntoTheStenosis*
@@ -84,8 +85,19 @@ case "${1:-run}" in
     cp "$here"/tests/fuzz/corpus/* "$work"/
     "$fz/tests/fuzz/fuzz_case_reader" -seed="${RBC_FUZZ_SEED:-1}" -max_total_time="${2:-60}" -timeout=10 -rss_limit_mb=4096 "$work"
     ;;
+  format)
+    # The committed .clang-format applied to every tracked C++ file (checked, not changed).
+    command -v clang-format >/dev/null 2>&1 || {
+      sudo_cmd=""; [ "$(id -u)" -eq 0 ] || sudo_cmd="sudo"
+      $sudo_cmd apt-get update -qq
+      DEBIAN_FRONTEND=noninteractive $sudo_cmd apt-get install -y -qq --no-install-recommends clang-format
+    }
+    cd "$here"
+    git ls-files '*.cpp' '*.hpp' | xargs clang-format --dry-run --Werror
+    echo "clang-format: every tracked C++ file is formatted"
+    ;;
   *)
-    echo "usage: tools/quickstart.sh [run [OUTDIR] | test | sanitize | fuzz [SECONDS]]" >&2
+    echo "usage: tools/quickstart.sh [run [OUTDIR] | test | sanitize | fuzz [SECONDS] | format]" >&2
     exit 2
     ;;
 esac

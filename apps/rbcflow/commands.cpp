@@ -6,9 +6,9 @@
 #include <rbc/comparison/compare.hpp>
 #include <rbc/io/atomic_file.hpp>
 #include <rbc/io/csv.hpp>
+#include <rbc/membrane/metrics.hpp>
 #include <rbc/run/checkpoint.hpp>
 #include <rbc/run/driver.hpp>
-#include <rbc/membrane/metrics.hpp>
 
 #include <nlohmann/json.hpp>
 
@@ -44,6 +44,75 @@ std::optional<cases::Scene> load(const CaseArgs& a) {
   }
 }
 
+#ifdef RBC_HAVE_SPH
+// `check` for SPH: the lattice, the sound speed and the step bounds.
+bool check_sph(const cases::Scene& s) {
+  try {
+    const sph::SphNumbers n = sph::sph_numbers(s);
+    std::printf("sph\n");
+    std::printf("  spacing dx, h, support   %.4g um, %.4g um, %.4g um\n", n.spacing * 1e6, n.h * 1e6, n.support * 1e6);
+    std::printf("  particles                %d fluid + %d wall\n", n.fluid_particles, n.wall_particles);
+    std::printf("  sound speed c0           %.4g m/s\n", n.c0);
+    std::printf("  dt limits                viscous %.4g s, acoustic %.4g s (at rest)\n", n.dt_viscous, n.dt_acoustic0);
+    const double dt = std::min(n.dt_viscous, n.dt_acoustic0);
+    std::printf("  estimated steps          %.3g (%.3g particle-steps)\n", s.time.end / dt,
+                s.time.end / dt * n.fluid_particles);
+    return true;
+  } catch (const cases::CaseError& e) {
+    std::fprintf(stderr, "error: %s\n", e.what());
+    return false;
+  }
+}
+#endif
+
+#ifdef RBC_HAVE_IB
+// `check` for the IB: the mesh as the run starts (the refined band placed
+// around the cell). A scene only SPH can run is still a valid case: say why, and go on.
+bool check_ib(const cases::Scene& s) {
+  std::optional<ib::IbNumbers> ibn;
+  std::string ib_refusal;
+  try {
+    ibn = ib::ib_numbers(s);
+  } catch (const cases::CaseError& e) {
+    ib_refusal = e.what();
+  }
+  if (ib::is_root() && !ibn) std::printf("ib\n  not for this scene: %s\n", ib_refusal.c_str());
+  if (ib::is_root() && ibn) {
+    const ib::IbNumbers& n = *ibn;
+    std::printf("ib\n");
+    std::printf("  mesh                     %u cells, %llu unknowns (Q%d/Q%d), smallest cell diameter %.4g um\n",
+                n.cells, n.dofs, n.degree, n.degree - 1, n.h_min * 1e6);
+    std::printf("  time step                %.4g s, %.3g steps", n.dt, s.time.end / n.dt);
+    if (s.membrane) {
+      std::printf(" (explicit coupling's scale mu h/(K_l/l0) = %.3g s; %s coupling)", n.dt_explicit,
+                  s.ib.coupling == cases::IbCoupling::semi_implicit ? "semi-implicit" : "explicit");
+    }
+    std::printf("\n");
+  }
+  return true;
+}
+#endif
+
+// The methods this build has: how to run one, what its unknowns are called,
+// where it keeps the last good state, and whether this process prints.
+struct MethodEntry {
+  const char* name;
+  run::RunResult (*run)(const cases::Scene&, const run::RunOptions&);
+  const char* unknown;                 // what its unknowns are: "particle", "dof"
+  const char* last_good;               // the fields file of the last good state
+  bool (*prints)();                    // false on the other MPI ranks
+  bool (*check)(const cases::Scene&);  // prints its numbers for `check`; false for bad input
+};
+
+constexpr MethodEntry kMethods[] = {
+#ifdef RBC_HAVE_SPH
+    {"sph", &sph::run, "particle", "last_good.xdmf", [] { return true; }, &check_sph},
+#endif
+#ifdef RBC_HAVE_IB
+    {"ib", &ib::run, "dof", "last_good.pvd", &ib::is_root, &check_ib},
+#endif
+};
+
 }  // namespace
 
 int cmd_check(const CaseArgs& a) {
@@ -77,46 +146,9 @@ int cmd_check(const CaseArgs& a) {
     std::printf("  K_l, K_b, K_s            %.3g, %.3g, %.3g J/m\n", m.kl, m.kb, m.ks);
   }
   std::printf("time: end %.4g ms, samples every %.4g ms\n", s.time.end * 1e3, s.time.sample_interval * 1e3);
-#ifdef RBC_HAVE_SPH
-  try {
-    const sph::SphNumbers n = sph::sph_numbers(s);
-    std::printf("sph\n");
-    std::printf("  spacing dx, h, support   %.4g um, %.4g um, %.4g um\n", n.spacing * 1e6, n.h * 1e6, n.support * 1e6);
-    std::printf("  particles                %d fluid + %d wall\n", n.fluid_particles, n.wall_particles);
-    std::printf("  sound speed c0           %.4g m/s\n", n.c0);
-    std::printf("  dt limits                viscous %.4g s, acoustic %.4g s (at rest)\n", n.dt_viscous, n.dt_acoustic0);
-    const double dt = std::min(n.dt_viscous, n.dt_acoustic0);
-    std::printf("  estimated steps          %.3g (%.3g particle-steps)\n", s.time.end / dt,
-                s.time.end / dt * n.fluid_particles);
-  } catch (const cases::CaseError& e) {
-    std::fprintf(stderr, "error: %s\n", e.what());
-    return bad_input;
+  for (const MethodEntry& m : kMethods) {
+    if (!m.check(s)) return bad_input;
   }
-#endif
-#ifdef RBC_HAVE_IB
-  // The mesh as the run starts (the refined band placed around the cell).
-  // A scene only SPH can run is still a valid case: say why, and go on.
-  std::optional<ib::IbNumbers> ibn;
-  std::string ib_refusal;
-  try {
-    ibn = ib::ib_numbers(s);
-  } catch (const cases::CaseError& e) {
-    ib_refusal = e.what();
-  }
-  if (ib::is_root() && !ibn) std::printf("ib\n  not for this scene: %s\n", ib_refusal.c_str());
-  if (ib::is_root() && ibn) {
-    const ib::IbNumbers& n = *ibn;
-    std::printf("ib\n");
-    std::printf("  mesh                     %u cells, %llu unknowns (Q%d/Q%d), smallest cell diameter %.4g um\n", n.cells, n.dofs,
-                n.degree, n.degree - 1, n.h_min * 1e6);
-    std::printf("  time step                %.4g s, %.3g steps", n.dt, s.time.end / n.dt);
-    if (s.membrane) {
-      std::printf(" (explicit coupling's scale mu h/(K_l/l0) = %.3g s; %s coupling)", n.dt_explicit,
-                  s.ib.coupling == cases::IbCoupling::semi_implicit ? "semi-implicit" : "explicit");
-    }
-    std::printf("\n");
-  }
-#endif
   if (s.study) {
     std::printf("study: %s over", s.study->parameter.c_str());
     for (const auto& v : s.study->values) std::printf(" %s", v.c_str());
@@ -149,7 +181,8 @@ int cmd_membrane_rest(const CaseArgs& a, const std::filesystem::path& out, bool 
     const double centre_thickness = membrane::thickness_at(r.nodes, 0.0);
     double max_thickness = 0.0;
     const double hy = membrane::height_y(r.nodes);
-    for (int k = -200; k <= 200; ++k) max_thickness = std::max(max_thickness, membrane::thickness_at(r.nodes, 0.5 * hy * k / 201.0));
+    for (int k = -200; k <= 200; ++k)
+      max_thickness = std::max(max_thickness, membrane::thickness_at(r.nodes, 0.5 * hy * k / 201.0));
     nlohmann::json j{{"status", r.converged ? "converged" : "not_converged"},
                      {"di", membrane::deformation_index(r.nodes)},
                      {"length_m", membrane::length_x(r.nodes)},
@@ -192,7 +225,8 @@ namespace {
 
 std::string sanitize(const std::string& v) {
   std::string out;
-  for (const char ch : v) out += (std::isalnum(static_cast<unsigned char>(ch)) || ch == '.' || ch == '-' || ch == '+') ? ch : '_';
+  for (const char ch : v)
+    out += (std::isalnum(static_cast<unsigned char>(ch)) || ch == '.' || ch == '-' || ch == '+') ? ch : '_';
   return out;
 }
 
@@ -243,25 +277,6 @@ int exit_code(const run::RunResult& r, const std::string& last_good) {
   return ok;
 }
 
-// The methods this build has: how to run one, what its unknowns are called,
-// where it keeps the last good state, and whether this process prints.
-struct MethodEntry {
-  const char* name;
-  run::RunResult (*run)(const cases::Scene&, const run::RunOptions&);
-  const char* unknown;     // what its unknowns are: "particle", "dof"
-  const char* last_good;   // the fields file of the last good state
-  bool (*prints)();        // false on the other MPI ranks
-};
-
-constexpr MethodEntry kMethods[] = {
-#ifdef RBC_HAVE_SPH
-    {"sph", &sph::run, "particle", "last_good.xdmf", [] { return true; }},
-#endif
-#ifdef RBC_HAVE_IB
-    {"ib", &ib::run, "dof", "last_good.pvd", &ib::is_root},
-#endif
-};
-
 // One method on one scene; the exit code of the run.
 int run_one(const cases::Scene& scene, const RunArgs& a, const std::filesystem::path& out) {
   const MethodEntry* m = nullptr;
@@ -287,7 +302,8 @@ int run_one(const cases::Scene& scene, const RunArgs& a, const std::filesystem::
   std::printf("[%s] %s: %s in %.2f s, %ld steps, %lld %ss, %.3g %s-steps/s -> %s\n", m->name, scene.name.c_str(),
               std::string(run::to_string(r.status)).c_str(), r.wall_time_s, r.steps, r.unknowns, m->unknown,
               r.unknown_steps_per_s, m->unknown, out.string().c_str());
-  return exit_code(r, (out / m->last_good).string() + " (checkpoint " + (out / "last_good_checkpoint.h5").string() + ")");
+  return exit_code(r,
+                   (out / m->last_good).string() + " (checkpoint " + (out / "last_good_checkpoint.h5").string() + ")");
 }
 
 }  // namespace
@@ -325,8 +341,9 @@ int cmd_bench(const std::string& name, const std::vector<std::string>& args, con
   const std::string program = b->program;
   if (program.ends_with(".py")) {
     if (std::string(RBC_PYTHON).empty()) {
-      std::fprintf(stderr, "error: no Python with matplotlib was found at configure time (apt-get install "
-                           "python3-matplotlib and reconfigure)\n");
+      std::fprintf(stderr,
+                   "error: no Python with matplotlib was found at configure time (apt-get install "
+                   "python3-matplotlib and reconfigure)\n");
       return failure;
     }
     argv = {RBC_PYTHON, std::string(RBC_TOOLS_DIR) + "/" + program, self};
@@ -375,8 +392,9 @@ namespace {
 
 // Both methods on one scene (or their finished folders), compared into `out`;
 // the comparison JSON, or nullopt with the exit code in `rc`.
-std::optional<nlohmann::json> compare_one(const cases::Scene& scene, const CompareArgs& a, const std::filesystem::path& out,
-                                          std::filesystem::path sph_dir, std::filesystem::path ib_dir, int& rc) {
+std::optional<nlohmann::json> compare_one(const cases::Scene& scene, const CompareArgs& a,
+                                          const std::filesystem::path& out, std::filesystem::path sph_dir,
+                                          std::filesystem::path ib_dir, int& rc) {
   std::filesystem::path dirs[2] = {std::move(sph_dir), std::move(ib_dir)};
   const char* methods[2] = {"sph", "ib"};
   for (int m = 0; m < 2; ++m) {
@@ -406,7 +424,8 @@ std::optional<nlohmann::json> compare_one(const cases::Scene& scene, const Compa
               num(j["ib"]["peak_di_centroid_x_m"], 1e6));
   std::printf("%-28s %14.4f %14.4f\n", "transit of stenosis (ms)", num(j["sph"]["transit_time_s"], 1e3),
               num(j["ib"]["transit_time_s"], 1e3));
-  std::printf("%-28s %14.1f %14.1f\n", "wall time (s)", num(j["sph"]["wall_time_s"], 1), num(j["ib"]["wall_time_s"], 1));
+  std::printf("%-28s %14.1f %14.1f\n", "wall time (s)", num(j["sph"]["wall_time_s"], 1),
+              num(j["ib"]["wall_time_s"], 1));
   std::printf("DI difference over t: max %.4f, RMS %.4f (%zu samples to %.3f ms); peak DI differs by %.2f %%\n",
               j["di_max_abs_difference"].get<double>(), j["di_rms_difference"].get<double>(),
               j["samples"].get<std::size_t>(), j["compared_until_s"].get<double>() * 1e3,
@@ -450,9 +469,10 @@ int cmd_compare(const CompareArgs& a) {
 #ifdef RBC_HAVE_IB
     if (!ib::is_root()) return ok;
 #endif
-    std::string csv = "value,peak_di_sph,peak_di_ib,peak_di_relative_difference,di_rms_difference,di_of_x_rms_difference\n";
-    std::printf("\n%s study: SPH against IB\n%-16s %10s %10s %10s %12s %12s\n", st.parameter.c_str(), "value", "peak SPH",
-                "peak IB", "differ %", "DI(t) RMS", "DI(x) RMS");
+    std::string csv =
+        "value,peak_di_sph,peak_di_ib,peak_di_relative_difference,di_rms_difference,di_of_x_rms_difference\n";
+    std::printf("\n%s study: SPH against IB\n%-16s %10s %10s %10s %12s %12s\n", st.parameter.c_str(), "value",
+                "peak SPH", "peak IB", "differ %", "DI(t) RMS", "DI(x) RMS");
     for (const auto& [v, j] : rows) {
       auto get = [&](const nlohmann::json& x) { return x.is_number() ? x.get<double>() : std::nan(""); };
       const double ps = get(j["sph"]["peak_di"]), pi = get(j["ib"]["peak_di"]);

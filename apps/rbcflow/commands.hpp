@@ -11,7 +11,7 @@ namespace rbc::app {
 enum ExitCode : int { ok = 0, failure = 1, bad_input = 2, unstable = 3 };
 
 struct CaseArgs {
-  std::string file;                 // may be empty where a default case is allowed
+  std::string file;  // may be empty where a default case is allowed
   std::vector<std::string> overrides;
 };
 
@@ -33,7 +33,7 @@ int cmd_run(const RunArgs& a);
 std::string method_of_checkpoint(const std::filesystem::path& file);
 
 struct CompareArgs {
-  RunArgs run;                          // case, overrides, out, plots, progress
+  RunArgs run;                            // case, overrides, out, plots, progress
   std::filesystem::path sph_dir, ib_dir;  // reuse these run folders instead of running
 };
 int cmd_compare(const CompareArgs& a);

@@ -9,7 +9,8 @@
 
 int main(int argc, char** argv) {
   using namespace rbc::app;
-  CLI::App app{"rbcflow " RBC_VERSION ": a red blood cell through a stenosed capillary (SPH, with a deal.II IB reference)"};
+  CLI::App app{"rbcflow " RBC_VERSION
+               ": a red blood cell through a stenosed capillary (SPH, with a deal.II IB reference)"};
   app.require_subcommand(1);
   app.set_version_flag("--version", RBC_VERSION);
 
@@ -85,14 +86,16 @@ int main(int argc, char** argv) {
     run_args.progress = !run_quiet;
     if (!resume_dir.empty()) {
       if (!run_args.input.file.empty() || !run_args.input.overrides.empty()) {
-        std::fprintf(stderr, "error: --resume continues a run with the parameters in its case.used.toml; "
-                             "give no case file and no --set\n");
+        std::fprintf(stderr,
+                     "error: --resume continues a run with the parameters in its case.used.toml; "
+                     "give no case file and no --set\n");
         return bad_input;
       }
       run_args.input.file = (std::filesystem::path(resume_dir) / "case.used.toml").string();
       run_args.out = resume_dir;
       run_args.resume = true;
-      if (method->count() == 0) run_args.method = method_of_checkpoint(std::filesystem::path(resume_dir) / "checkpoint.h5");
+      if (method->count() == 0)
+        run_args.method = method_of_checkpoint(std::filesystem::path(resume_dir) / "checkpoint.h5");
     } else if (run_args.input.file.empty() || run_args.out.empty()) {
       std::fprintf(stderr, "error: run needs a case file and --out DIR (or --resume DIR)\n");
       return bad_input;

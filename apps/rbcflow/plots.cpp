@@ -27,15 +27,17 @@ int run_program(const std::vector<std::string>& argv) {
 bool run_plot_script(const std::string& script, const std::vector<std::string>& args) {
   const std::string python = RBC_PYTHON;
   if (python.empty()) {
-    std::fprintf(stderr, "warning: no Python with matplotlib was found at configure time; PNG plots skipped "
-                         "(apt-get install python3-matplotlib and reconfigure)\n");
+    std::fprintf(stderr,
+                 "warning: no Python with matplotlib was found at configure time; PNG plots skipped "
+                 "(apt-get install python3-matplotlib and reconfigure)\n");
     return false;
   }
   std::string cmd = shell_quote(python) + " " + shell_quote(std::string(RBC_TOOLS_DIR) + "/" + script);
   for (const auto& a : args) cmd += " " + shell_quote(a);
   const int rc = std::system(cmd.c_str());
   if (rc != 0) {
-    std::fprintf(stderr, "warning: plotting failed (%s exited with %d); the data files are complete\n", script.c_str(), rc);
+    std::fprintf(stderr, "warning: plotting failed (%s exited with %d); the data files are complete\n", script.c_str(),
+                 rc);
     return false;
   }
   return true;

@@ -29,7 +29,8 @@ membrane::Nodes placed_cell(const Scene& scene, const ChannelGeometry& channel, 
   }
   membrane::Nodes x = rest.nodes;
   x.colwise() += Eigen::Vector2d(m.x0, m.y0);
-  const double gap = membrane::min_wall_distance(x, [&](const Eigen::Vector2d& p) { return channel.signed_distance(p); });
+  const double gap =
+      membrane::min_wall_distance(x, [&](const Eigen::Vector2d& p) { return channel.signed_distance(p); });
   if (gap < clearance) {
     char buf[256];
     std::snprintf(buf, sizeof buf,

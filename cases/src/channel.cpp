@@ -1,4 +1,5 @@
 #include <rbc/cases/channel.hpp>
+#include <rbc/cases/periodic.hpp>
 
 #include <algorithm>
 #include <cmath>
@@ -13,7 +14,8 @@ namespace {
 // Endpoint of a piece at its x_begin / x_end on the upper wall.
 double piece_y(const WallPiece& w, double x) {
   switch (w.kind) {
-    case WallPiece::Kind::line: return w.y;
+    case WallPiece::Kind::line:
+      return w.y;
     case WallPiece::Kind::arc_centre_below: {
       const double dx = x - w.centre.x();
       return w.centre.y() + std::sqrt(std::max(0.0, w.radius * w.radius - dx * dx));
@@ -68,7 +70,8 @@ ChannelGeometry::ChannelGeometry(const ChannelParams& p) : params_(p) {
     h3_ = *p.throat_height;
     const double d_in = 0.5 * (h1_ - h3_);
     const double d_out = 0.5 * (h2 - h3_);
-    if (!(d_in > 0.0) || !(d_out > 0.0)) throw std::invalid_argument("throat height must be below the inlet and outlet heights");
+    if (!(d_in > 0.0) || !(d_out > 0.0))
+      throw std::invalid_argument("throat height must be below the inlet and outlet heights");
     const double r_in = (lt * lt + d_in * d_in) / (2.0 * d_in);  // R = (L_t² + δ²)/(2δ)
     const double r_out = (lt * lt + d_out * d_out) / (2.0 * d_out);
     ra_in = rb_in = 0.5 * r_in;
@@ -84,8 +87,12 @@ ChannelGeometry::ChannelGeometry(const ChannelParams& p) : params_(p) {
   h3_ = h1_ - 2.0 * delta_in;
   const double h3_exit = h2 - 2.0 * delta_out;
   if (!(h3_ > 0.0)) throw std::invalid_argument("the throat closes (h3 <= 0)");
-  if (std::abs(h3_exit - h3_) > 1e-9 * h1_) throw std::invalid_argument("entry and exit transitions reach different throat heights");
-  params_.r1 = ra_in; params_.r2 = rb_in; params_.r3 = ra_out; params_.r4 = rb_out;
+  if (std::abs(h3_exit - h3_) > 1e-9 * h1_)
+    throw std::invalid_argument("entry and exit transitions reach different throat heights");
+  params_.r1 = ra_in;
+  params_.r2 = rb_in;
+  params_.r3 = ra_out;
+  params_.r4 = rb_out;
   params_.throat_height = h3_;
 
   const double xa = p.l1 + p.l2;
@@ -97,21 +104,25 @@ ChannelGeometry::ChannelGeometry(const ChannelParams& p) : params_(p) {
   using K = WallPiece::Kind;
   pieces_.push_back({K::line, 0.0, xa, 0.5 * h1_, Eigen::Vector2d::Zero(), 0.0});
   pieces_.push_back({K::arc_centre_below, xa, xa + ra_in * s_in, 0.0, {xa, 0.5 * h1_ - ra_in}, ra_in});
-  pieces_.push_back({K::arc_centre_above, xa + ra_in * s_in, x_throat_begin_, 0.0,
-                     {x_throat_begin_, 0.5 * h3_ + rb_in}, rb_in});
+  pieces_.push_back(
+      {K::arc_centre_above, xa + ra_in * s_in, x_throat_begin_, 0.0, {x_throat_begin_, 0.5 * h3_ + rb_in}, rb_in});
   pieces_.push_back({K::line, x_throat_begin_, x_throat_end_, 0.5 * h3_, Eigen::Vector2d::Zero(), 0.0});
-  pieces_.push_back({K::arc_centre_above, x_throat_end_, x_throat_end_ + ra_out * s_out, 0.0,
-                     {x_throat_end_, 0.5 * h3_ + ra_out}, ra_out});
-  pieces_.push_back({K::arc_centre_below, x_throat_end_ + ra_out * s_out, x_stenosis_end_, 0.0,
-                     {x_stenosis_end_, 0.5 * h2 - rb_out}, rb_out});
+  pieces_.push_back({K::arc_centre_above,
+                     x_throat_end_,
+                     x_throat_end_ + ra_out * s_out,
+                     0.0,
+                     {x_throat_end_, 0.5 * h3_ + ra_out},
+                     ra_out});
+  pieces_.push_back({K::arc_centre_below,
+                     x_throat_end_ + ra_out * s_out,
+                     x_stenosis_end_,
+                     0.0,
+                     {x_stenosis_end_, 0.5 * h2 - rb_out},
+                     rb_out});
   pieces_.push_back({K::line, x_stenosis_end_, length_, 0.5 * h2, Eigen::Vector2d::Zero(), 0.0});
 }
 
-double ChannelGeometry::wrap_x(double x) const {
-  double w = std::fmod(x, length_);
-  if (w < 0.0) w += length_;
-  return w;
-}
+double ChannelGeometry::wrap_x(double x) const { return wrap_periodic(x, length_); }
 
 double ChannelGeometry::half_height(double x) const {
   x = wrap_x(x);

@@ -92,13 +92,14 @@ KeySpec quantity(std::string key, Dimension d, std::string unit, std::string mea
   return k;
 }
 
-#define RBC_Q(KEY, DIM, UNIT, MEANING, EXPR, ...)                                                    \
-  quantity(KEY, DIM, UNIT, MEANING, [](Scene& s) -> double& { return s.EXPR; },                      \
-           [](const Scene& s) { return s.EXPR; } __VA_OPT__(, ) __VA_ARGS__)
-#define RBC_MQ(KEY, DIM, UNIT, MEANING, FIELD, ...)                                                  \
-  quantity(KEY, DIM, UNIT, MEANING, [](Scene& s) -> double& { return mem(s).FIELD; },                \
-           [](const Scene& s) { return s.membrane ? s.membrane->FIELD : MembraneSpec{}.FIELD; }      \
-               __VA_OPT__(, ) __VA_ARGS__)
+#define RBC_Q(KEY, DIM, UNIT, MEANING, EXPR, ...)                          \
+  quantity(                                                                \
+      KEY, DIM, UNIT, MEANING, [](Scene& s) -> double& { return s.EXPR; }, \
+      [](const Scene& s) { return s.EXPR; } __VA_OPT__(, ) __VA_ARGS__)
+#define RBC_MQ(KEY, DIM, UNIT, MEANING, FIELD, ...)                              \
+  quantity(                                                                      \
+      KEY, DIM, UNIT, MEANING, [](Scene& s) -> double& { return mem(s).FIELD; }, \
+      [](const Scene& s) { return s.membrane ? s.membrane->FIELD : MembraneSpec{}.FIELD; } __VA_OPT__(, ) __VA_ARGS__)
 
 KeySpec flag(std::string key, std::string meaning, std::function<bool&(Scene&)> ref,
              std::function<bool(const Scene&)> cref) {
@@ -135,7 +136,11 @@ const std::vector<KeySpec>& key_table() {
     }
     // ---- [geometry]
     {
-      KeySpec k{"geometry.shape", ValueType::choice, {}, "", false,
+      KeySpec k{"geometry.shape",
+                ValueType::choice,
+                {},
+                "",
+                false,
                 "\"stenosis\" (MODEL.md §4) or \"straight\" (a plain channel of height height_inlet)",
                 {"stenosis", "straight"}};
       k.set = [](Scene& s, const Value& v) {
@@ -145,10 +150,14 @@ const std::vector<KeySpec>& key_table() {
       t.push_back(k);
     }
     t.push_back(RBC_Q("geometry.length", length, "um", "total channel length L (periodic in x)", channel.length));
-    t.push_back(RBC_Q("geometry.height_inlet", length, "um", "inlet height h1 (full height, wall to wall)", channel.height_inlet));
-    t.push_back(RBC_Q("geometry.height_outlet", length, "um", "outlet height h2; must equal h1 (periodic in x)", channel.height_outlet));
-    t.push_back(RBC_Q("geometry.l1", length, "um", "first straight inlet part; the cell starts at x0 = l1", channel.l1));
-    t.push_back(RBC_Q("geometry.l2", length, "um", "second straight inlet part, up to the stenosis", channel.l2, 0.0, false));
+    t.push_back(RBC_Q("geometry.height_inlet", length, "um", "inlet height h1 (full height, wall to wall)",
+                      channel.height_inlet));
+    t.push_back(RBC_Q("geometry.height_outlet", length, "um", "outlet height h2; must equal h1 (periodic in x)",
+                      channel.height_outlet));
+    t.push_back(
+        RBC_Q("geometry.l1", length, "um", "first straight inlet part; the cell starts at x0 = l1", channel.l1));
+    t.push_back(
+        RBC_Q("geometry.l2", length, "um", "second straight inlet part, up to the stenosis", channel.l2, 0.0, false));
     t.push_back(RBC_Q("geometry.l3", length, "um", "throat length", channel.l3, 0.0, false));
     t.push_back(RBC_Q("geometry.l4", length, "um", "straight outlet part", channel.l4, 0.0, false));
     t.push_back(RBC_Q("geometry.r1", length, "um", "entry arc 1 radius (centre on the fluid side)", channel.r1));
@@ -156,7 +165,11 @@ const std::vector<KeySpec>& key_table() {
     t.push_back(RBC_Q("geometry.r3", length, "um", "exit arc 1 radius (centre outside the fluid)", channel.r3));
     t.push_back(RBC_Q("geometry.r4", length, "um", "exit arc 2 radius (centre on the fluid side)", channel.r4));
     {
-      KeySpec k{"geometry.throat_height", ValueType::quantity, length, "um", false,
+      KeySpec k{"geometry.throat_height",
+                ValueType::quantity,
+                length,
+                "um",
+                false,
                 "throat height h3; when given, the arc radii are derived from it (then give no r1..r4). "
                 "Default: derived from the radii"};
       k.min = 0.0;
@@ -172,7 +185,8 @@ const std::vector<KeySpec>& key_table() {
     t.push_back(RBC_Q("fluid.density", density, "kg/m^3", "density rho of plasma and cytoplasm", fluid.density));
     t.push_back(RBC_Q("fluid.viscosity", viscosity, "Pa s", "dynamic viscosity mu of the plasma", fluid.viscosity));
     t.push_back(RBC_Q("fluid.cytoplasm_viscosity", viscosity, "Pa s",
-                      "dynamic viscosity of the cytoplasm; default: equal to fluid.viscosity", fluid.cytoplasm_viscosity));
+                      "dynamic viscosity of the cytoplasm; default: equal to fluid.viscosity",
+                      fluid.cytoplasm_viscosity));
     // ---- [driving]
     t.push_back(RBC_Q("driving.pressure_gradient", pressure_gradient, "Pa/m",
                       "G, applied as the body force G/rho along +x", driving.pressure_gradient, std::nullopt));
@@ -180,9 +194,9 @@ const std::vector<KeySpec>& key_table() {
                       "x-velocity of the upper wall (plane Couette); 0 for fixed walls", driving.top_wall_velocity,
                       std::nullopt));
     // ---- [membrane]
-    t.push_back(integer("membrane.nodes", "number of membrane nodes N",
-                        [](Scene& s) -> int& { return mem(s).nodes; },
-                        [](const Scene& s) { return s.membrane ? s.membrane->nodes : MembraneSpec{}.nodes; }, 8, 100000));
+    t.push_back(integer(
+        "membrane.nodes", "number of membrane nodes N", [](Scene& s) -> int& { return mem(s).nodes; },
+        [](const Scene& s) { return s.membrane ? s.membrane->nodes : MembraneSpec{}.nodes; }, 8, 100000));
     t.push_back(RBC_MQ("membrane.radius", length, "um", "radius R0 of the initial circle", radius));
     t.push_back(RBC_MQ("membrane.kl", energy_per_depth, "J/m", "stretching stiffness K_l", kl));
     t.push_back(RBC_MQ("membrane.kb", energy_per_depth, "J/m", "bending stiffness K_b", kb, 0.0, false));
@@ -206,21 +220,28 @@ const std::vector<KeySpec>& key_table() {
     }
     // ---- [time]
     {
-      KeySpec k = RBC_Q("time.end", dim::time, "ms", "end time of the run (at most 1 s: a cell transit takes ms)",
-                        time.end);
+      KeySpec k =
+          RBC_Q("time.end", dim::time, "ms", "end time of the run (at most 1 s: a cell transit takes ms)", time.end);
       k.required = true;
       k.max = 1.0;
       t.push_back(k);
     }
     t.push_back(RBC_Q("time.sample_interval", dim::time, "ms", "time-series sampling interval", time.sample_interval));
-    t.push_back(RBC_Q("time.field_interval", dim::time, "ms", "interval between field snapshots (fields.h5)", time.field_interval));
+    t.push_back(RBC_Q("time.field_interval", dim::time, "ms", "interval between field snapshots (fields.h5)",
+                      time.field_interval));
     // ---- [output]
-    t.push_back(flag("output.fields", "write particle/mesh fields (HDF5 + XDMF)",
-                     [](Scene& s) -> bool& { return s.output.fields; }, [](const Scene& s) { return s.output.fields; }));
-    t.push_back(flag("output.plots", "draw PNG plots at the end (needs python3-matplotlib)",
-                     [](Scene& s) -> bool& { return s.output.plots; }, [](const Scene& s) { return s.output.plots; }));
+    t.push_back(flag(
+        "output.fields", "write particle/mesh fields (HDF5 + XDMF)", [](Scene& s) -> bool& { return s.output.fields; },
+        [](const Scene& s) { return s.output.fields; }));
+    t.push_back(flag(
+        "output.plots", "draw PNG plots at the end (needs python3-matplotlib)",
+        [](Scene& s) -> bool& { return s.output.plots; }, [](const Scene& s) { return s.output.plots; }));
     {
-      KeySpec k{"output.shape_times", ValueType::quantity_list, dim::time, "ms", false,
+      KeySpec k{"output.shape_times",
+                ValueType::quantity_list,
+                dim::time,
+                "ms",
+                false,
                 "times at which the cell outline is kept and drawn; default: 0, 0.1 ms, ... and time.end"};
       k.min = 0.0;
       k.set = [](Scene& s, const Value& v) { s.output.shape_times = std::get<std::vector<double>>(v); };
@@ -229,9 +250,10 @@ const std::vector<KeySpec>& key_table() {
     }
     t.push_back(RBC_Q("output.profile_time", dim::time, "ms", "time of the velocity profile u(y); 0: the end time",
                       output.profile_time, 0.0, false));
-    t.push_back(RBC_Q("output.checkpoint_interval", dim::time, "ms",
-                      "time between checkpoints (checkpoint.h5, for --resume); 0: only at the end and on SIGINT/SIGTERM",
-                      output.checkpoint_interval, 0.0, false));
+    t.push_back(
+        RBC_Q("output.checkpoint_interval", dim::time, "ms",
+              "time between checkpoints (checkpoint.h5, for --resume); 0: only at the end and on SIGINT/SIGTERM",
+              output.checkpoint_interval, 0.0, false));
     // ---- [sph]
     t.push_back(RBC_Q("sph.spacing", length, "um", "initial particle spacing dx", sph.spacing));
     {
@@ -243,8 +265,13 @@ const std::vector<KeySpec>& key_table() {
       t.push_back(k);
     }
     {
-      KeySpec k{"sph.sound_speed", ValueType::quantity, velocity, "m/s", false,
-                "artificial sound speed c0; default: the smallest that keeps density variations to 1 % (flow speed, viscous stress, obstructed body force; see sph/src/simulation.cpp)"};
+      KeySpec k{"sph.sound_speed",
+                ValueType::quantity,
+                velocity,
+                "m/s",
+                false,
+                "artificial sound speed c0; default: the smallest that keeps density variations to 1 % (flow speed, "
+                "viscous stress, obstructed body force; see sph/src/simulation.cpp)"};
       k.min = 0.0;
       k.min_exclusive = true;
       k.set = [](Scene& s, const Value& v) { s.sph.sound_speed = std::get<double>(v); };
@@ -270,14 +297,16 @@ const std::vector<KeySpec>& key_table() {
       k.min = 0.0;
       k.min_exclusive = true;
       k.max = 1.0;
-      double SphParams::*field = member;  // a plain variable: structured bindings cannot be captured before C++20 in clang 14
+      double SphParams::*field =
+          member;  // a plain variable: structured bindings cannot be captured before C++20 in clang 14
       k.set = [field](Scene& s, const Value& v) { s.sph.*field = std::get<double>(v); };
       k.get = [field](const Scene& s) { return some(s.sph.*field); };
       t.push_back(k);
     }
     {
-      KeySpec k = RBC_Q("sph.shifting", none, "", "particle-shifting coefficient A in dr = -A h |v| dt grad C; 0 turns it off",
-                        sph.shifting, 0.0, false);
+      KeySpec k =
+          RBC_Q("sph.shifting", none, "", "particle-shifting coefficient A in dr = -A h |v| dt grad C; 0 turns it off",
+                sph.shifting, 0.0, false);
       k.type = ValueType::number;
       k.max = 10.0;
       t.push_back(k);
@@ -295,49 +324,64 @@ const std::vector<KeySpec>& key_table() {
       k.max = 4.0;
       t.push_back(k);
     }
-    t.push_back(flag("sph.wall_repulsion", "the source's pairwise repulsive force between fluid and wall particles closer than dx (penetration control; zero at the lattice spacing, so it leaves straight-wall flows unchanged)",
-                     [](Scene& s) -> bool& { return s.sph.wall_repulsion; },
-                     [](const Scene& s) { return s.sph.wall_repulsion; }));
-    t.push_back(integer("sph.threads", "threads; 0 uses every core", [](Scene& s) -> int& { return s.sph.threads; },
-                        [](const Scene& s) { return s.sph.threads; }, 0, 1024));
+    t.push_back(flag(
+        "sph.wall_repulsion",
+        "the source's pairwise repulsive force between fluid and wall particles closer than dx (penetration control; "
+        "zero at the lattice spacing, so it leaves straight-wall flows unchanged)",
+        [](Scene& s) -> bool& { return s.sph.wall_repulsion; }, [](const Scene& s) { return s.sph.wall_repulsion; }));
+    t.push_back(integer(
+        "sph.threads", "threads; 0 uses every core", [](Scene& s) -> int& { return s.sph.threads; },
+        [](const Scene& s) { return s.sph.threads; }, 0, 1024));
     // ---- [ib]
-    t.push_back(integer("ib.cells_across", "coarse mesh cells across the inlet height (square-ish along x)",
-                        [](Scene& s) -> int& { return s.ib.cells_across; },
-                        [](const Scene& s) { return s.ib.cells_across; }, 1, 64));
-    t.push_back(integer("ib.refinement", "global refinements of the coarse channel mesh",
-                        [](Scene& s) -> int& { return s.ib.refinement; }, [](const Scene& s) { return s.ib.refinement; },
-                        0, 8));
-    t.push_back(integer("ib.membrane_refinement",
-                        "extra refinement levels near the membrane (the band follows the cell; 0: uniform mesh)",
-                        [](Scene& s) -> int& { return s.ib.membrane_refinement; },
-                        [](const Scene& s) { return s.ib.membrane_refinement; }, 0, 4));
+    t.push_back(integer(
+        "ib.cells_across", "coarse mesh cells across the inlet height (square-ish along x)",
+        [](Scene& s) -> int& { return s.ib.cells_across; }, [](const Scene& s) { return s.ib.cells_across; }, 1, 64));
+    t.push_back(integer(
+        "ib.refinement", "global refinements of the coarse channel mesh",
+        [](Scene& s) -> int& { return s.ib.refinement; }, [](const Scene& s) { return s.ib.refinement; }, 0, 8));
+    t.push_back(integer(
+        "ib.membrane_refinement",
+        "extra refinement levels near the membrane (the band follows the cell; 0: uniform mesh)",
+        [](Scene& s) -> int& { return s.ib.membrane_refinement; },
+        [](const Scene& s) { return s.ib.membrane_refinement; }, 0, 4));
     t.push_back(RBC_Q("ib.membrane_band", length, "um", "half-width of the refined band around the membrane",
                       ib.membrane_band));
-    t.push_back(integer("ib.degree", "velocity degree k of Taylor-Hood Q(k)/Q(k-1)",
-                        [](Scene& s) -> int& { return s.ib.degree; }, [](const Scene& s) { return s.ib.degree; }, 2, 4));
+    t.push_back(integer(
+        "ib.degree", "velocity degree k of Taylor-Hood Q(k)/Q(k-1)", [](Scene& s) -> int& { return s.ib.degree; },
+        [](const Scene& s) { return s.ib.degree; }, 2, 4));
     t.push_back(RBC_Q("ib.time_step", dim::time, "ms", "time step", ib.time_step));
     {
-      KeySpec k{"ib.coupling", ValueType::choice, {}, "", false, "membrane-fluid coupling",
-                {"semi-implicit", "explicit"}};
+      KeySpec k{
+          "ib.coupling", ValueType::choice, {}, "", false, "membrane-fluid coupling", {"semi-implicit", "explicit"}};
       k.set = [](Scene& s, const Value& v) {
         s.ib.coupling = std::get<std::string>(v) == "explicit" ? IbCoupling::explicit_ : IbCoupling::semi_implicit;
       };
       k.get = [](const Scene& s) { return some(coupling_name(s.ib.coupling)); };
       t.push_back(k);
-      KeySpec d{"ib.driving", ValueType::choice, {}, "", false,
+      KeySpec d{"ib.driving",
+                ValueType::choice,
+                {},
+                "",
+                false,
                 "\"periodic\" (body force G/rho) or \"pressure\" (inlet traction G L, outlet 0)",
                 {"periodic", "pressure"}};
       d.set = [](Scene& s, const Value& v) {
-        s.ib.driving = std::get<std::string>(v) == "pressure" ? IbDriving::pressure_inlet : IbDriving::periodic_body_force;
+        s.ib.driving =
+            std::get<std::string>(v) == "pressure" ? IbDriving::pressure_inlet : IbDriving::periodic_body_force;
       };
       d.get = [](const Scene& s) { return some(driving_name(s.ib.driving)); };
       t.push_back(d);
     }
-    t.push_back(flag("ib.convection", "include the Navier-Stokes convective term",
-                     [](Scene& s) -> bool& { return s.ib.convection; }, [](const Scene& s) { return s.ib.convection; }));
+    t.push_back(flag(
+        "ib.convection", "include the Navier-Stokes convective term", [](Scene& s) -> bool& { return s.ib.convection; },
+        [](const Scene& s) { return s.ib.convection; }));
     // ---- [study]
     {
-      KeySpec k{"study.parameter", ValueType::text, {}, "", false,
+      KeySpec k{"study.parameter",
+                ValueType::text,
+                {},
+                "",
+                false,
                 "a case key to vary, e.g. \"membrane.kb\"; one run per value"};
       k.set = [](Scene& s, const Value& v) { study(s).parameter = std::get<std::string>(v); };
       k.get = [](const Scene& s) -> std::optional<Value> {
@@ -345,7 +389,11 @@ const std::vector<KeySpec>& key_table() {
         return std::nullopt;
       };
       t.push_back(k);
-      KeySpec v{"study.values", ValueType::value_list, {}, "", false,
+      KeySpec v{"study.values",
+                ValueType::value_list,
+                {},
+                "",
+                false,
                 "the values, each as it would be written after --set KEY="};
       v.set = [](Scene& s, const Value& val) { study(s).values = std::get<std::vector<std::string>>(val); };
       v.get = [](const Scene& s) -> std::optional<Value> {
@@ -393,22 +441,27 @@ std::string suggestion(std::string_view key) {
     // and a key under the wrong section finds its right one.
     const auto leaf = key.substr(key.rfind('.') + 1);
     const auto kleaf = std::string_view(k.key).substr(k.key.rfind('.') + 1);
-    d = std::min(d, edit_distance(leaf, kleaf) + (key.substr(0, key.rfind('.')) == k.key.substr(0, k.key.rfind('.')) ? 0 : 1));
+    d = std::min(
+        d, edit_distance(leaf, kleaf) + (key.substr(0, key.rfind('.')) == k.key.substr(0, k.key.rfind('.')) ? 0 : 1));
     if (d < best_d) {
       best_d = d;
       best = &k;
     }
   }
-  if (best != nullptr && best_d <= std::max<std::size_t>(2, key.size() / 4)) return "; did you mean '" + best->key + "'?";
+  if (best != nullptr && best_d <= std::max<std::size_t>(2, key.size() / 4))
+    return "; did you mean '" + best->key + "'?";
   return "; see docs/CASE_FILE.md for the known keys";
 }
 
 std::string dimension_name(const Dimension& d) {
   using namespace dim;
   static const std::vector<std::pair<Dimension, std::string>> names{
-      {none, "a dimensionless number"},       {length, "a length (e.g. \"2.8 um\")"},
-      {area, "an area (e.g. \"13.5 um^2\")"},  {dim::time, "a time (e.g. \"0.85 ms\")"},
-      {velocity, "a velocity (e.g. \"0.1 m/s\")"}, {density, "a density (e.g. \"1000 kg/m^3\")"},
+      {none, "a dimensionless number"},
+      {length, "a length (e.g. \"2.8 um\")"},
+      {area, "an area (e.g. \"13.5 um^2\")"},
+      {dim::time, "a time (e.g. \"0.85 ms\")"},
+      {velocity, "a velocity (e.g. \"0.1 m/s\")"},
+      {density, "a density (e.g. \"1000 kg/m^3\")"},
       {viscosity, "a dynamic viscosity (e.g. \"1e-3 Pa s\")"},
       {pressure_gradient, "a pressure gradient (e.g. \"1e7 Pa/m\")"},
       {energy_per_depth, "an energy per unit depth (e.g. \"5e-10 J/m\")"},
@@ -459,14 +512,16 @@ class Reader {
       const Source sec_where{name_, static_cast<int>(section_node.source().begin.line)};
       const auto* sec = section_node.as_table();
       if (sec == nullptr) {
-        throw CaseError(name_, sec_where.line, section,
-                        "unknown top-level key (every key belongs to a section such as [geometry])" +
-                            suggestion(section));
+        throw CaseError(
+            name_, sec_where.line, section,
+            "unknown top-level key (every key belongs to a section such as [geometry])" + suggestion(section));
       }
       sections_.insert(section);
       bool known_section = false;
       for (const auto& k : key_table()) known_section |= k.key.starts_with(section + ".");
-      if (!known_section) throw CaseError(name_, sec_where.line, section, "unknown section [" + section + "]" + suggestion(section + ".x"));
+      if (!known_section)
+        throw CaseError(name_, sec_where.line, section,
+                        "unknown section [" + section + "]" + suggestion(section + ".x"));
       for (const auto& [leaf, node] : *sec) {
         const std::string key = section + "." + std::string(leaf.str());
         const Source where{name_, static_cast<int>(node.source().begin.line)};
@@ -490,7 +545,8 @@ class Reader {
     };
     trim(key);
     trim(value);
-    if (find_key(key) == nullptr) throw CaseError("command line (" + where + ")", 0, key, "unknown key" + suggestion(key));
+    if (find_key(key) == nullptr)
+      throw CaseError("command line (" + where + ")", 0, key, "unknown key" + suggestion(key));
     // The value is TOML when it parses as such (numbers, booleans, arrays,
     // quoted strings); otherwise it is taken as a string ("5e-9 J/m").
     toml::table parsed;
@@ -526,11 +582,15 @@ class Reader {
 
   [[nodiscard]] Value convert(const KeySpec& spec, const RawEntry& e) const {
     const toml::node& n = *e.node;
-    auto fail = [&](const std::string& msg) -> CaseError { return CaseError(e.where.file, e.where.line, spec.key, msg); };
+    auto fail = [&](const std::string& msg) -> CaseError {
+      return CaseError(e.where.file, e.where.line, spec.key, msg);
+    };
     Value v;
     switch (spec.type) {
       case ValueType::quantity:
-      case ValueType::number: v = to_quantity(spec, n, fail); break;
+      case ValueType::number:
+        v = to_quantity(spec, n, fail);
+        break;
       case ValueType::integer:
         if (!n.is_integer()) throw fail("expected an integer, got " + show(n));
         v = n.as_integer()->get();
@@ -603,8 +663,8 @@ class Reader {
     }
     if (!std::isfinite(x)) throw fail("value is not finite");
     if (spec.min && (spec.min_exclusive ? !(x > *spec.min) : !(x >= *spec.min))) {
-      throw fail("must be " + std::string(spec.min_exclusive ? "> " : ">= ") + format_number(*spec.min) +
-                 " (got " + format_number(x) + " in SI)");
+      throw fail("must be " + std::string(spec.min_exclusive ? "> " : ">= ") + format_number(*spec.min) + " (got " +
+                 format_number(x) + " in SI)");
     }
     if (spec.max && !(x <= *spec.max)) {
       throw fail("must be <= " + format_number(*spec.max) + " (got " + format_number(x) + ")");
@@ -615,12 +675,16 @@ class Reader {
  public:
   static std::string format_number(double x) { return number_text(x); }
 
-
  private:
   static std::string show(const toml::node& n) {
     std::ostringstream os;
-    const char* type = n.is_string() ? "string" : n.is_integer() ? "integer" : n.is_floating_point() ? "float"
-                       : n.is_boolean() ? "boolean" : n.is_array() ? "array" : n.is_table() ? "table" : "value";
+    const char* type = n.is_string()           ? "string"
+                       : n.is_integer()        ? "integer"
+                       : n.is_floating_point() ? "float"
+                       : n.is_boolean()        ? "boolean"
+                       : n.is_array()          ? "array"
+                       : n.is_table()          ? "table"
+                                               : "value";
     os << type << ' ' << node_text(n);
     return os.str();
   }
@@ -669,14 +733,16 @@ class Reader {
           if (given(k)) fail_at(k, "give either geometry.throat_height or the arc radii r1..r4, not both");
         }
         if (!(*c.throat_height < std::min(c.height_inlet, c.height_outlet))) {
-          fail_at("geometry.throat_height", "the throat (" + um(*c.throat_height) +
-                                                ") must be narrower than the inlet and outlet heights");
+          fail_at("geometry.throat_height",
+                  "the throat (" + um(*c.throat_height) + ") must be narrower than the inlet and outlet heights");
         }
       }
       const double lt = 0.5 * (c.length - c.l1 - c.l2 - c.l3 - c.l4);
       if (!(lt > 0.0)) {
-        fail_at("geometry.length", "l1+l2+l3+l4 = " + um(c.l1 + c.l2 + c.l3 + c.l4) + " leaves no room for the two "
-                                   "transitions in length L = " + um(c.length));
+        fail_at("geometry.length", "l1+l2+l3+l4 = " + um(c.l1 + c.l2 + c.l3 + c.l4) +
+                                       " leaves no room for the two "
+                                       "transitions in length L = " +
+                                       um(c.length));
       }
       if (!c.throat_height) {
         const char* bad = c.r1 + c.r2 < lt ? "geometry.r1" : c.r3 + c.r4 < lt ? "geometry.r3" : nullptr;
@@ -703,8 +769,8 @@ class Reader {
       }
     }
     if (std::abs(c.height_outlet - c.height_inlet) > 1e-12) {
-      fail_at("geometry.height_outlet", "must equal geometry.height_inlet (" + um(c.height_inlet) +
-                                            "): the channel is periodic in x");
+      fail_at("geometry.height_outlet",
+              "must equal geometry.height_inlet (" + um(c.height_inlet) + "): the channel is periodic in x");
     }
     std::optional<ChannelGeometry> g;
     try {
@@ -739,8 +805,8 @@ class Reader {
       if (st.parameter.empty()) fail_at("study.values", "study.parameter is missing");
       if (st.values.empty()) fail_at("study.parameter", "study.values is missing");
       if (find_key(st.parameter) == nullptr || st.parameter.starts_with("study.")) {
-        fail_at("study.parameter", "\"" + st.parameter + "\" is not a case key that can be varied" +
-                                       suggestion(st.parameter));
+        fail_at("study.parameter",
+                "\"" + st.parameter + "\" is not a case key that can be varied" + suggestion(st.parameter));
       }
     }
   }
@@ -768,7 +834,8 @@ Scene read_parsed(const toml::table& root, const std::string& name, const std::v
         rv.add_override(s.study->parameter + "=" + v);
         (void)rv.build();
       } catch (const CaseError& e) {
-        throw CaseError(name, 0, "study.values", "value \"" + v + "\" of " + s.study->parameter + " is invalid: " + e.what());
+        throw CaseError(name, 0, "study.values",
+                        "value \"" + v + "\" of " + s.study->parameter + " is invalid: " + e.what());
       }
     }
   }
@@ -852,8 +919,8 @@ std::string to_case_toml(const Scene& scene) {
     // straight channel has no stenosis keys.
     if (scene.channel.throat_height && k.key.starts_with("geometry.r")) continue;
     if (scene.channel.shape == ChannelShape::straight &&
-        (k.key.starts_with("geometry.r") || k.key == "geometry.l2" || k.key == "geometry.l3" || k.key == "geometry.l4" ||
-         k.key == "geometry.throat_height")) {
+        (k.key.starts_with("geometry.r") || k.key == "geometry.l2" || k.key == "geometry.l3" ||
+         k.key == "geometry.l4" || k.key == "geometry.throat_height")) {
       continue;
     }
     const auto v = k.get(scene);
@@ -884,14 +951,31 @@ std::string case_reference_markdown() {
     }
     std::string type;
     switch (k.type) {
-      case ValueType::quantity: type = "quantity, " + k.unit; break;
-      case ValueType::number: type = "number"; break;
-      case ValueType::integer: type = "integer"; break;
-      case ValueType::boolean: type = "boolean"; break;
-      case ValueType::text: type = "string"; break;
-      case ValueType::choice: type = "one of"; for (const auto& c : k.choices) type += " `" + c + "`"; break;
-      case ValueType::quantity_list: type = "list of quantities, " + k.unit; break;
-      case ValueType::value_list: type = "list"; break;
+      case ValueType::quantity:
+        type = "quantity, " + k.unit;
+        break;
+      case ValueType::number:
+        type = "number";
+        break;
+      case ValueType::integer:
+        type = "integer";
+        break;
+      case ValueType::boolean:
+        type = "boolean";
+        break;
+      case ValueType::text:
+        type = "string";
+        break;
+      case ValueType::choice:
+        type = "one of";
+        for (const auto& c : k.choices) type += " `" + c + "`";
+        break;
+      case ValueType::quantity_list:
+        type = "list of quantities, " + k.unit;
+        break;
+      case ValueType::value_list:
+        type = "list";
+        break;
     }
     std::string def = "—";
     if (k.required) {

@@ -42,8 +42,17 @@ struct Prefix {
   int exp10;
 };
 constexpr std::array<Prefix, 11> kPrefixes{{
-    {"p", -12}, {"n", -9}, {"u", -6}, {"\xC2\xB5", -6}, {"\xCE\xBC", -6},  // u, µ (micro), μ (mu)
-    {"m", -3}, {"c", -2}, {"d", -1}, {"k", 3}, {"M", 6}, {"G", 9},
+    {"p", -12},
+    {"n", -9},
+    {"u", -6},
+    {"\xC2\xB5", -6},
+    {"\xCE\xBC", -6},  // u, µ (micro), μ (mu)
+    {"m", -3},
+    {"c", -2},
+    {"d", -1},
+    {"k", 3},
+    {"M", 6},
+    {"G", 9},
 }};
 
 // One unit symbol with optional prefix, e.g. "um", "mPa", "kg".
@@ -139,10 +148,12 @@ UnitScale parse_unit(std::string_view rest, const std::string& original) {
                       "\" (known: m, g, s, Pa, N, J, W, L, Hz, min, with prefixes p n u/µ m c d k M G)");
     }
     int power = 1;
-    if (!rest.empty() && (rest.front() == '^' || rest.front() == '-' || std::isdigit(static_cast<unsigned char>(rest.front())))) {
+    if (!rest.empty() &&
+        (rest.front() == '^' || rest.front() == '-' || std::isdigit(static_cast<unsigned char>(rest.front())))) {
       if (rest.front() == '^') rest.remove_prefix(1);
       const auto pr = std::from_chars(rest.data(), rest.data() + rest.size(), power);
-      if (pr.ec != std::errc()) throw UnitError("bad exponent after \"" + std::string(sym) + "\" in \"" + original + "\"");
+      if (pr.ec != std::errc())
+        throw UnitError("bad exponent after \"" + std::string(sym) + "\" in \"" + original + "\"");
       if (power < -12 || power > 12) {
         throw UnitError("exponent " + std::to_string(power) + " after \"" + std::string(sym) + "\" in \"" + original +
                         "\" is out of range (-12..12)");

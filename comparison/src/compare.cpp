@@ -1,6 +1,6 @@
 #include <rbc/comparison/compare.hpp>
-#include <rbc/run/contract.hpp>
 #include <rbc/io/csv.hpp>
+#include <rbc/run/contract.hpp>
 
 #include <algorithm>
 #include <cmath>
@@ -66,8 +66,10 @@ nlohmann::json method_block(const Series& s, const cases::ChannelGeometry& g) {
                    {"wall_time_s", s.summary.value(std::string(c::key::wall_time), 0.0)},
                    {"status", s.summary.value(std::string(c::key::status), std::string("?"))}};
   // null when the cell did not get through the stenosis within the run
-  if (std::isfinite(t_in) && std::isfinite(t_out)) j["transit_time_s"] = t_out - t_in;
-  else j["transit_time_s"] = nullptr;
+  if (std::isfinite(t_in) && std::isfinite(t_out))
+    j["transit_time_s"] = t_out - t_in;
+  else
+    j["transit_time_s"] = nullptr;
   return j;
 }
 
@@ -104,20 +106,17 @@ nlohmann::json compare_runs(const std::filesystem::path& sph_dir, const std::fil
       ++nx;
     }
   }
-  nlohmann::json j{{"sph_run", sph_dir.string()},
-                   {"ib_run", ib_dir.string()},
-                   {"compared_until_s", t_end},
-                   {"samples", n},
-                   {"di_max_abs_difference", max_dt},
-                   {"di_rms_difference", n > 0 ? std::sqrt(sum2 / static_cast<double>(n)) : 0.0},
-                   {"sph", method_block(a, g)},
-                   {"ib", method_block(b, g)}};
+  nlohmann::json j{
+      {"sph_run", sph_dir.string()},     {"ib_run", ib_dir.string()},
+      {"compared_until_s", t_end},       {"samples", n},
+      {"di_max_abs_difference", max_dt}, {"di_rms_difference", n > 0 ? std::sqrt(sum2 / static_cast<double>(n)) : 0.0},
+      {"sph", method_block(a, g)},       {"ib", method_block(b, g)}};
   if (nx > 0) {
     j["di_of_x_max_abs_difference"] = max_dx;
     j["di_of_x_rms_difference"] = std::sqrt(sum2x / static_cast<double>(nx));
   }
-  j["peak_di_relative_difference"] = std::abs(j["sph"]["peak_di"].get<double>() - j["ib"]["peak_di"].get<double>()) /
-                                     j["ib"]["peak_di"].get<double>();
+  j["peak_di_relative_difference"] =
+      std::abs(j["sph"]["peak_di"].get<double>() - j["ib"]["peak_di"].get<double>()) / j["ib"]["peak_di"].get<double>();
   return j;
 }
 

@@ -50,7 +50,8 @@ void make_channel_mesh(dealii::parallel::distributed::Triangulation<2>& tria, co
   tria.copy_triangulation(coarse);
   tria.set_manifold(0, chart);
   if (periodic) {
-    std::vector<dealii::GridTools::PeriodicFacePair<dealii::parallel::distributed::Triangulation<2>::cell_iterator>> faces;
+    std::vector<dealii::GridTools::PeriodicFacePair<dealii::parallel::distributed::Triangulation<2>::cell_iterator>>
+        faces;
     dealii::GridTools::collect_periodic_faces(tria, inlet, outlet, 0, faces);
     tria.add_periodicity(faces);
   }

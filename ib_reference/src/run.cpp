@@ -57,7 +57,10 @@ void describe(State& st, Visit&& v) {
 class IbMethod final : public run::Method {
  public:
   IbMethod(const cases::Scene& scene, MPI_Comm comm)
-      : comm_(comm), root_(dealii::Utilities::MPI::this_mpi_process(comm) == 0), ib_(scene.ib), solver_(scene, comm),
+      : comm_(comm),
+        root_(dealii::Utilities::MPI::this_mpi_process(comm) == 0),
+        ib_(scene.ib),
+        solver_(scene, comm),
         setup_s_(std::chrono::duration<double>(Clock::now() - t0_).count()) {}
 
   std::string_view name() const override { return "ib"; }
@@ -115,8 +118,8 @@ class IbMethod final : public run::Method {
       throw std::runtime_error("membrane arrays of inconsistent length (corrupt?)");
     }
     for (std::size_t k = 0; k < n_fits; ++k) {
-      st.band_fits.push_back(io::unflatten({fits.begin() + static_cast<long>(k * per_fit),
-                                            fits.begin() + static_cast<long>((k + 1) * per_fit)}));
+      st.band_fits.push_back(io::unflatten(
+          {fits.begin() + static_cast<long>(k * per_fit), fits.begin() + static_cast<long>((k + 1) * per_fit)}));
     }
     solver_.restore(st);
   }

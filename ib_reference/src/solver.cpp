@@ -1,14 +1,15 @@
 #include <rbc/cases/cell.hpp>
+#include <rbc/cases/periodic.hpp>
 #include <rbc/cases/reader.hpp>
 #include <rbc/ib/mesh.hpp>
 #include <rbc/ib/solver.hpp>
 #include <rbc/membrane/metrics.hpp>
 
 #include <deal.II/base/function.h>
-#include <deal.II/distributed/solution_transfer.h>
 #include <deal.II/base/index_set.h>
 #include <deal.II/base/mpi.h>
 #include <deal.II/base/quadrature_lib.h>
+#include <deal.II/distributed/solution_transfer.h>
 #include <deal.II/dofs/dof_handler.h>
 #include <deal.II/dofs/dof_tools.h>
 #include <deal.II/fe/fe_q.h>
@@ -31,8 +32,8 @@
 #include <chrono>
 #include <cmath>
 #include <fstream>
-#include <map>
 #include <limits>
+#include <map>
 #include <sstream>
 #include <stdexcept>
 #include <tuple>
@@ -46,7 +47,8 @@ using Clock = std::chrono::steady_clock;
 using dof_t = types::global_dof_index;
 
 void petsc_check(PetscErrorCode ierr, const char* what) {
-  if (ierr != 0) throw std::runtime_error(std::string("PETSc error in ") + what + " (code " + std::to_string(ierr) + ")");
+  if (ierr != 0)
+    throw std::runtime_error(std::string("PETSc error in ") + what + " (code " + std::to_string(ierr) + ")");
 }
 
 // One membrane node's place in the velocity field: u(X_k)_c = Σ value · u[dof],
@@ -55,12 +57,26 @@ struct Stencil {
   std::vector<std::pair<dof_t, double>> comp[2];
 };
 
+// The one walk over the interpolation J (the stencils of all nodes) that
+// J u, Jᵀ F, Jᵀ g and the rows of Jᵀ H J all take: visit(k, c, i, a) for
+// every locally owned unknown i in component c of node k's stencil, weight a.
+template <class Visit>
+void for_each_owned(const std::vector<Stencil>& st, const IndexSet& owned, Visit&& visit) {
+  for (std::size_t k = 0; k < st.size(); ++k) {
+    for (int c = 0; c < 2; ++c) {
+      for (const auto& [i, a] : st[k].comp[c]) {
+        if (owned.is_element(i)) visit(static_cast<Eigen::Index>(k), c, i, a);
+      }
+    }
+  }
+}
+
 // Quadrature data of one locally owned cell, kept so that the per-step loops
 // need no mapping evaluations.
 struct CellCache {
   std::vector<dof_t> dofs;
-  std::vector<double> jxw;                 // [q]
-  std::vector<Tensor<1, 2>> grad;          // [q * n_scalar + a], velocity base shape gradients
+  std::vector<double> jxw;         // [q]
+  std::vector<Tensor<1, 2>> grad;  // [q * n_scalar + a], velocity base shape gradients
 };
 
 }  // namespace
@@ -117,7 +133,7 @@ struct Solver::Impl {
   DynamicSparsityPattern base_dsp;
   std::vector<CellCache> cache;
   std::vector<std::pair<unsigned, unsigned>> vel_dofs;  // (component, base index) per cell dof; comp 2 = pressure
-  std::vector<double> base_phi;                          // [q * n_scalar + a]
+  std::vector<double> base_phi;                         // [q * n_scalar + a]
   unsigned n_scalar = 0;
   std::vector<FullMatrix<double>> cell_matrices;
 
@@ -135,7 +151,7 @@ struct Solver::Impl {
   // membrane
   std::optional<membrane::Membrane> mem;
   membrane::Nodes x, v;
-  membrane::Nodes x_at_adapt;  // node positions when the band was last fitted
+  membrane::Nodes x_at_adapt;              // node positions when the band was last fitted
   std::vector<membrane::Nodes> band_fits;  // x at every re-fit, for a restore to replay
   int adaptations = 0;
   // cell locator: locally owned cells in x-buckets
@@ -207,15 +223,16 @@ void Solver::Impl::mark_for_membrane() {
     const Point<2> c = cell->center();
     double d2 = std::numeric_limits<double>::infinity();
     for (Eigen::Index k = 0; k < x.cols(); ++k) {
-      double dx = c[0] - x(0, k);
-      dx -= length * std::round(dx / length);
+      const double dx = cases::nearest_image(c[0] - x(0, k), 0.0, length);
       const double dy = c[1] - x(1, k);
       d2 = std::min(d2, dx * dx + dy * dy);
     }
     const double reach = band + 0.5 * cell->diameter();
     const int want = d2 < reach * reach ? target : base;
-    if (cell->level() < want) cell->set_refine_flag();
-    else if (cell->level() > want) cell->set_coarsen_flag();
+    if (cell->level() < want)
+      cell->set_refine_flag();
+    else if (cell->level() > want)
+      cell->set_coarsen_flag();
   }
 }
 
@@ -359,7 +376,7 @@ void Solver::Impl::assemble_constant() {
   mass.reinit(owned, owned, base_dsp, comm);
   forcing = 0.0;
   const double g = scene.driving.pressure_gradient;
-  const double body = periodic ? g : 0.0;               // G as a force per volume along +x
+  const double body = periodic ? g : 0.0;                     // G as a force per volume along +x
   const double p_in = periodic ? 0.0 : g * channel.length();  // P_I = G L at the inlet, 0 at the outlet
   cell_matrices.clear();
   for (const auto& cell : dof.active_cell_iterators()) {
@@ -426,8 +443,8 @@ void Solver::Impl::build_locator() {
 
 std::optional<std::pair<typename DoFHandler<2>::active_cell_iterator, Point<2>>> Solver::Impl::locate(
     const Point<2>& p) const {
-  const auto b = static_cast<std::size_t>(std::clamp(std::floor(p[0] / bucket_width), 0.0,
-                                                      static_cast<double>(buckets.size() - 1)));
+  const auto b = static_cast<std::size_t>(
+      std::clamp(std::floor(p[0] / bucket_width), 0.0, static_cast<double>(buckets.size() - 1)));
   for (const auto& cell : buckets[b]) {
     const auto bb = cell->bounding_box().get_boundary_points();
     const double margin = 0.05 * (bb.second[1] - bb.first[1]);
@@ -488,7 +505,8 @@ bool Solver::Impl::locate_nodes(std::vector<Stencil>& st) const {
       Stencil s;
       for (int c = 0; c < 2; ++c) {
         const auto m = static_cast<std::size_t>(buf[pos++]);
-        for (std::size_t e = 0; e < m; ++e, pos += 2) s.comp[c].emplace_back(static_cast<dof_t>(buf[pos]), buf[pos + 1]);
+        for (std::size_t e = 0; e < m; ++e, pos += 2)
+          s.comp[c].emplace_back(static_cast<dof_t>(buf[pos]), buf[pos + 1]);
       }
       if (!have[k]) {
         st[k] = std::move(s);
@@ -552,27 +570,22 @@ void Solver::Impl::assemble_matrix(const std::vector<Stencil>* st, const Eigen::
   };
   std::vector<Row> rows;
   if (st != nullptr && h != nullptr) {
-    const int n = static_cast<int>(st->size());
-    for (int k = 0; k < n; ++k) {
-      for (int c = 0; c < 2; ++c) {
-        for (const auto& [i, a] : (*st)[k].comp[c]) {
-          if (!owned.is_element(i)) continue;
-          Row r{i, {}, {}};
-          for (int o = -2; o <= 2; ++o) {
-            const int l = ((k + o) % n + n) % n;
-            for (int d = 0; d < 2; ++d) {
-              const double hkl = (*h)(2 * k + c, 2 * l + d);
-              if (hkl == 0.0) continue;
-              for (const auto& [j, b] : (*st)[l].comp[d]) {
-                r.cols.push_back(j);
-                r.vals.push_back(-coupling * dt * a * hkl * b);
-              }
-            }
+    const auto n = static_cast<Eigen::Index>(st->size());
+    for_each_owned(*st, owned, [&](Eigen::Index k, int c, dof_t i, double a) {
+      Row r{i, {}, {}};
+      for (Eigen::Index o = -2; o <= 2; ++o) {
+        const Eigen::Index l = ((k + o) % n + n) % n;
+        for (int d = 0; d < 2; ++d) {
+          const double hkl = (*h)(2 * k + c, 2 * l + d);
+          if (hkl == 0.0) continue;
+          for (const auto& [j, b] : (*st)[static_cast<std::size_t>(l)].comp[d]) {
+            r.cols.push_back(j);
+            r.vals.push_back(-coupling * dt * a * hkl * b);
           }
-          if (!r.cols.empty()) rows.push_back(std::move(r));
         }
       }
-    }
+      if (!r.cols.empty()) rows.push_back(std::move(r));
+    });
   }
   DynamicSparsityPattern dsp_copy;
   const DynamicSparsityPattern* dsp = &base_dsp;
@@ -652,13 +665,7 @@ void Solver::Impl::assemble_rhs(const std::vector<Stencil>* st, const membrane::
   }
   if (st != nullptr && f != nullptr) {
     // Jᵀ F: each node's force at the unknowns that carry its velocity.
-    for (std::size_t k = 0; k < st->size(); ++k) {
-      for (int c = 0; c < 2; ++c) {
-        for (const auto& [i, a] : (*st)[k].comp[c]) {
-          if (owned.is_element(i)) rhs(i) += a * (*f)(c, static_cast<Eigen::Index>(k));
-        }
-      }
-    }
+    for_each_owned(*st, owned, [&](Eigen::Index k, int c, dof_t i, double a) { rhs(i) += a * (*f)(c, k); });
     rhs.compress(VectorOperation::add);
   }
 }
@@ -667,13 +674,7 @@ void Solver::Impl::assemble_rank_one(const std::vector<Stencil>& st, const membr
   // w = Jᵀ g, σ = Δt κ: −Δt Jᵀ(−κ g gᵀ)J = σ w wᵀ.
   const Eigen::VectorXd g = area_gradient(x0);
   w_area = 0.0;
-  for (std::size_t k = 0; k < st.size(); ++k) {
-    for (int c = 0; c < 2; ++c) {
-      for (const auto& [i, a] : st[k].comp[c]) {
-        if (owned.is_element(i)) w_area(i) += a * g(static_cast<Eigen::Index>(2 * k + c));
-      }
-    }
-  }
+  for_each_owned(st, owned, [&](Eigen::Index k, int c, dof_t i, double a) { w_area(i) += a * g(2 * k + c); });
   w_area.compress(VectorOperation::add);
   sigma = coupling * dt * area_kappa();
   rank_one = sigma > 0.0;
@@ -694,13 +695,7 @@ void Solver::Impl::solve() {
 membrane::Nodes Solver::Impl::interpolate(const std::vector<Stencil>& st) const {
   const auto n = static_cast<Eigen::Index>(st.size());
   membrane::Nodes u = membrane::Nodes::Zero(2, n);
-  for (Eigen::Index k = 0; k < n; ++k) {
-    for (int c = 0; c < 2; ++c) {
-      for (const auto& [i, a] : st[static_cast<std::size_t>(k)].comp[c]) {
-        if (owned.is_element(i)) u(c, k) += a * solution(i);
-      }
-    }
-  }
+  for_each_owned(st, owned, [&](Eigen::Index k, int c, dof_t i, double a) { u(c, k) += a * solution(i); });
   membrane::Nodes sum(2, n);
   Utilities::MPI::sum(ArrayView<const double>(u.data(), static_cast<std::size_t>(u.size())), comm,
                       ArrayView<double>(sum.data(), static_cast<std::size_t>(sum.size())));
@@ -708,7 +703,7 @@ membrane::Nodes Solver::Impl::interpolate(const std::vector<Stencil>& st) const 
 }
 
 std::optional<Failure> Solver::Impl::step() {
-  auto fail = [&](const std::string& what) { return Failure{what, t, n_steps + 1}; };
+  auto fail = [&](const std::string& what) { return Failure{what, t, n_steps + 1, std::nullopt, {0.0, 0.0}}; };
   // The refined band follows the cell: re-fitted once a node has moved half its width.
   if (mem && scene.ib.membrane_refinement > 0 &&
       (x - x_at_adapt).colwise().norm().maxCoeff() > 0.5 * scene.ib.membrane_band) {
@@ -903,8 +898,8 @@ FieldFiles Solver::write_fields(const std::string& directory, const std::string&
   out.attach_dof_handler(m.dof);
   std::vector<std::string> names{"velocity", "velocity", "pressure"};
   std::vector<DataComponentInterpretation::DataComponentInterpretation> kinds{
-      DataComponentInterpretation::component_is_part_of_vector, DataComponentInterpretation::component_is_part_of_vector,
-      DataComponentInterpretation::component_is_scalar};
+      DataComponentInterpretation::component_is_part_of_vector,
+      DataComponentInterpretation::component_is_part_of_vector, DataComponentInterpretation::component_is_scalar};
   out.add_data_vector(m.ghosted, names, DataOut<2>::type_dof_data, kinds);
   out.build_patches(m.mapping, static_cast<unsigned>(m.scene.ib.degree), DataOut<2>::curved_inner_cells);
   FieldFiles files;

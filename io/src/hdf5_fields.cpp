@@ -66,7 +66,8 @@ void ParticleFieldWriter::resume(double t_max) {
     double t = 0.0;
     {
       H5Handle a{H5Aopen(g.id, "time", H5P_DEFAULT), H5Aclose};
-      if (a.id < 0 || H5Aread(a.id, H5T_NATIVE_DOUBLE, &t) < 0) throw std::runtime_error("HDF5: " + name + " has no time");
+      if (a.id < 0 || H5Aread(a.id, H5T_NATIVE_DOUBLE, &t) < 0)
+        throw std::runtime_error("HDF5: " + name + " has no time");
     }
     if (t > t_max) {
       H5Ldelete(f.id, name.c_str(), H5P_DEFAULT);
@@ -102,33 +103,33 @@ void ParticleFieldWriter::write(const ParticleSnapshot& s) {
   const bool exists = std::filesystem::exists(file);
   if (exists) std::filesystem::copy_file(file, tmp, std::filesystem::copy_options::overwrite_existing);
   {
-  H5Handle f{exists ? H5Fopen(tmp.c_str(), H5F_ACC_RDWR, H5P_DEFAULT)
-                    : H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT),
-             H5Fclose};
-  if (f.id < 0) throw std::runtime_error("HDF5: cannot open " + tmp.string());
-  char name[32];
-  std::snprintf(name, sizeof name, "step_%06d", count());
-  H5Handle g{H5Gcreate2(f.id, name, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Gclose};
-  if (g.id < 0) throw std::runtime_error("HDF5: cannot create group " + std::string(name) + " in " + file.string());
-  const auto n = static_cast<hsize_t>(s.positions->cols());
-  Entry e{s.time, name, static_cast<long>(n), {}, {}};
-  write_dataset(g.id, "position", xyz(*s.positions).data(), n, 3, file);
-  for (const auto& [label, v] : s.scalars) {
-    write_dataset(g.id, label, v->data(), n, 1, file);
-    e.scalars.push_back(label);
-  }
-  for (const auto& [label, v] : s.vectors) {
-    write_dataset(g.id, label, xyz(*v).data(), n, 3, file);
-    e.vectors.push_back(label);
-  }
-  {
-    const hsize_t one = 1;
-    H5Handle sp{H5Screate_simple(1, &one, nullptr), H5Sclose};
-    H5Handle a{H5Acreate2(g.id, "time", H5T_NATIVE_DOUBLE, sp.id, H5P_DEFAULT, H5P_DEFAULT), H5Aclose};
-    H5Awrite(a.id, H5T_NATIVE_DOUBLE, &s.time);
-  }
-  H5Fflush(f.id, H5F_SCOPE_GLOBAL);
-  entries_.push_back(std::move(e));
+    H5Handle f{exists ? H5Fopen(tmp.c_str(), H5F_ACC_RDWR, H5P_DEFAULT)
+                      : H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT),
+               H5Fclose};
+    if (f.id < 0) throw std::runtime_error("HDF5: cannot open " + tmp.string());
+    char name[32];
+    std::snprintf(name, sizeof name, "step_%06d", count());
+    H5Handle g{H5Gcreate2(f.id, name, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Gclose};
+    if (g.id < 0) throw std::runtime_error("HDF5: cannot create group " + std::string(name) + " in " + file.string());
+    const auto n = static_cast<hsize_t>(s.positions->cols());
+    Entry e{s.time, name, static_cast<long>(n), {}, {}};
+    write_dataset(g.id, "position", xyz(*s.positions).data(), n, 3, file);
+    for (const auto& [label, v] : s.scalars) {
+      write_dataset(g.id, label, v->data(), n, 1, file);
+      e.scalars.push_back(label);
+    }
+    for (const auto& [label, v] : s.vectors) {
+      write_dataset(g.id, label, xyz(*v).data(), n, 3, file);
+      e.vectors.push_back(label);
+    }
+    {
+      const hsize_t one = 1;
+      H5Handle sp{H5Screate_simple(1, &one, nullptr), H5Sclose};
+      H5Handle a{H5Acreate2(g.id, "time", H5T_NATIVE_DOUBLE, sp.id, H5P_DEFAULT, H5P_DEFAULT), H5Aclose};
+      H5Awrite(a.id, H5T_NATIVE_DOUBLE, &s.time);
+    }
+    H5Fflush(f.id, H5F_SCOPE_GLOBAL);
+    entries_.push_back(std::move(e));
   }
   std::filesystem::rename(tmp, file);
   write_xdmf();

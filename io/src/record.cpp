@@ -121,9 +121,12 @@ Record read_record(const std::filesystem::path& path) {
       if (g.id < 0) throw std::runtime_error(std::string("missing group /") + group);
       for (const auto& name : members(g.id)) {
         const std::string_view gs(group);
-        if (gs == "reals") r.reals[name] = read_array<double>(g.id, name, H5T_NATIVE_DOUBLE);
-        else if (gs == "integers") r.integers[name] = read_array<long long>(g.id, name, H5T_NATIVE_LLONG);
-        else if (gs == "scalars") r.scalars[name] = read_array<double>(g.id, name, H5T_NATIVE_DOUBLE).at(0);
+        if (gs == "reals")
+          r.reals[name] = read_array<double>(g.id, name, H5T_NATIVE_DOUBLE);
+        else if (gs == "integers")
+          r.integers[name] = read_array<long long>(g.id, name, H5T_NATIVE_LLONG);
+        else if (gs == "scalars")
+          r.scalars[name] = read_array<double>(g.id, name, H5T_NATIVE_DOUBLE).at(0);
         else {
           const auto c = read_array<char>(g.id, name, H5T_NATIVE_CHAR);
           r.texts[name] = std::string(c.begin(), c.end());

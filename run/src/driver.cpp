@@ -18,9 +18,12 @@ namespace rbc::run {
 
 std::string_view to_string(Status s) {
   switch (s) {
-    case Status::completed: return "completed";
-    case Status::unstable: return "unstable";
-    case Status::interrupted: return "interrupted";
+    case Status::completed:
+      return "completed";
+    case Status::unstable:
+      return "unstable";
+    case Status::interrupted:
+      return "interrupted";
   }
   return "?";
 }
@@ -36,7 +39,9 @@ extern "C" void on_stop_signal(int sig) { g_signal = sig; }
 // SIGINT and SIGTERM set g_signal while the loop runs; the old handlers come back after it.
 class StopSignals {
  public:
-  StopSignals() : int_(std::signal(SIGINT, on_stop_signal)), term_(std::signal(SIGTERM, on_stop_signal)) { g_signal = 0; }
+  StopSignals() : int_(std::signal(SIGINT, on_stop_signal)), term_(std::signal(SIGTERM, on_stop_signal)) {
+    g_signal = 0;
+  }
   ~StopSignals() {
     std::signal(SIGINT, int_);
     std::signal(SIGTERM, term_);
@@ -108,7 +113,8 @@ RunResult drive(Method& m, const cases::Scene& scene, const RunOptions& opt) {
   resumed.reset();
 
   auto metrics = [&] {
-    return membrane::measure_cell(*m.cell(), m.cell_velocity(), [&](const Eigen::Vector2d& q) { return g.signed_distance(q); });
+    return membrane::measure_cell(*m.cell(), m.cell_velocity(),
+                                  [&](const Eigen::Vector2d& q) { return g.signed_distance(q); });
   };
   auto sample = [&] {
     const FlowSample s = m.sample();  // collective
@@ -162,7 +168,8 @@ RunResult drive(Method& m, const cases::Scene& scene, const RunOptions& opt) {
     const auto t_loop = Clock::now();
     while (!due(m.time(), t_end)) {
       const std::vector<double>& shape_times = scene.output.shape_times;
-      const double next_shape_t = has_cell && cursor.next_shape < shape_times.size() ? shape_times[cursor.next_shape] : t_end;
+      const double next_shape_t =
+          has_cell && cursor.next_shape < shape_times.size() ? shape_times[cursor.next_shape] : t_end;
       const double target = std::min({cursor.next_sample, cursor.next_field, t_end, next_shape_t,
                                       cursor.profile_done ? t_end : scene.output.profile_time});
       if (const auto bad = m.advance(target)) {
@@ -228,7 +235,8 @@ RunResult drive(Method& m, const cases::Scene& scene, const RunOptions& opt) {
                      {"resumed", opt.resume},
                      {"profile_time_s", scene.output.profile_time}};
     m.summarise(j, last, {loop_s, steps_at_start, res.unknown_steps_per_s});
-    if (has_cell) j["cell"] = cell_json(metrics(), scene.membrane->area_target(), scene.membrane->nodes * scene.membrane->l0);
+    if (has_cell)
+      j["cell"] = cell_json(metrics(), scene.membrane->area_target(), scene.membrane->nodes * scene.membrane->l0);
     if (!g.is_stenosed() && scene.driving.top_wall_velocity == 0.0) {
       j["u_max_poiseuille_mps"] =
           cases::poiseuille_u_max(scene.driving.pressure_gradient, g.inlet_height(), scene.fluid.viscosity);

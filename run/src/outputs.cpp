@@ -1,4 +1,5 @@
 #include <rbc/cases/analytic.hpp>
+#include <rbc/cases/periodic.hpp>
 #include <rbc/io/csv.hpp>
 #include <rbc/run/contract.hpp>
 #include <rbc/run/outputs.hpp>
@@ -46,7 +47,7 @@ void CellOutputs::keep_shape(double t, const Eigen::Matrix2Xd& x) {
 
 void CellOutputs::keep_throat_shape(double t, const Eigen::Matrix2Xd& x, double cx, double x_throat, double length) {
   if (throat_done) return;
-  if (cx - length * std::floor(cx / length) < x_throat) return;
+  if (cases::wrap_periodic(cx, length) < x_throat) return;
   io::CsvWriter th(out_ / "throat_shape.csv", {"t_s", "node", "x_m", "y_m"});
   for (Eigen::Index k = 0; k < x.cols(); ++k) th.row({t, static_cast<double>(k), x(0, k), x(1, k)});
   throat_done = true;
@@ -56,9 +57,12 @@ void write_profile(const std::filesystem::path& file, const cases::Scene& scene,
                    std::optional<double> centroid_x, double t,
                    const std::function<Eigen::Vector2d(const Eigen::Vector2d&)>& probe) {
   std::vector<double> lines;
-  if (centroid_x) lines = {g.wrap_x(*centroid_x), g.wrap_x(*centroid_x - 10e-6)};
-  else if (!g.is_stenosed()) lines = {0.5 * g.length()};
-  else lines = {0.5 * g.stenosis_start(), 0.5 * (g.throat_start() + g.throat_end())};
+  if (centroid_x)
+    lines = {g.wrap_x(*centroid_x), g.wrap_x(*centroid_x - 10e-6)};
+  else if (!g.is_stenosed())
+    lines = {0.5 * g.length()};
+  else
+    lines = {0.5 * g.stenosis_start(), 0.5 * (g.throat_start() + g.throat_end())};
   const bool straight = !g.is_stenosed() && !centroid_x;
   std::vector<std::string> cols{"x_m", "y_m", "u_mps", "v_mps"};
   if (straight) cols.emplace_back("u_analytic_mps");

@@ -8,9 +8,7 @@ namespace rbc::membrane {
 Membrane::Membrane(const MembraneParameters& p)
     : params_(p), stretching_{p.kl, p.l0}, bending_{p.kb}, area_{p.ks, p.area_target} {}
 
-double Membrane::energy(const Nodes& x) const {
-  return stretching_.energy(x) + bending_.energy(x) + area_.energy(x);
-}
+double Membrane::energy(const Nodes& x) const { return stretching_.energy(x) + bending_.energy(x) + area_.energy(x); }
 
 ForceEvaluation Membrane::forces(const Nodes& x, Nodes& f) const {
   f.setZero(2, x.cols());

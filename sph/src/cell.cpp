@@ -1,4 +1,5 @@
 #include <rbc/cases/cell.hpp>
+#include <rbc/cases/periodic.hpp>
 #include <rbc/membrane/metrics.hpp>
 #include <rbc/sph/cell.hpp>
 
@@ -6,8 +7,8 @@
 
 namespace rbc::sph {
 
-CellCoupling::CellCoupling(const cases::MembraneSpec& spec, membrane::Nodes nodes, double particle_mass,
-                           double length, int first_id)
+CellCoupling::CellCoupling(const cases::MembraneSpec& spec, membrane::Nodes nodes, double particle_mass, double length,
+                           int first_id)
     : membrane_(cases::membrane_parameters(spec)),
       x_(std::move(nodes)),
       mass_(particle_mass),
@@ -63,9 +64,7 @@ double CellCoupling::advance(ParticleArrays& p, double dt, int substeps) {
   }
   for (int k = 0; k < n; ++k) {
     const int i = index_[static_cast<std::size_t>(k)];
-    double xw = std::fmod(x_(0, k), length_);
-    if (xw < 0.0) xw += length_;
-    p.x[i] = xw;
+    p.x[i] = cases::wrap_periodic(x_(0, k), length_);
     p.y[i] = x_(1, k);
   }
   return std::sqrt(v2max);
@@ -89,7 +88,7 @@ bool CellCoupling::contains(double x, double y) const {
   // Bring x to the periodic image nearest the cell's centre, then count the
   // crossings of a ray towards +x (even–odd rule).
   const double cx = 0.5 * (x_.row(0).minCoeff() + x_.row(0).maxCoeff());
-  x -= length_ * std::round((x - cx) / length_);
+  x = cases::nearest_image(x, cx, length_);
   const int n = node_count();
   bool inside = false;
   for (int i = 0, j = n - 1; i < n; j = i++) {

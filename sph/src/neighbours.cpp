@@ -29,7 +29,8 @@ void NeighbourLists::bin(const ParticleArrays& p, int first, int last, std::vect
   std::partial_sum(cstart.begin(), cstart.end(), cstart.begin());
   items.resize(static_cast<std::size_t>(last - first));
   std::vector<int> fill(cstart.begin(), cstart.end() - 1);
-  for (int i = first; i < last; ++i) items[static_cast<std::size_t>(fill[static_cast<std::size_t>(cell_y(p.y[i]) * ncx_ + cell_x(p.x[i]))]++)] = i;
+  for (int i = first; i < last; ++i)
+    items[static_cast<std::size_t>(fill[static_cast<std::size_t>(cell_y(p.y[i]) * ncx_ + cell_x(p.x[i]))]++)] = i;
 }
 
 void NeighbourLists::rebuild(ParticleArrays& p, int n_moving) {
@@ -81,7 +82,8 @@ void NeighbourLists::rebuild(ParticleArrays& p, int n_moving) {
       visit(p.x[i], p.y[i], moving_start_, moving_items_, [&](int j) {
         if (j != i) idx[static_cast<std::size_t>(k++)] = j;
       });
-      if (include_walls) visit(p.x[i], p.y[i], wall_cstart_, wall_items_, [&](int j) { idx[static_cast<std::size_t>(k++)] = j; });
+      if (include_walls)
+        visit(p.x[i], p.y[i], wall_cstart_, wall_items_, [&](int j) { idx[static_cast<std::size_t>(k++)] = j; });
     }
   };
   build(0, n_moving, n > n_moving, start, index);

@@ -36,8 +36,8 @@ void write_particles(io::ParticleFieldWriter& writer, const ParticleArrays& p, d
     kind(i) = static_cast<double>(p.kind[i]);
     id(i) = p.id[i];
   }
-  writer.write({t, &pos, {{"pressure", &pressure}, {"density", &density}, {"kind", &kind}, {"id", &id}},
-                {{"velocity", &vel}}});
+  writer.write(
+      {t, &pos, {{"pressure", &pressure}, {"density", &density}, {"kind", &kind}, {"id", &id}}, {{"velocity", &vel}}});
 }
 
 class SphMethod final : public run::Method {
@@ -93,8 +93,9 @@ class SphMethod final : public run::Method {
   std::string progress_detail(double loop_s, long steps_done) const override {
     char buf[160];
     const double rate = loop_s > 0 ? static_cast<double>(steps_done) / loop_s : 0.0;  // steps per second
-    std::snprintf(buf, sizeof buf, "step %ld  dt %.3g s (%s)  %.2f M particle-steps/s", sim_->steps(), sim_->last_step().dt,
-                  std::string(to_string(sim_->last_step().limit)).c_str(), sim_->moving_count() * rate * 1e-6);
+    std::snprintf(buf, sizeof buf, "step %ld  dt %.3g s (%s)  %.2f M particle-steps/s", sim_->steps(),
+                  sim_->last_step().dt, std::string(to_string(sim_->last_step().limit)).c_str(),
+                  sim_->moving_count() * rate * 1e-6);
     return buf;
   }
   void summarise(nlohmann::json& j, const run::FlowSample& last, const run::LoopStats& loop) const override {
@@ -126,7 +127,7 @@ class SphMethod final : public run::Method {
   static double seconds_since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
 
   Clock::time_point t0_ = Clock::now();  // before the simulation is set up
-  std::optional<Simulation> sim_;  // optional: a simulation is copied, not assigned (its parameters are const)
+  std::optional<Simulation> sim_;        // optional: a simulation is copied, not assigned (its parameters are const)
   double setup_s_;
   long steps_at_start_ = 0;
   std::optional<Simulation> good_;  // the state at the last sample that passed every check

@@ -1,4 +1,5 @@
 #include <rbc/cases/cell.hpp>
+#include <rbc/cases/periodic.hpp>
 #include <rbc/cases/reader.hpp>
 #include <rbc/membrane/metrics.hpp>
 #include <rbc/sph/setup.hpp>
@@ -18,9 +19,12 @@ namespace rbc::sph {
 
 std::string_view to_string(StepLimit l) {
   switch (l) {
-    case StepLimit::acoustic: return "acoustic";
-    case StepLimit::viscous: return "viscous";
-    case StepLimit::force: return "force";
+    case StepLimit::acoustic:
+      return "acoustic";
+    case StepLimit::viscous:
+      return "viscous";
+    case StepLimit::force:
+      return "force";
   }
   return "?";
 }
@@ -33,7 +37,8 @@ constexpr double kCollapse = 1e-3;     // a step below this fraction of the visc
 // The expected peak speed: Poiseuille at the inlet, raised by continuity in the
 // throat, or the moving wall.
 double reference_speed(const cases::Scene& s, const cases::ChannelGeometry& g) {
-  const double u_pois = cases::poiseuille_u_max(std::abs(s.driving.pressure_gradient), g.inlet_height(), s.fluid.viscosity);
+  const double u_pois =
+      cases::poiseuille_u_max(std::abs(s.driving.pressure_gradient), g.inlet_height(), s.fluid.viscosity);
   const double u = std::max(u_pois * g.inlet_height() / g.min_height(), std::abs(s.driving.top_wall_velocity));
   return u > 0.0 ? u : 0.1;  // a fluid at rest still needs a sound speed: 1 m/s
 }
@@ -62,10 +67,11 @@ SphNumbers derive_numbers(const cases::Scene& s, const cases::ChannelGeometry& g
   // The periodic cell lists need three cells of (support + skin) along x.
   if (g.length() < 3.0 * (n.support + n.skin)) {
     char msg[256];
-    std::snprintf(msg, sizeof msg,
-                  "is %.4g um, shorter than three SPH neighbour cells (3 x 1.1 x 2h = %.4g um at sph.spacing = %.4g um, "
-                  "sph.smoothing_ratio = %.4g); lengthen the channel or refine sph.spacing",
-                  g.length() * 1e6, 3.0 * (n.support + n.skin) * 1e6, n.spacing * 1e6, s.sph.smoothing_ratio);
+    std::snprintf(
+        msg, sizeof msg,
+        "is %.4g um, shorter than three SPH neighbour cells (3 x 1.1 x 2h = %.4g um at sph.spacing = %.4g um, "
+        "sph.smoothing_ratio = %.4g); lengthen the channel or refine sph.spacing",
+        g.length() * 1e6, 3.0 * (n.support + n.skin) * 1e6, n.spacing * 1e6, s.sph.smoothing_ratio);
     throw cases::CaseError(s.source_file, 0, "geometry.length", msg);
   }
   n.rho0 = s.fluid.density;
@@ -122,13 +128,13 @@ Simulation::Simulation(const cases::Scene& scene)
     const Eigen::Vector4d box = probe.bounds();
     const int n = static_cast<int>(nodes.cols());
     for (const Eigen::Vector2d& q : lat.fluid) {
-      const double xs = q.x() - channel_.length() * std::round((q.x() - 0.5 * (box(0) + box(2))) / channel_.length());
+      const double xs = cases::nearest_image(q.x(), 0.5 * (box(0) + box(2)), channel_.length());
       if (xs > box(0) - margin && xs < box(2) + margin && q.y() > box(1) - margin && q.y() < box(3) + margin) {
         double d = std::numeric_limits<double>::infinity();
         for (int k = 0; k < n; ++k) {
           const Eigen::Vector2d a = nodes.col(k), b = nodes.col((k + 1) % n);
           const Eigen::Vector2d pq(xs, q.y());
-          const double t = std::clamp((pq - a).dot(b - a) / (b - a).squaredNorm(), 0.0, 1.0);
+          const double t = membrane::segment_parameter(pq.x() - a.x(), pq.y() - a.y(), b.x() - a.x(), b.y() - a.y());
           d = std::min(d, (pq - (a + t * (b - a))).norm());
         }
         if (d < margin) continue;
@@ -231,11 +237,14 @@ SimulationState SimulationState::load(const io::Record& r) {
   for (const auto* a : {&p.y, &p.vx, &p.vy, &p.ax, &p.ay, &p.rho, &p.p, &p.drho, &p.sx, &p.sy}) {
     if (a->size() != n) throw std::runtime_error("particle arrays of different lengths (corrupt?)");
   }
-  if (p.kind.size() != n || p.id.size() != n) throw std::runtime_error("particle kinds or ids have the wrong length (corrupt?)");
+  if (p.kind.size() != n || p.id.size() != n)
+    throw std::runtime_error("particle kinds or ids have the wrong length (corrupt?)");
   return s;
 }
 
-double Simulation::viscosity_of(Kind k) const { return k == Kind::cytoplasm ? par_.fluid.cytoplasm_viscosity : par_.fluid.viscosity; }
+double Simulation::viscosity_of(Kind k) const {
+  return k == Kind::cytoplasm ? par_.fluid.cytoplasm_viscosity : par_.fluid.viscosity;
+}
 
 void Simulation::rebuild_lists() {
   // Sorting permutes the moving particles; the shift gradients follow them.
@@ -379,10 +388,14 @@ void Simulation::interactions_impl() {
 
 void Simulation::compute_interactions() {
   const bool uniform = par_.fluid.viscosity == par_.fluid.cytoplasm_viscosity;
-  if (uniform && !par_.sph.wall_repulsion) interactions_impl<true, false>();
-  else if (uniform) interactions_impl<true, true>();
-  else if (!par_.sph.wall_repulsion) interactions_impl<false, false>();
-  else interactions_impl<false, true>();
+  if (uniform && !par_.sph.wall_repulsion)
+    interactions_impl<true, false>();
+  else if (uniform)
+    interactions_impl<true, true>();
+  else if (!par_.sph.wall_repulsion)
+    interactions_impl<false, false>();
+  else
+    interactions_impl<false, true>();
   if (cell_) membrane_repulsion();
 }
 
@@ -404,12 +417,11 @@ void Simulation::membrane_repulsion() {
     const int b = cell_->particle_index((k + 1) % n);
     const double ax = p_.x[a], ay = p_.y[a];
     const double ex = min_image(p_.x[b] - ax, length), ey = p_.y[b] - ay;
-    const double e2 = ex * ex + ey * ey;
     for (int q = start[a]; q < start[a + 1]; ++q) {
       const int j = index[q];
       if (j >= n_moving_ || p_.kind[j] == Kind::membrane) continue;
       const double rx = min_image(p_.x[j] - ax, length), ry = p_.y[j] - ay;
-      const double t = std::clamp((rx * ex + ry * ey) / e2, 0.0, 1.0);
+      const double t = membrane::segment_parameter(rx, ry, ex, ey);
       const double dx = rx - t * ex, dy = ry - t * ey;
       const double d2 = dx * dx + dy * dy;
       if (d2 >= d0 * d0 || d2 == 0.0) continue;
@@ -454,7 +466,7 @@ void Simulation::choose_dt(double limit_to) {
   st_.dt.acoustic = par_.sph.cfl_acoustic * kernel_.h() / (num_.c0 + std::sqrt(st_.v2max));
   st_.dt.viscous = num_.dt_viscous;
   st_.dt.force = st_.a2max > 0.0 ? par_.sph.cfl_force * std::sqrt(kernel_.h() / std::sqrt(st_.a2max))
-                           : std::numeric_limits<double>::infinity();
+                                 : std::numeric_limits<double>::infinity();
   st_.dt.dt = st_.dt.viscous;
   st_.dt.limit = StepLimit::viscous;
   if (st_.dt.acoustic < st_.dt.dt) {
@@ -485,8 +497,10 @@ void Simulation::step() {
     p_.rho[i] += half * p_.drho[i];
     if (p_.kind[i] == Kind::membrane) continue;  // drifted by the membrane substeps below
     double x = p_.x[i] + dt * p_.vx[i] + p_.sx[i];
-    if (x >= length) x -= length;
-    else if (x < 0.0) x += length;
+    if (x >= length)
+      x -= length;
+    else if (x < 0.0)
+      x += length;
     p_.x[i] = x;
     p_.y[i] += dt * p_.vy[i] + p_.sy[i];
     v2max = std::max(v2max, p_.vx[i] * p_.vx[i] + p_.vy[i] * p_.vy[i]);
@@ -627,7 +641,8 @@ std::optional<cases::Failure> Simulation::check() const {
                   std::string(to_string(st_.dt.limit)).c_str());
     int worst = 0;
     for (int i = 0; i < n_moving_; ++i) {
-      if (p_.ax[i] * p_.ax[i] + p_.ay[i] * p_.ay[i] > p_.ax[worst] * p_.ax[worst] + p_.ay[worst] * p_.ay[worst]) worst = i;
+      if (p_.ax[i] * p_.ax[i] + p_.ay[i] * p_.ay[i] > p_.ax[worst] * p_.ax[worst] + p_.ay[worst] * p_.ay[worst])
+        worst = i;
     }
     return at(worst, buf);
   }
@@ -659,8 +674,8 @@ std::optional<cases::Failure> Simulation::check() const {
     const auto& x = cell_->positions();
     if (const auto& f = cell_->fold()) {
       char buf[128];
-      std::snprintf(buf, sizeof buf, "membrane fold: turning angle %.1f deg at node %d", f->angle * 180 / std::numbers::pi,
-                    f->node);
+      std::snprintf(buf, sizeof buf, "membrane fold: turning angle %.1f deg at node %d",
+                    f->angle * 180 / std::numbers::pi, f->node);
       return cases::Failure{buf, st_.time, st_.steps, cell_->first_id() + f->node, x.col(f->node)};
     }
     // The cell's area is held by the incompressible cytoplasm and the area
@@ -684,7 +699,7 @@ std::optional<cases::Failure> Simulation::check() const {
     for (int i = 0; i < n_moving_; ++i) {
       const Kind k = p_.kind[i];
       if (k == Kind::membrane) continue;
-      const double xs = p_.x[i] - channel_.length() * std::round((p_.x[i] - cx) / channel_.length());
+      const double xs = cases::nearest_image(p_.x[i], cx, channel_.length());
       const bool near = xs > box(0) && xs < box(2) && p_.y[i] > box(1) && p_.y[i] < box(3);
       const bool inside = near && cell_->contains(p_.x[i], p_.y[i]);
       if (k == Kind::plasma && inside) return at(i, "a plasma particle crossed the membrane into the cell");

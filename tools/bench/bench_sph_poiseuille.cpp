@@ -58,15 +58,16 @@ int main(int argc, char** argv) {
     for (const double dx : spacings) {
       std::ostringstream text;
       text << "[geometry]\nshape = \"straight\"\nlength = \"" << std::max(4.0, 12 * ratio * dx) << " um\"\n"
-           << "[time]\nend = " << t_end << "\n[sph]\nspacing = \"" << dx << " um\"\nsmoothing_ratio = " << ratio << "\n" << extra << "\n";
+           << "[time]\nend = " << t_end << "\n[sph]\nspacing = \"" << dx << " um\"\nsmoothing_ratio = " << ratio << "\n"
+           << extra << "\n";
       const rbc::cases::Scene s = rbc::cases::read_case_text(text.str(), "bench");
       rbc::sph::Simulation sim(s);
       const auto t0 = std::chrono::steady_clock::now();
       sim.advance_to(t_end);
       const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
       const Errors e = errors(sim, s);
-      std::printf("%8.3f %6.2f %9d %8ld %12.4f %12.4f %12.4f %10.3f %14.3f\n", dx, ratio, sim.moving_count(), sim.steps(),
-                  100 * e.u_max_rel, 100 * e.l2_rel, 100 * e.linf_rel, wall,
+      std::printf("%8.3f %6.2f %9d %8ld %12.4f %12.4f %12.4f %10.3f %14.3f\n", dx, ratio, sim.moving_count(),
+                  sim.steps(), 100 * e.u_max_rel, 100 * e.l2_rel, 100 * e.linf_rel, wall,
                   sim.moving_count() * static_cast<double>(sim.steps()) / wall * 1e-6);
       std::fflush(stdout);
     }

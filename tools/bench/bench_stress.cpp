@@ -44,7 +44,8 @@ struct Variant {
   std::vector<std::string> overrides;
 };
 
-bool segments_cross(const Eigen::Vector2d& a, const Eigen::Vector2d& b, const Eigen::Vector2d& c, const Eigen::Vector2d& d) {
+bool segments_cross(const Eigen::Vector2d& a, const Eigen::Vector2d& b, const Eigen::Vector2d& c,
+                    const Eigen::Vector2d& d) {
   auto orient = [](const Eigen::Vector2d& p, const Eigen::Vector2d& q, const Eigen::Vector2d& r) {
     return (q.x() - p.x()) * (r.y() - p.y()) - (q.y() - p.y()) * (r.x() - p.x());
   };
@@ -103,7 +104,8 @@ class IbStepper final : public Stepper {
   }
   [[nodiscard]] rbc::membrane::CellMetrics cell() const override {
     const double u = rbc::membrane::mean_velocity(solver_.node_velocity()).x();
-    return rbc::membrane::measure_cell(*solver_.cell(), u, [&](const Eigen::Vector2d& q) { return solver_.channel().signed_distance(q); });
+    return rbc::membrane::measure_cell(*solver_.cell(), u,
+                                       [&](const Eigen::Vector2d& q) { return solver_.channel().signed_distance(q); });
   }
   [[nodiscard]] const rbc::membrane::Nodes& nodes() const override { return *solver_.cell(); }
   [[nodiscard]] long steps() const override { return solver_.steps(); }
@@ -141,8 +143,8 @@ int main(int argc, char** argv) {
   }
   const bool ib = method == "ib";
   const std::string base_case = std::string(RBC_SOURCE_DIR) + "/cases/stenosis_35um.toml";
-  std::vector<std::string> base{"membrane.x0=14 um", "time.end=" + std::to_string(end_ms) + " ms", "output.shape_times=[]",
-                                "study.values=[\"5e-10 J/m\"]"};
+  std::vector<std::string> base{"membrane.x0=14 um", "time.end=" + std::to_string(end_ms) + " ms",
+                                "output.shape_times=[]", "study.values=[\"5e-10 J/m\"]"};
   std::vector<Variant> variants;
   auto add = [&](const std::string& par, const std::string& val, std::vector<std::string> ov) {
     variants.push_back({par, val, std::move(ov)});
@@ -159,9 +161,12 @@ int main(int argc, char** argv) {
     add("G", "x5", {"driving.pressure_gradient=5e7"});
     add("dt", "x16", {"ib.time_step=16e-3 ms"});
   } else {
-    for (const char* kb : {"5e-12", "5e-11", "5e-10", "5e-9", "5e-8"}) add("K_b", std::string(kb) + " J/m", {std::string("membrane.kb=") + kb});
-    for (const auto& [f, v] : {std::pair{"x0.1", "5e-9"}, {"x1", "5e-8"}, {"x10", "5e-7"}}) add("K_l", f, {std::string("membrane.kl=") + v});
-    for (const auto& [f, v] : {std::pair{"x0.2", "2e6"}, {"x1", "1e7"}, {"x5", "5e7"}}) add("G", f, {std::string("driving.pressure_gradient=") + v});
+    for (const char* kb : {"5e-12", "5e-11", "5e-10", "5e-9", "5e-8"})
+      add("K_b", std::string(kb) + " J/m", {std::string("membrane.kb=") + kb});
+    for (const auto& [f, v] : {std::pair{"x0.1", "5e-9"}, {"x1", "5e-8"}, {"x10", "5e-7"}})
+      add("K_l", f, {std::string("membrane.kl=") + v});
+    for (const auto& [f, v] : {std::pair{"x0.2", "2e6"}, {"x1", "1e7"}, {"x5", "5e7"}})
+      add("G", f, {std::string("driving.pressure_gradient=") + v});
     if (ib) {
       // Mesh: 1.23 um cells without a band; 1.23 um with 0.61 um in the band (the
       // default); 0.61 um with 0.31 um in the band. (2.45 um cells cannot hold the
@@ -176,7 +181,8 @@ int main(int argc, char** argv) {
         add("dt", name, {a});
       }
     } else {
-      for (const char* dx : {"0.4", "0.3", "0.2", "0.15"}) add("dx", std::string(dx) + " um", {std::string("sph.spacing=") + dx + " um"});
+      for (const char* dx : {"0.4", "0.3", "0.2", "0.15"})
+        add("dx", std::string(dx) + " um", {std::string("sph.spacing=") + dx + " um"});
       for (const double f : {0.5, 1.0, 2.0, 4.0}) {
         char a[64], b[64], c[64], d[64];
         std::snprintf(a, sizeof a, "sph.cfl_acoustic=%g", 0.25 * f);
@@ -189,8 +195,9 @@ int main(int argc, char** argv) {
       }
     }
   }
-  std::printf("| parameter | value | outcome | steps | wall s | peak DI | max area drift %% | max perimeter drift %% | "
-              "min gap um | detail | uncaught non-physical |\n|---|---|---|---|---|---|---|---|---|---|---|\n");
+  std::printf(
+      "| parameter | value | outcome | steps | wall s | peak DI | max area drift %% | max perimeter drift %% | "
+      "min gap um | detail | uncaught non-physical |\n|---|---|---|---|---|---|---|---|---|---|---|\n");
   int uncaught = 0;
   for (const auto& v : variants) {
     std::vector<std::string> ov = base;
@@ -204,7 +211,8 @@ int main(int argc, char** argv) {
     }
     const double se = s.membrane->area_target();
     const double p0 = s.membrane->nodes * s.membrane->l0;
-    const double umax = rbc::cases::poiseuille_u_max(s.driving.pressure_gradient, s.channel.height_inlet, s.fluid.viscosity);
+    const double umax =
+        rbc::cases::poiseuille_u_max(s.driving.pressure_gradient, s.channel.height_inlet, s.fluid.viscosity);
     const rbc::cases::ChannelGeometry channel(s.channel);
     const auto t0 = std::chrono::steady_clock::now();
     std::unique_ptr<Stepper> sim;
@@ -229,14 +237,22 @@ int main(int argc, char** argv) {
       worst_perimeter = std::max(worst_perimeter, std::abs(c.perimeter / p0 - 1));
       min_gap = std::min(min_gap, c.gap);
       // The independent checks.
-      if (!x.allFinite()) problem = "non-finite membrane";
-      else if (self_intersects(x)) problem = "membrane intersects itself";
-      else if (std::abs(c.area / se - 1) > 0.05) problem = "area drift > 5 %";
-      else if (std::abs(c.perimeter / p0 - 1) > 0.25) problem = "perimeter drift > 25 %";
-      else if (!(c.di > 0 && c.di < 10)) problem = "DI out of (0, 10)";
-      else if (!(c.gap > 0)) problem = "membrane in the wall";
-      else if (std::abs(c.u_cell) > 2 * umax) problem = "cell faster than twice the Poiseuille peak";
-      else if (channel.signed_distance(c.centroid) <= 0) problem = "centroid outside the channel";
+      if (!x.allFinite())
+        problem = "non-finite membrane";
+      else if (self_intersects(x))
+        problem = "membrane intersects itself";
+      else if (std::abs(c.area / se - 1) > 0.05)
+        problem = "area drift > 5 %";
+      else if (std::abs(c.perimeter / p0 - 1) > 0.25)
+        problem = "perimeter drift > 25 %";
+      else if (!(c.di > 0 && c.di < 10))
+        problem = "DI out of (0, 10)";
+      else if (!(c.gap > 0))
+        problem = "membrane in the wall";
+      else if (std::abs(c.u_cell) > 2 * umax)
+        problem = "cell faster than twice the Poiseuille peak";
+      else if (channel.signed_distance(c.centroid) <= 0)
+        problem = "centroid outside the channel";
       if (!problem.empty()) break;
     }
     const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

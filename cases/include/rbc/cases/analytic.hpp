@@ -29,8 +29,8 @@ inline double poiseuille_startup(double y, double t, double gradient, double hei
 /// \brief Start-up of plane Couette flow from rest: lower wall y = −H/2 fixed,
 /// upper wall y = +H/2 moving at U from t = 0:
 ///   u(η,t) = U η/H + Σ_n 2U(−1)ⁿ/(nπ) sin(nπ η/H) exp(−ν (nπ/H)² t),  η = y + H/2.
-inline double couette_startup(double y, double t, double wall_velocity, double height, double viscosity,
-                              double density, int terms = 400) {
+inline double couette_startup(double y, double t, double wall_velocity, double height, double viscosity, double density,
+                              int terms = 400) {
   const double eta = y + 0.5 * height;
   const double nu = viscosity / density;
   double u = wall_velocity * eta / height;

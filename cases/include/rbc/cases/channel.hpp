@@ -15,9 +15,9 @@ struct WallPiece {
   enum class Kind { line, arc_centre_below, arc_centre_above };
   Kind kind = Kind::line;
   double x_begin = 0.0, x_end = 0.0;
-  double y = 0.0;                     ///< line: its height
-  Eigen::Vector2d centre{0.0, 0.0};   ///< arc: its centre
-  double radius = 0.0;                ///< arc: its radius
+  double y = 0.0;                    ///< line: its height
+  Eigen::Vector2d centre{0.0, 0.0};  ///< arc: its centre
+  double radius = 0.0;               ///< arc: its radius
 };
 
 /// \brief The symmetric channel of MODEL.md §4, periodic in x over [0, L).
@@ -40,7 +40,7 @@ class ChannelGeometry {
   [[nodiscard]] double throat_start() const { return x_throat_begin_; }
   [[nodiscard]] double throat_end() const { return x_throat_end_; }
   [[nodiscard]] double transition_length() const { return transition_; }
-  [[nodiscard]] double entry_arc_angle() const { return alpha_in_; }  ///< α of the entry arcs, rad
+  [[nodiscard]] double entry_arc_angle() const { return alpha_in_; }     ///< α of the entry arcs, rad
   [[nodiscard]] const ChannelParams& params() const { return params_; }  ///< with derived radii
 
   /// \brief Half-height h(x)/2 of the channel at x (x wrapped periodically).

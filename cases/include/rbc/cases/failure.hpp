@@ -13,11 +13,11 @@
 namespace rbc::cases {
 
 struct Failure {
-  std::string what;                        ///< what went wrong (for the IB, with where)
-  double time = 0.0;                       ///< s
+  std::string what;   ///< what went wrong (for the IB, with where)
+  double time = 0.0;  ///< s
   long step = 0;
-  std::optional<int> particle;             ///< the particle's id, where one particle is at fault
-  Eigen::Vector2d position{0.0, 0.0};      ///< where, with `particle`, m
+  std::optional<int> particle;         ///< the particle's id, where one particle is at fault
+  Eigen::Vector2d position{0.0, 0.0};  ///< where, with `particle`, m
 
   /// \brief "WHAT at particle I, position (X, Y) um, t = T ms, step N", or
   /// "WHAT (t = T ms, step N)" without a particle.

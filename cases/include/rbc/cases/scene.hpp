@@ -26,9 +26,9 @@ struct ChannelParams {
 
 /// \brief Newtonian plasma and cytoplasm (MODEL.md §2).
 struct FluidParams {
-  double density = 1000.0;             ///< ρ, kg/m³
-  double viscosity = 1.0e-3;           ///< μ of plasma, Pa·s
-  double cytoplasm_viscosity = 1.0e-3; ///< μ inside the cell, Pa·s
+  double density = 1000.0;              ///< ρ, kg/m³
+  double viscosity = 1.0e-3;            ///< μ of plasma, Pa·s
+  double cytoplasm_viscosity = 1.0e-3;  ///< μ inside the cell, Pa·s
 };
 
 /// \brief Driving (MODEL.md §3).
@@ -40,48 +40,48 @@ struct DrivingParams {
 /// \brief The cell (MODEL.md §1). Absent from a scene without a cell.
 struct MembraneSpec {
   int nodes = 88;
-  double radius = 2.8e-6;       ///< R0 of the initial circle
-  double kl = 5e-8;             ///< J/m
-  double kb = 5e-10;            ///< J/m
-  double ks = 1e-5;             ///< J/m
-  double l0 = 0.2e-6;           ///< m
-  double area_ratio = 0.55;     ///< s_e / (π R0²)
-  double x0 = 4.9e-6;           ///< centroid x of the placed rest shape
-  double y0 = 0.0;              ///< centroid y
-  double rest_force_tolerance = 1e-9;  ///< rest shape converged at max|F| < tol · K_l/l0
+  double radius = 2.8e-6;                    ///< R0 of the initial circle
+  double kl = 5e-8;                          ///< J/m
+  double kb = 5e-10;                         ///< J/m
+  double ks = 1e-5;                          ///< J/m
+  double l0 = 0.2e-6;                        ///< m
+  double area_ratio = 0.55;                  ///< s_e / (π R0²)
+  double x0 = 4.9e-6;                        ///< centroid x of the placed rest shape
+  double y0 = 0.0;                           ///< centroid y
+  double rest_force_tolerance = 1e-9;        ///< rest shape converged at max|F| < tol · K_l/l0
   [[nodiscard]] double area_target() const;  ///< s_e = area_ratio · π R0²
 };
 
 /// \brief Time span and sampling.
 struct TimeParams {
-  double end = 0.0;                 ///< s
-  double sample_interval = 5e-6;    ///< time-series sampling, s
-  double field_interval = 5e-5;     ///< field snapshots, s
+  double end = 0.0;               ///< s
+  double sample_interval = 5e-6;  ///< time-series sampling, s
+  double field_interval = 5e-5;   ///< field snapshots, s
 };
 
 /// \brief What to write.
 struct OutputParams {
   bool fields = true;
   bool plots = true;
-  std::vector<double> shape_times;   ///< times at which cell shapes are kept, s
-  double profile_time = 0.0;         ///< time of the u(y) profile, s (0: end)
-  double checkpoint_interval = 5e-5; ///< s between checkpoints (0: only at the end and on a signal)
+  std::vector<double> shape_times;    ///< times at which cell shapes are kept, s
+  double profile_time = 0.0;          ///< time of the u(y) profile, s (0: end)
+  double checkpoint_interval = 5e-5;  ///< s between checkpoints (0: only at the end and on a signal)
 };
 
 /// \brief SPH numerical settings.
 struct SphParams {
-  double spacing = 0.2e-6;          ///< initial lattice spacing dx, m
-  double smoothing_ratio = 1.5;     ///< h / dx (cubic spline, support 2h = 3 dx)
+  double spacing = 0.2e-6;            ///< initial lattice spacing dx, m
+  double smoothing_ratio = 1.5;       ///< h / dx (cubic spline, support 2h = 3 dx)
   std::optional<double> sound_speed;  ///< c0, m/s; default from the 1 % density-variation criterion
-  double background_pressure = 0.0;  ///< p_b, Pa, added to the equation of state
+  double background_pressure = 0.0;   ///< p_b, Pa, added to the equation of state
   double cfl_acoustic = 0.25;
   double cfl_viscous = 0.125;
   double cfl_force = 0.25;
-  double cfl_membrane = 1.0;        ///< membrane substep as a fraction of 1/ω_max (velocity Verlet is stable below 2)
-  bool wall_repulsion = true;       ///< the source's pairwise wall repulsion (penetration control)
-  double shifting = 2.0;            ///< particle-shifting coefficient A (0: off)
-  double density_diffusion = 0.1;   ///< δ of the δ-SPH density diffusion (0: off)
-  int threads = 0;                  ///< 0: all cores
+  double cfl_membrane = 1.0;       ///< membrane substep as a fraction of 1/ω_max (velocity Verlet is stable below 2)
+  bool wall_repulsion = true;      ///< the source's pairwise wall repulsion (penetration control)
+  double shifting = 2.0;           ///< particle-shifting coefficient A (0: off)
+  double density_diffusion = 0.1;  ///< δ of the δ-SPH density diffusion (0: off)
+  int threads = 0;                 ///< 0: all cores
 };
 
 enum class IbCoupling { explicit_, semi_implicit };
@@ -89,21 +89,21 @@ enum class IbDriving { periodic_body_force, pressure_inlet };
 
 /// \brief Immersed-boundary (deal.II) numerical settings.
 struct IbParams {
-  int cells_across = 4;        ///< coarse cells over the inlet height (cells along x are square-ish)
-  int refinement = 2;          ///< global refinements of the coarse channel mesh
-  int membrane_refinement = 0; ///< extra refinement levels within membrane_band of the membrane
+  int cells_across = 4;           ///< coarse cells over the inlet height (cells along x are square-ish)
+  int refinement = 2;             ///< global refinements of the coarse channel mesh
+  int membrane_refinement = 0;    ///< extra refinement levels within membrane_band of the membrane
   double membrane_band = 1.5e-6;  ///< m: half-width of the refined band (re-fitted as the cell moves)
-  int degree = 2;              ///< velocity degree of Taylor–Hood Q(k)/Q(k−1)
-  double time_step = 1e-6;     ///< s (semi-implicit coupling: ~350x the explicit limit here)
+  int degree = 2;                 ///< velocity degree of Taylor–Hood Q(k)/Q(k−1)
+  double time_step = 1e-6;        ///< s (semi-implicit coupling: ~350x the explicit limit here)
   IbCoupling coupling = IbCoupling::semi_implicit;
   IbDriving driving = IbDriving::periodic_body_force;
-  bool convection = true;      ///< Navier–Stokes convective term (explicit)
+  bool convection = true;  ///< Navier–Stokes convective term (explicit)
 };
 
 /// \brief A one-parameter study: the same case run once per value.
 struct StudyParams {
-  std::string parameter;             ///< a case key, e.g. "membrane.kb"
-  std::vector<std::string> values;   ///< values as they would be given to --set
+  std::string parameter;            ///< a case key, e.g. "membrane.kb"
+  std::vector<std::string> values;  ///< values as they would be given to --set
 };
 
 /// \brief Everything one run needs.

@@ -25,8 +25,8 @@
 #include <rbc/cases/scene.hpp>
 #include <rbc/membrane/membrane.hpp>
 
-#include <Eigen/Core>
 #include <mpi.h>
+#include <Eigen/Core>
 
 #include <functional>
 #include <memory>
@@ -47,9 +47,9 @@ struct FlowDiagnostics {
 struct IbNumbers {
   unsigned cells = 0;
   unsigned long long dofs = 0;
-  double h_min = 0.0;         ///< smallest cell diameter, m
-  double dt = 0.0;            ///< s
-  double dt_explicit = 0.0;   ///< μ h_min / (K_l/l0): explicit coupling's scale, s
+  double h_min = 0.0;        ///< smallest cell diameter, m
+  double dt = 0.0;           ///< s
+  double dt_explicit = 0.0;  ///< μ h_min / (K_l/l0): explicit coupling's scale, s
   int degree = 2;
   int ranks = 1;
 };
@@ -69,12 +69,12 @@ using Failure = cases::Failure;
 struct SolverState {
   double time = 0.0;
   long steps = 0;
-  membrane::Nodes x, v;                 ///< node positions and velocities (empty without a cell)
-  membrane::Nodes x_at_adapt;           ///< positions at the last band fit
-  std::vector<membrane::Nodes> band_fits;  ///< positions at each re-fit, in order
-  std::vector<double> solution;         ///< all unknowns (complete on rank 0 only)
+  membrane::Nodes x, v;                      ///< node positions and velocities (empty without a cell)
+  membrane::Nodes x_at_adapt;                ///< positions at the last band fit
+  std::vector<membrane::Nodes> band_fits;    ///< positions at each re-fit, in order
+  std::vector<double> solution;              ///< all unknowns (complete on rank 0 only)
   std::vector<double> support_x, support_y;  ///< each unknown's support point, m (rank 0 only)
-  std::vector<double> component;        ///< each unknown's component: 0, 1 velocity, 2 pressure (rank 0 only)
+  std::vector<double> component;             ///< each unknown's component: 0, 1 velocity, 2 pressure (rank 0 only)
   unsigned long long dofs = 0;
   int ranks = 1;
 };

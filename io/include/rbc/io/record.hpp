@@ -7,9 +7,9 @@
 
 #include <filesystem>
 #include <map>
-#include <type_traits>
 #include <stdexcept>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 namespace rbc::io {

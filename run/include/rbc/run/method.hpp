@@ -55,7 +55,7 @@ class Method {
   [[nodiscard]] virtual std::string_view checkpoint_format() const = 0;  ///< e.g. "rbcflow-sph-checkpoint"
   [[nodiscard]] virtual double checkpoint_version() const = 0;
   [[nodiscard]] virtual bool writes() const { return true; }  ///< this rank writes the files
-  virtual void synchronise() const {}                          ///< collective barrier
+  virtual void synchronise() const {}                         ///< collective barrier
   /// \brief The stop signal any rank received (0: none). Collective.
   [[nodiscard]] virtual int agree_on_signal(int signal) const { return signal; }
   /// \brief Wall time the method took to set itself up (s).
@@ -102,7 +102,7 @@ class Method {
   [[nodiscard]] virtual std::string resume_note() const { return {}; }
 
   // ---- cost and summary
-  [[nodiscard]] virtual long long unknowns() const = 0;   ///< SPH: moving particles; IB: unknowns
+  [[nodiscard]] virtual long long unknowns() const = 0;  ///< SPH: moving particles; IB: unknowns
   /// \brief Unknowns × steps taken since the method was set up or restored.
   [[nodiscard]] virtual double unknown_steps() const = 0;
   /// \brief The progress line's detail (after the time and percentage).

@@ -10,12 +10,12 @@ namespace rbc::membrane {
 
 /// \brief Physical parameters of the ring (MODEL.md §1), any consistent units.
 struct MembraneParameters {
-  int nodes = 88;             ///< N
-  double kl = 5e-8;           ///< K_l
-  double kb = 5e-10;          ///< K_b
-  double ks = 1e-5;           ///< K_s
-  double l0 = 0.2e-6;         ///< spring rest length
-  double area_target = 0.0;   ///< s_e
+  int nodes = 88;            ///< N
+  double kl = 5e-8;          ///< K_l
+  double kb = 5e-10;         ///< K_b
+  double ks = 1e-5;          ///< K_s
+  double l0 = 0.2e-6;        ///< spring rest length
+  double area_target = 0.0;  ///< s_e
 };
 
 /// \brief Energy and fold status of one force evaluation.

@@ -4,6 +4,7 @@
 
 #include <rbc/membrane/terms.hpp>
 
+#include <algorithm>
 #include <functional>
 
 namespace rbc::membrane {
@@ -30,13 +31,19 @@ namespace rbc::membrane {
 /// (the cell's thickness along x at height c; 0 if the line misses it).
 [[nodiscard]] double thickness_at(const Nodes& x, double c);
 
+/// \brief Where the perpendicular from r = (rx, ry) meets the segment from
+/// the origin to e = (ex, ey), as the segment's parameter, clamped to [0, 1].
+[[nodiscard]] inline double segment_parameter(double rx, double ry, double ex, double ey) {
+  return std::clamp((rx * ex + ry * ey) / (ex * ex + ey * ey), 0.0, 1.0);
+}
+
 /// \brief The measured shape and motion of a cell (MODEL.md §5).
 struct CellMetrics {
   Eigen::Vector2d centroid{0.0, 0.0};  ///< area centroid, x unwrapped
   double di = 0.0, length = 0.0, height = 0.0;
-  double u_cell = 0.0;                 ///< mean x-velocity of the nodes
+  double u_cell = 0.0;  ///< mean x-velocity of the nodes
   double area = 0.0, perimeter = 0.0;
-  double gap = 0.0;                    ///< smallest node–wall distance
+  double gap = 0.0;  ///< smallest node–wall distance
 };
 
 /// \brief Measures the ring `x` moving with mean x-velocity `u_cell`;

@@ -16,9 +16,9 @@ struct RestShapeOptions {
 
 /// \brief Outcome of the relaxation.
 struct RestShapeResult {
-  Nodes nodes;              ///< relaxed shape, long axis along y, centroid at the origin
-  double energy = 0.0;      ///< E at the minimum
-  double max_force = 0.0;   ///< max_i |F_i| at the end
+  Nodes nodes;             ///< relaxed shape, long axis along y, centroid at the origin
+  double energy = 0.0;     ///< E at the minimum
+  double max_force = 0.0;  ///< max_i |F_i| at the end
   int iterations = 0;
   bool converged = false;
 };

@@ -18,8 +18,8 @@ using Nodes = Eigen::Matrix2Xd;
 
 /// \brief A fold: a turning angle so close to ±π that tan²(θ/2) is (nearly) singular.
 struct FoldReport {
-  int node = -1;        ///< index of the node with the largest |θ|
-  double angle = 0.0;   ///< its turning angle θ in radians
+  int node = -1;       ///< index of the node with the largest |θ|
+  double angle = 0.0;  ///< its turning angle θ in radians
 };
 
 /// \brief Stretching: E_l = ½ K_l Σ_i ((l_i − l0)/l0)², spring i joins node i and i+1.

@@ -21,7 +21,7 @@ struct ParticleArrays {
   std::vector<double> drho;    ///< dρ/dt (moving particles)
   std::vector<double> sx, sy;  ///< particle-shifting displacement applied at the next drift
   std::vector<Kind> kind;
-  std::vector<int> id;         ///< identity at creation, stable under sorting
+  std::vector<int> id;  ///< identity at creation, stable under sorting
 
   [[nodiscard]] int size() const { return static_cast<int>(x.size()); }
   void resize(int n);

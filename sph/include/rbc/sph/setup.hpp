@@ -15,7 +15,7 @@ struct ChannelLattice {
   std::vector<Eigen::Vector2d> fluid;
   std::vector<Eigen::Vector2d> wall;
   std::vector<double> wall_velocity_x;  ///< prescribed wall velocity of each wall point
-  double dx = 0.0;  ///< spacing along x (L / round(L/dx), so the lattice tiles the period)
+  double dx = 0.0;                      ///< spacing along x (L / round(L/dx), so the lattice tiles the period)
   double dy = 0.0;  ///< spacing along y (h1 / round(h1/dx), so the straight walls sit midway between rows)
 };
 

@@ -24,11 +24,11 @@
 #include <rbc/cases/channel.hpp>
 #include <rbc/cases/failure.hpp>
 #include <rbc/cases/scene.hpp>
+#include <rbc/io/record.hpp>
 #include <rbc/sph/cell.hpp>
 #include <rbc/sph/kernel.hpp>
 #include <rbc/sph/neighbours.hpp>
 #include <rbc/sph/particles.hpp>
-#include <rbc/io/record.hpp>
 
 #include <Eigen/Core>
 
@@ -56,9 +56,9 @@ struct TimeStep {
 
 /// \brief Bulk flow numbers of the moving fluid.
 struct FlowDiagnostics {
-  double u_max = 0.0;           ///< largest x-velocity of a fluid particle, m/s
-  double u_mean = 0.0;          ///< mean x-velocity of the fluid particles, m/s
-  double kinetic_energy = 0.0;  ///< Σ ½ m v², J/m
+  double u_max = 0.0;              ///< largest x-velocity of a fluid particle, m/s
+  double u_mean = 0.0;             ///< mean x-velocity of the fluid particles, m/s
+  double kinetic_energy = 0.0;     ///< Σ ½ m v², J/m
   double max_density_error = 0.0;  ///< max |ρ/ρ0 − 1|
 };
 
@@ -67,9 +67,9 @@ struct SphNumbers {
   double spacing = 0.0, h = 0.0, support = 0.0, skin = 0.0;
   double rho0 = 0.0, c0 = 0.0, mass = 0.0;
   double background_pressure = 0.0;  ///< p_b in p = c0² (ρ − ρ0) + p_b
-  double body_force = 0.0;       ///< g = G/ρ, m/s²
-  double dt_viscous = 0.0;       ///< the viscous step bound (constant)
-  double dt_acoustic0 = 0.0;     ///< the acoustic bound at rest
+  double body_force = 0.0;           ///< g = G/ρ, m/s²
+  double dt_viscous = 0.0;           ///< the viscous step bound (constant)
+  double dt_acoustic0 = 0.0;         ///< the acoustic bound at rest
   int fluid_particles = 0, wall_particles = 0;
 };
 
@@ -81,11 +81,11 @@ struct SphNumbers {
 struct StepState {
   double time = 0.0;
   long steps = 0;
-  int rebuilds = 0;                  ///< neighbour-list rebuilds so far
-  double displacement_bound = 0.0;   ///< largest displacement since the last rebuild (bound)
-  double v2max = 0.0, a2max = 0.0;   ///< largest |v|² and |a|² of the last step
-  double shift_max = 0.0;            ///< largest particle shift of the next drift
-  TimeStep dt;                       ///< the step to take next and its limits
+  int rebuilds = 0;                 ///< neighbour-list rebuilds so far
+  double displacement_bound = 0.0;  ///< largest displacement since the last rebuild (bound)
+  double v2max = 0.0, a2max = 0.0;  ///< largest |v|² and |a|² of the last step
+  double shift_max = 0.0;           ///< largest particle shift of the next drift
+  TimeStep dt;                      ///< the step to take next and its limits
 };
 
 /// \brief Everything that determines the future of a simulation: restoring it
