@@ -82,6 +82,30 @@ void run_and_stop_at_first_checkpoint(const fs::path& case_file, const fs::path&
   ASSERT_EQ((*stopped)["status"], "interrupted");
 }
 
+// The files a ParaView record names: PVD `file="..."`, XDMF `NAME.h5:/dataset` (4 per snapshot).
+std::vector<std::string> referenced_files(const std::string& text) {
+  std::vector<std::string> out;
+  for (std::size_t at = text.find("file=\""); at != std::string::npos; at = text.find("file=\"", at + 1)) {
+    const auto b = at + 6;
+    out.push_back(text.substr(b, text.find('"', b) - b));
+  }
+  for (std::size_t at = text.find(".h5:/"); at != std::string::npos; at = text.find(".h5:/", at + 1)) {
+    const auto b = text.find_last_of(" \n>", at) + 1;
+    out.push_back(text.substr(b, at + 3 - b));
+  }
+  return out;
+}
+
+// The snapshot files in a run folder: NAME_NNNNN.h5.
+std::vector<std::string> snapshot_files(const fs::path& dir, const std::string& stem) {
+  std::vector<std::string> out;
+  for (const auto& e : fs::directory_iterator(dir)) {
+    const std::string n = e.path().filename().string();
+    if (n.rfind(stem + "_", 0) == 0 && n.size() == stem.size() + 9 && n.substr(n.size() - 3) == ".h5") out.push_back(n);
+  }
+  return out;
+}
+
 TEST(Resume, StoppedAndResumedEqualsUninterrupted) {
   const fs::path dir = fresh("case");
   const fs::path case_file = dir / "case.toml";
@@ -111,6 +135,15 @@ TEST(Resume, StoppedAndResumedEqualsUninterrupted) {
   }
   EXPECT_EQ(slurp(full / "shapes.csv"), slurp(cut / "shapes.csv"));
   EXPECT_EQ(nlohmann::json::parse(slurp(cut / "summary.json"))["status"], "completed");
+  // One HDF5 file per field snapshot (t = 0, 0.01, ..., 0.04 ms), six datasets
+  // each; the resumed list names exactly the files there, none left over from
+  // the snapshots the stopped run wrote after its checkpoint.
+  for (const fs::path& d : {full, cut}) {
+    const auto named = referenced_files(slurp(d / "fields.xdmf"));
+    EXPECT_EQ(named.size(), 6 * 5u) << d;
+    for (const auto& f : named) EXPECT_TRUE(fs::exists(d / f)) << d << " names " << f;
+    EXPECT_EQ(snapshot_files(d, "fields").size(), 5u) << d;
+  }
 }
 
 #ifdef RBC_HAVE_IB
@@ -123,20 +156,6 @@ std::string ib_case() {
   c.replace(c.find("0.04 ms"), 7, "0.1 ms");
   c.replace(c.find("0.005 ms"), 8, "0.03 ms");
   return c + "[ib]\ncells_across = 4\nrefinement = 1\nmembrane_refinement = 1\ntime_step = \"1e-3 ms\"\n";
-}
-
-// The files a ParaView record names: PVD `file="..."`, XDMF `NAME.h5:/dataset` (4 per snapshot).
-std::vector<std::string> referenced_files(const std::string& text) {
-  std::vector<std::string> out;
-  for (std::size_t at = text.find("file=\""); at != std::string::npos; at = text.find("file=\"", at + 1)) {
-    const auto b = at + 6;
-    out.push_back(text.substr(b, text.find('"', b) - b));
-  }
-  for (std::size_t at = text.find(".h5:/"); at != std::string::npos; at = text.find(".h5:/", at + 1)) {
-    const auto b = text.find_last_of(" \n", at) + 1;
-    out.push_back(text.substr(b, at + 3 - b));
-  }
-  return out;
 }
 
 TEST(Resume, IbStoppedAndResumedEqualsUninterruptedBitForBit) {

@@ -227,7 +227,7 @@ const std::vector<KeySpec>& key_table() {
       t.push_back(k);
     }
     t.push_back(RBC_Q("time.sample_interval", dim::time, "ms", "time-series sampling interval", time.sample_interval));
-    t.push_back(RBC_Q("time.field_interval", dim::time, "ms", "interval between field snapshots (fields.h5)",
+    t.push_back(RBC_Q("time.field_interval", dim::time, "ms", "interval between field snapshots (fields_NNNNN.h5)",
                       time.field_interval));
     // ---- [output]
     t.push_back(flag(

@@ -3,6 +3,7 @@
 
 #include <hdf5.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <sstream>
 #include <stdexcept>
@@ -43,124 +44,143 @@ std::vector<double> xyz(const Eigen::Matrix2Xd& m) {
 
 }  // namespace
 
+// The series' files: <stem>_NNNNN.h5 (five or more digits), in name order.
+std::vector<std::filesystem::path> ParticleFieldWriter::series_files() const {
+  std::vector<std::filesystem::path> out;
+  if (!std::filesystem::is_directory(dir_)) return out;
+  const std::string prefix = stem_ + "_";
+  for (const auto& e : std::filesystem::directory_iterator(dir_)) {
+    const std::string name = e.path().filename().string();
+    if (name.size() < prefix.size() + 8 || name.compare(0, prefix.size(), prefix) != 0 ||
+        name.compare(name.size() - 3, 3, ".h5") != 0)
+      continue;
+    const std::string digits = name.substr(prefix.size(), name.size() - prefix.size() - 3);
+    if (digits.find_first_not_of("0123456789") == std::string::npos) out.push_back(e.path());
+  }
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
 ParticleFieldWriter::ParticleFieldWriter(std::filesystem::path dir, std::string stem, bool keep)
     : dir_(std::move(dir)), stem_(std::move(stem)) {
-  if (!keep) std::filesystem::remove(dir_ / (stem_ + ".h5"));
+  if (keep) return;
+  for (const auto& f : series_files()) std::filesystem::remove(f);
+  std::filesystem::remove(dir_ / (stem_ + ".h5"));  // the single-file layout of rbcflow 0.1
 }
 
 void ParticleFieldWriter::resume(double t_max) {
   entries_.clear();
-  const auto file = dir_ / (stem_ + ".h5");
-  if (!std::filesystem::exists(file)) return;
   H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
-  H5Handle f{H5Fopen(file.c_str(), H5F_ACC_RDWR, H5P_DEFAULT), H5Fclose};
-  if (f.id < 0) throw std::runtime_error("HDF5: cannot reopen " + file.string());
-  std::vector<std::string> groups;
   auto collect = [](hid_t, const char* name, const H5L_info_t*, void* data) -> herr_t {
     static_cast<std::vector<std::string>*>(data)->emplace_back(name);
     return 0;
   };
-  H5Literate(f.id, H5_INDEX_NAME, H5_ITER_INC, nullptr, collect, &groups);
-  for (const auto& name : groups) {
-    H5Handle g{H5Gopen2(f.id, name.c_str(), H5P_DEFAULT), H5Gclose};
+  for (const auto& file : series_files()) {
     double t = 0.0;
+    Entry e{0.0, file.filename().string(), 0, {}, {}};
     {
-      H5Handle a{H5Aopen(g.id, "time", H5P_DEFAULT), H5Aclose};
-      if (a.id < 0 || H5Aread(a.id, H5T_NATIVE_DOUBLE, &t) < 0)
-        throw std::runtime_error("HDF5: " + name + " has no time");
-    }
-    if (t > t_max) {
-      H5Ldelete(f.id, name.c_str(), H5P_DEFAULT);
-      continue;
-    }
-    Entry e{t, name, 0, {}, {}};
-    std::vector<std::string> sets;
-    H5Literate(g.id, H5_INDEX_NAME, H5_ITER_INC, nullptr, collect, &sets);
-    for (const auto& s : sets) {
-      H5Handle d{H5Dopen2(g.id, s.c_str(), H5P_DEFAULT), H5Dclose};
-      H5Handle sp{H5Dget_space(d.id), H5Sclose};
-      hsize_t dims[2] = {0, 0};
-      const int rank = H5Sget_simple_extent_dims(sp.id, dims, nullptr);
-      if (s == "position") {
-        e.n = static_cast<long>(dims[0]);
-      } else if (rank == 2) {
-        e.vectors.push_back(s);
-      } else {
-        e.scalars.push_back(s);
+      H5Handle f{H5Fopen(file.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose};
+      if (f.id < 0) throw std::runtime_error("HDF5: cannot reopen " + file.string());
+      {
+        H5Handle a{H5Aopen(f.id, "time", H5P_DEFAULT), H5Aclose};
+        if (a.id < 0 || H5Aread(a.id, H5T_NATIVE_DOUBLE, &t) < 0)
+          throw std::runtime_error("HDF5: " + file.string() + " has no time");
+      }
+      std::vector<std::string> sets;
+      H5Literate(f.id, H5_INDEX_NAME, H5_ITER_INC, nullptr, collect, &sets);
+      for (const auto& name : sets) {
+        H5Handle d{H5Dopen2(f.id, name.c_str(), H5P_DEFAULT), H5Dclose};
+        H5Handle sp{H5Dget_space(d.id), H5Sclose};
+        hsize_t dims[2] = {0, 0};
+        const int rank = H5Sget_simple_extent_dims(sp.id, dims, nullptr);
+        if (name == "position") {
+          e.n = static_cast<long>(dims[0]);
+        } else if (rank == 2) {
+          e.vectors.push_back(name);
+        } else {
+          e.scalars.push_back(name);
+        }
       }
     }
+    if (t > t_max) {
+      std::filesystem::remove(file);
+      continue;
+    }
+    e.time = t;
     entries_.push_back(std::move(e));
   }
-  write_xdmf();
+  write_xdmf(dir_ / (stem_ + ".xdmf"), entries_);
 }
 
-void ParticleFieldWriter::write(const ParticleSnapshot& s) {
-  const auto file = dir_ / (stem_ + ".h5");
-  // Write then rename: the snapshot goes into a copy of the file, which then
-  // replaces it, so a process killed mid-write leaves the previous complete file.
-  const auto tmp = dir_ / (stem_ + ".h5.tmp");
+ParticleFieldWriter::Entry ParticleFieldWriter::write_file(const std::filesystem::path& dir, const std::string& name,
+                                                           const ParticleSnapshot& s) {
+  const auto file = dir / name;
+  // Write then rename: a process killed mid-write leaves no partial file under the final name.
+  const auto tmp = dir / (name + ".tmp");
   H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);  // errors are reported by exceptions, not printed
-  const bool exists = std::filesystem::exists(file);
-  if (exists) std::filesystem::copy_file(file, tmp, std::filesystem::copy_options::overwrite_existing);
+  const auto n = static_cast<hsize_t>(s.positions->cols());
+  Entry e{s.time, name, static_cast<long>(n), {}, {}};
   {
-    H5Handle f{exists ? H5Fopen(tmp.c_str(), H5F_ACC_RDWR, H5P_DEFAULT)
-                      : H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT),
-               H5Fclose};
-    if (f.id < 0) throw std::runtime_error("HDF5: cannot open " + tmp.string());
-    char name[32];
-    std::snprintf(name, sizeof name, "step_%06d", count());
-    H5Handle g{H5Gcreate2(f.id, name, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Gclose};
-    if (g.id < 0) throw std::runtime_error("HDF5: cannot create group " + std::string(name) + " in " + file.string());
-    const auto n = static_cast<hsize_t>(s.positions->cols());
-    Entry e{s.time, name, static_cast<long>(n), {}, {}};
-    write_dataset(g.id, "position", xyz(*s.positions).data(), n, 3, file);
+    H5Handle f{H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), H5Fclose};
+    if (f.id < 0) throw std::runtime_error("HDF5: cannot create " + tmp.string());
+    write_dataset(f.id, "position", xyz(*s.positions).data(), n, 3, file);
     for (const auto& [label, v] : s.scalars) {
-      write_dataset(g.id, label, v->data(), n, 1, file);
+      write_dataset(f.id, label, v->data(), n, 1, file);
       e.scalars.push_back(label);
     }
     for (const auto& [label, v] : s.vectors) {
-      write_dataset(g.id, label, xyz(*v).data(), n, 3, file);
+      write_dataset(f.id, label, xyz(*v).data(), n, 3, file);
       e.vectors.push_back(label);
     }
-    {
-      const hsize_t one = 1;
-      H5Handle sp{H5Screate_simple(1, &one, nullptr), H5Sclose};
-      H5Handle a{H5Acreate2(g.id, "time", H5T_NATIVE_DOUBLE, sp.id, H5P_DEFAULT, H5P_DEFAULT), H5Aclose};
-      H5Awrite(a.id, H5T_NATIVE_DOUBLE, &s.time);
-    }
-    H5Fflush(f.id, H5F_SCOPE_GLOBAL);
-    entries_.push_back(std::move(e));
+    const hsize_t one = 1;
+    H5Handle sp{H5Screate_simple(1, &one, nullptr), H5Sclose};
+    H5Handle a{H5Acreate2(f.id, "time", H5T_NATIVE_DOUBLE, sp.id, H5P_DEFAULT, H5P_DEFAULT), H5Aclose};
+    if (a.id < 0 || H5Awrite(a.id, H5T_NATIVE_DOUBLE, &s.time) < 0 || H5Fflush(f.id, H5F_SCOPE_GLOBAL) < 0)
+      throw std::runtime_error("HDF5: cannot write " + tmp.string());
   }
   std::filesystem::rename(tmp, file);
-  write_xdmf();
+  return e;
 }
 
-void ParticleFieldWriter::write_xdmf() const {
+void ParticleFieldWriter::write(const ParticleSnapshot& s) {
+  char name[64];
+  std::snprintf(name, sizeof name, "_%05d.h5", count());
+  entries_.push_back(write_file(dir_, stem_ + name, s));
+  write_xdmf(dir_ / (stem_ + ".xdmf"), entries_);
+}
+
+void ParticleFieldWriter::write_single(const std::filesystem::path& dir, const std::string& stem,
+                                       const ParticleSnapshot& s) {
+  write_xdmf(dir / (stem + ".xdmf"), {write_file(dir, stem + ".h5", s)});
+}
+
+void ParticleFieldWriter::write_xdmf(const std::filesystem::path& path, const std::vector<Entry>& entries) {
   std::ostringstream x;
-  const std::string h5 = stem_ + ".h5";
   x << "<?xml version=\"1.0\" ?>\n<!DOCTYPE Xdmf SYSTEM \"Xdmf.dtd\" []>\n<Xdmf Version=\"2.0\">\n <Domain>\n"
     << "  <Grid Name=\"particles\" GridType=\"Collection\" CollectionType=\"Temporal\">\n";
-  for (const auto& e : entries_) {
-    x << "   <Grid Name=\"" << e.group << "\" GridType=\"Uniform\">\n"
+  for (std::size_t k = 0; k < entries.size(); ++k) {
+    const Entry& e = entries[k];
+    const std::string& h5 = e.file;
+    x << "   <Grid Name=\"snapshot_" << k << "\" GridType=\"Uniform\">\n"
       << "    <Time Value=\"" << e.time << "\"/>\n"
       << "    <Topology TopologyType=\"Polyvertex\" NumberOfElements=\"" << e.n << "\" NodesPerElement=\"1\"/>\n"
       << "    <Geometry GeometryType=\"XYZ\">\n"
       << "     <DataItem Dimensions=\"" << e.n << " 3\" NumberType=\"Float\" Precision=\"8\" Format=\"HDF\">" << h5
-      << ":/" << e.group << "/position</DataItem>\n    </Geometry>\n";
+      << ":/position</DataItem>\n    </Geometry>\n";
     for (const auto& s : e.scalars) {
       x << "    <Attribute Name=\"" << s << "\" AttributeType=\"Scalar\" Center=\"Node\">\n"
         << "     <DataItem Dimensions=\"" << e.n << "\" NumberType=\"Float\" Precision=\"8\" Format=\"HDF\">" << h5
-        << ":/" << e.group << "/" << s << "</DataItem>\n    </Attribute>\n";
+        << ":/" << s << "</DataItem>\n    </Attribute>\n";
     }
     for (const auto& v : e.vectors) {
       x << "    <Attribute Name=\"" << v << "\" AttributeType=\"Vector\" Center=\"Node\">\n"
         << "     <DataItem Dimensions=\"" << e.n << " 3\" NumberType=\"Float\" Precision=\"8\" Format=\"HDF\">" << h5
-        << ":/" << e.group << "/" << v << "</DataItem>\n    </Attribute>\n";
+        << ":/" << v << "</DataItem>\n    </Attribute>\n";
     }
     x << "   </Grid>\n";
   }
   x << "  </Grid>\n </Domain>\n</Xdmf>\n";
-  write_text_atomic(dir_ / (stem_ + ".xdmf"), x.str());
+  write_text_atomic(path, x.str());
 }
 
 }  // namespace rbc::io

@@ -22,7 +22,8 @@ namespace {
 using Clock = std::chrono::steady_clock;
 
 // Writes the particle fields of the current state as one snapshot.
-void write_particles(io::ParticleFieldWriter& writer, const ParticleArrays& p, double t) {
+template <class Write>
+void write_particles(const ParticleArrays& p, double t, Write&& write) {
   const int n = p.size();
   Eigen::Matrix2Xd pos(2, n), vel(2, n);
   Eigen::VectorXd pressure(n), density(n), kind(n), id(n);
@@ -36,8 +37,8 @@ void write_particles(io::ParticleFieldWriter& writer, const ParticleArrays& p, d
     kind(i) = static_cast<double>(p.kind[i]);
     id(i) = p.id[i];
   }
-  writer.write(
-      {t, &pos, {{"pressure", &pressure}, {"density", &density}, {"kind", &kind}, {"id", &id}}, {{"velocity", &vel}}});
+  write(io::ParticleSnapshot{
+      t, &pos, {{"pressure", &pressure}, {"density", &density}, {"kind", &kind}, {"id", &id}}, {{"velocity", &vel}}});
 }
 
 class SphMethod final : public run::Method {
@@ -74,10 +75,12 @@ class SphMethod final : public run::Method {
     fields_.emplace(dir, "fields", resumed != nullptr);
     if (resumed) fields_->resume(sim_->time() * (1 + 1e-12));
   }
-  void write_fields() override { write_particles(*fields_, sim_->particles(), sim_->time()); }
+  void write_fields() override {
+    write_particles(sim_->particles(), sim_->time(), [&](const io::ParticleSnapshot& s) { fields_->write(s); });
+  }
   void write_fields_once(const std::filesystem::path& dir, const std::string& name) override {
-    io::ParticleFieldWriter w(dir, name);
-    write_particles(w, sim_->particles(), sim_->time());
+    write_particles(sim_->particles(), sim_->time(),
+                    [&](const io::ParticleSnapshot& s) { io::ParticleFieldWriter::write_single(dir, name, s); });
   }
 
   void save(io::Record& r) const override { sim_->state().save(r); }

@@ -2,10 +2,14 @@
 /// \file
 /// \brief Particle fields in HDF5 with an XDMF sidecar (opens in ParaView).
 ///
-/// One file `fields.h5` holds a group `/step_NNNNNN` per snapshot with the
-/// datasets `position` (n×3, z = 0), and any number of per-particle scalars
-/// (n) and vectors (n×3). `fields.xdmf` is rewritten atomically after each
-/// snapshot and describes a temporal collection of polyvertex grids.
+/// Each snapshot is its own file `<stem>_NNNNN.h5` with the datasets
+/// `position` (n×3, z = 0) and any number of per-particle scalars (n) and
+/// vectors (n×3), and an attribute `time`; `<stem>.xdmf` lists them as a
+/// temporal collection of polyvertex grids. A snapshot file is written under a
+/// temporary name and renamed, and the list is rewritten atomically after it,
+/// so a killed run leaves only complete files and a list that names only
+/// them; and a snapshot costs the same however many came before (the earlier
+/// files are never opened again).
 
 #include <Eigen/Core>
 
@@ -23,27 +27,31 @@ struct ParticleSnapshot {
   std::vector<std::pair<std::string, const Eigen::Matrix2Xd*>> vectors;
 };
 
-/// \brief Writes snapshots to `<dir>/<stem>.h5` and `<dir>/<stem>.xdmf`.
+/// \brief Writes snapshots to `<dir>/<stem>_NNNNN.h5`, listed in `<dir>/<stem>.xdmf`.
 class ParticleFieldWriter {
  public:
-  /// Starts a new file, unless `keep` (then call resume()).
+  /// Starts a new series (removing the files of an earlier one of the same
+  /// stem), unless `keep` (then call resume()).
   ParticleFieldWriter(std::filesystem::path dir, std::string stem = "fields", bool keep = false);
-  /// \brief Appends one snapshot (the HDF5 file is closed again afterwards, so
-  /// everything written so far is on disk).
+  /// \brief Appends one snapshot as its own file (closed before this returns).
   void write(const ParticleSnapshot& s);
   [[nodiscard]] int count() const { return static_cast<int>(entries_.size()); }
-  /// \brief For a resumed run: adopts the snapshots already in the file up to
+  /// \brief For a resumed run: adopts the snapshot files already there up to
   /// time t_max, deletes any later ones, and continues after them.
   void resume(double t_max);
+  /// \brief One snapshot alone: `<dir>/<stem>.h5` and `<dir>/<stem>.xdmf`.
+  static void write_single(const std::filesystem::path& dir, const std::string& stem, const ParticleSnapshot& s);
 
  private:
   struct Entry {
     double time;
-    std::string group;
+    std::string file;  ///< the HDF5 file, relative to dir_
     long n;
     std::vector<std::string> scalars, vectors;
   };
-  void write_xdmf() const;
+  [[nodiscard]] std::vector<std::filesystem::path> series_files() const;
+  static Entry write_file(const std::filesystem::path& dir, const std::string& file, const ParticleSnapshot& s);
+  static void write_xdmf(const std::filesystem::path& path, const std::vector<Entry>& entries);
 
   std::filesystem::path dir_;
   std::string stem_;
