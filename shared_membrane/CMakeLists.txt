@@ -2,7 +2,8 @@ add_library(rbc_membrane
   src/terms.cpp
   src/membrane.cpp
   src/rest_shape.cpp
-  src/metrics.cpp)
+  src/metrics.cpp
+  src/jacobian.cpp)
 add_library(rbc::membrane ALIAS rbc_membrane)
 target_include_directories(rbc_membrane PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(rbc_membrane PUBLIC Eigen3::Eigen PRIVATE rbc_warnings)

@@ -84,8 +84,7 @@ class FakeMethod final : public run::Method {
   const membrane::Nodes* cell() const override { return &ring_; }
   double cell_velocity() const override { return kSpeed; }
   Eigen::Vector2d probe_velocity(const Eigen::Vector2d& q) const override { return {q.y(), 0.0}; }
-  void open_fields(const fs::path& dir, const io::Record* resumed) override {
-    dir_ = dir;
+  void open_fields(const fs::path&, const io::Record* resumed) override {
     fields = resumed ? static_cast<int>(resumed->scalar("fake_fields")) : 0;
   }
   void write_fields() override {
@@ -123,7 +122,6 @@ class FakeMethod final : public run::Method {
   membrane::Nodes ring_;
   bool signalled_ = false;
   std::optional<std::tuple<double, long, membrane::Nodes>> good_;
-  fs::path dir_;
 };
 
 fs::path fresh_dir(const std::string& name) {

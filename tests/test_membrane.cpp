@@ -1,4 +1,5 @@
 // shared_membrane: exact forces, invariances, rest shape, metrics (MODEL.md §1, §5).
+#include <rbc/membrane/jacobian.hpp>
 #include <rbc/membrane/membrane.hpp>
 #include <rbc/membrane/metrics.hpp>
 #include <rbc/membrane/rest_shape.hpp>
@@ -147,6 +148,80 @@ TEST(MembraneTerms, NoFoldOnASmoothShape) {
   std::optional<FoldReport> fold;
   t.add_forces(random_shape(3), f, &fold);
   EXPECT_FALSE(fold.has_value());
+}
+
+// ∂F/∂x by central differences of the exact forces, column by column.
+Eigen::MatrixXd fd_jacobian(const Membrane& m, const Nodes& x) {
+  const auto n = x.cols();
+  const double eps = 1e-4 * kL0;
+  Eigen::MatrixXd j(2 * n, 2 * n);
+  Nodes xp = x, fp(2, n), fm(2, n);
+  for (Eigen::Index k = 0; k < n; ++k) {
+    for (int d = 0; d < 2; ++d) {
+      xp(d, k) = x(d, k) + eps;
+      (void)m.forces(xp, fp);
+      xp(d, k) = x(d, k) - eps;
+      (void)m.forces(xp, fm);
+      xp(d, k) = x(d, k);
+      const Eigen::Matrix2Xd col = (fp - fm) / (2 * eps);
+      j.col(2 * k + d) = Eigen::Map<const Eigen::VectorXd>(col.data(), 2 * n);
+    }
+  }
+  return j;
+}
+
+// The library's Jacobian against finite differences of the forces, term by
+// term and together, on shapes with no symmetry left and with the area off
+// its target (so the area term's curvature part is not zero): central
+// differences are accurate to ~(eps/l0)² ≈ 1e-8, so 1e-6 of the largest entry.
+TEST(MembraneJacobian, EqualsFiniteDifferencesOfTheForces) {
+  for (unsigned seed : {11u, 12u, 13u}) {
+    const Nodes x = random_shape(seed, 0.4);
+    MembraneParameters all = model_parameters();
+    all.area_target *= 1.1;
+    MembraneParameters only_l = all, only_b = all, only_s = all;
+    only_l.kb = only_l.ks = 0.0;
+    only_b.kl = only_b.ks = 0.0;
+    only_s.kl = only_s.kb = 0.0;
+    for (const MembraneParameters& p : {only_l, only_b, only_s, all}) {
+      const Membrane m(p);
+      const Eigen::MatrixXd exact = force_jacobian(m, x).dense();
+      const Eigen::MatrixXd fd = fd_jacobian(m, x);
+      const double scale = fd.cwiseAbs().maxCoeff();
+      ASSERT_GT(scale, 0.0);
+      EXPECT_LT((exact - fd).cwiseAbs().maxCoeff() / scale, 1e-6)
+          << "seed " << seed << " kl " << p.kl << " kb " << p.kb << " ks " << p.ks;
+    }
+  }
+}
+
+// J is −∇²E: symmetric; rigid translations are in its null space (no net
+// force arises from a shift); apply() is the dense product; the band reaches
+// two nodes either side.
+TEST(MembraneJacobian, IsSymmetricBandedPlusRankOneAndAnnihilatesTranslations) {
+  MembraneParameters p = model_parameters();
+  p.area_target *= 0.95;
+  const Membrane m(p);
+  const Nodes x = random_shape(21, 0.3);
+  const ForceJacobian j = force_jacobian(m, x);
+  const Eigen::MatrixXd d = j.dense();
+  const double scale = d.cwiseAbs().maxCoeff();
+  EXPECT_LT((d - d.transpose()).cwiseAbs().maxCoeff(), 1e-12 * scale);
+  for (int c = 0; c < 2; ++c) {
+    Eigen::VectorXd shift = Eigen::VectorXd::Zero(2 * x.cols());
+    for (Eigen::Index k = 0; k < x.cols(); ++k) shift(2 * k + c) = 1.0;
+    EXPECT_LT((d * shift).cwiseAbs().maxCoeff(), 1e-9 * scale) << "component " << c;
+  }
+  const Eigen::VectorXd v = Eigen::VectorXd::LinSpaced(2 * x.cols(), -1.0, 2.0);
+  EXPECT_LT((j.apply(v) - d * v).cwiseAbs().maxCoeff(), 1e-12 * (d * v).cwiseAbs().maxCoeff());
+  const auto n = static_cast<int>(x.cols());
+  for (int k = 0; k < j.band.outerSize(); ++k) {
+    for (Eigen::SparseMatrix<double>::InnerIterator it(j.band, k); it; ++it) {
+      const int a = static_cast<int>(it.row()) / 2, b = static_cast<int>(it.col()) / 2;
+      const int gap = std::min((a - b + n) % n, (b - a + n) % n);
+      EXPECT_LE(gap, 2) << "entry (" << it.row() << ", " << it.col() << ")";
+    }
+  }
 }
 
 TEST(RestShape, ConvergesToABiconcaveShapeOfTheTargetAreaAndPerimeter) {

@@ -77,6 +77,7 @@ std::optional<Value> some(const T& v) {
 }
 
 std::string channel_shape_name(ChannelShape s) { return s == ChannelShape::straight ? "straight" : "stenosis"; }
+std::string integration_name(SphIntegration i) { return i == SphIntegration::implicit ? "implicit" : "explicit"; }
 std::string coupling_name(IbCoupling c) { return c == IbCoupling::explicit_ ? "explicit" : "semi-implicit"; }
 std::string driving_name(IbDriving d) { return d == IbDriving::periodic_body_force ? "periodic" : "pressure"; }
 
@@ -329,6 +330,37 @@ const std::vector<KeySpec>& key_table() {
         "the source's pairwise repulsive force between fluid and wall particles closer than dx (penetration control; "
         "zero at the lattice spacing, so it leaves straight-wall flows unchanged)",
         [](Scene& s) -> bool& { return s.sph.wall_repulsion; }, [](const Scene& s) { return s.sph.wall_repulsion; }));
+    {
+      KeySpec k{"sph.time_integration",
+                ValueType::choice,
+                {},
+                "",
+                false,
+                "\"explicit\": kick-drift-kick, the step bounded by sound and viscosity; \"implicit\": viscosity "
+                "and pressure solved each step, the step bounded by the flow (sph.cfl_advective)",
+                {"explicit", "implicit"}};
+      k.set = [](Scene& s, const Value& v) {
+        s.sph.integration =
+            std::get<std::string>(v) == "implicit" ? SphIntegration::implicit : SphIntegration::explicit_;
+      };
+      k.get = [](const Scene& s) { return some(integration_name(s.sph.integration)); };
+      t.push_back(k);
+      KeySpec a{"sph.cfl_advective", ValueType::number, none, "", false,
+                "implicit integration: time-step factor on h/|u|max (|u|max at least the expected peak speed)"};
+      a.min = 0.0;
+      a.min_exclusive = true;
+      a.max = 2.0;
+      a.set = [](Scene& s, const Value& v) { s.sph.cfl_advective = std::get<double>(v); };
+      a.get = [](const Scene& s) { return some(s.sph.cfl_advective); };
+      t.push_back(a);
+      KeySpec r{"sph.solver_tolerance", ValueType::number, none, "", false,
+                "implicit integration: relative residual at which the linear solves stop"};
+      r.min = 1e-14;
+      r.max = 1e-2;
+      r.set = [](Scene& s, const Value& v) { s.sph.solver_tolerance = std::get<double>(v); };
+      r.get = [](const Scene& s) { return some(s.sph.solver_tolerance); };
+      t.push_back(r);
+    }
     t.push_back(integer(
         "sph.threads", "threads; 0 uses every core", [](Scene& s) -> int& { return s.sph.threads; },
         [](const Scene& s) { return s.sph.threads; }, 0, 1024));

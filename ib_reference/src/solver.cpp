@@ -3,6 +3,7 @@
 #include <rbc/cases/reader.hpp>
 #include <rbc/ib/mesh.hpp>
 #include <rbc/ib/solver.hpp>
+#include <rbc/membrane/jacobian.hpp>
 #include <rbc/membrane/metrics.hpp>
 
 #include <deal.II/base/function.h>
@@ -34,7 +35,6 @@
 #include <fstream>
 #include <limits>
 #include <map>
-#include <sstream>
 #include <stdexcept>
 #include <tuple>
 
@@ -104,7 +104,6 @@ struct Solver::Impl {
       const Point<2>& p) const;
   bool locate_nodes(std::vector<Stencil>& st) const;  // collective; false when a node is in no cell
   Eigen::MatrixXd force_jacobian(const membrane::Nodes& x) const;
-  static Eigen::VectorXd area_gradient(const membrane::Nodes& x);
   [[nodiscard]] double area_kappa() const;
   void assemble_rank_one(const std::vector<Stencil>& st, const membrane::Nodes& x);
   void assemble_matrix(const std::vector<Stencil>* st, const Eigen::MatrixXd* h);
@@ -517,42 +516,13 @@ bool Solver::Impl::locate_nodes(std::vector<Stencil>& st) const {
   return std::all_of(have.begin(), have.end(), [](bool b) { return b; });
 }
 
-// H = ∂F/∂X of the membrane forces by central differences (the forces are
-// exact; the difference is accurate to ~1e-9 relative), made symmetric, and
+// H = ∂F/∂X of the membrane forces, exact (shared_membrane's force_jacobian),
 // split as H = H_band − κ g gᵀ: the area term's rank-one part (κ = K_s/s_e²,
 // g = ∇s) couples every node to every other and is applied by the
 // Sherman–Morrison formula; the rest reaches two springs (bending) and goes
 // into the sparse matrix.
 Eigen::MatrixXd Solver::Impl::force_jacobian(const membrane::Nodes& x0) const {
-  const auto n = x0.cols();
-  const double eps = 1e-5 * mem->parameters().l0;
-  Eigen::MatrixXd h = Eigen::MatrixXd::Zero(2 * n, 2 * n);
-  membrane::Nodes xp = x0, fp(2, n), fm(2, n);
-  for (Eigen::Index j = 0; j < n; ++j) {
-    for (int d = 0; d < 2; ++d) {
-      xp(d, j) = x0(d, j) + eps;
-      (void)mem->forces(xp, fp);
-      xp(d, j) = x0(d, j) - eps;
-      (void)mem->forces(xp, fm);
-      xp(d, j) = x0(d, j);
-      const Eigen::Matrix2Xd col = (fp - fm) / (2 * eps);
-      h.col(2 * j + d) = Eigen::Map<const Eigen::VectorXd>(col.data(), 2 * n);
-    }
-  }
-  const Eigen::VectorXd g = area_gradient(x0);
-  h += area_kappa() * g * g.transpose();
-  return 0.5 * (h + h.transpose());
-}
-
-Eigen::VectorXd Solver::Impl::area_gradient(const membrane::Nodes& x0) {
-  const auto n = x0.cols();
-  Eigen::VectorXd g(2 * n);
-  for (Eigen::Index i = 0; i < n; ++i) {
-    const Eigen::Index ip = (i + 1) % n, im = (i + n - 1) % n;
-    g(2 * i) = 0.5 * (x0(1, ip) - x0(1, im));
-    g(2 * i + 1) = 0.5 * (x0(0, im) - x0(0, ip));
-  }
-  return g;
+  return Eigen::MatrixXd(membrane::force_jacobian(*mem, x0).band);
 }
 
 double Solver::Impl::area_kappa() const {
@@ -672,7 +642,7 @@ void Solver::Impl::assemble_rhs(const std::vector<Stencil>* st, const membrane::
 
 void Solver::Impl::assemble_rank_one(const std::vector<Stencil>& st, const membrane::Nodes& x0) {
   // w = Jᵀ g, σ = Δt κ: −Δt Jᵀ(−κ g gᵀ)J = σ w wᵀ.
-  const Eigen::VectorXd g = area_gradient(x0);
+  const Eigen::VectorXd g = membrane::area_gradient(x0);
   w_area = 0.0;
   for_each_owned(st, owned, [&](Eigen::Index k, int c, dof_t i, double a) { w_area(i) += a * g(2 * k + c); });
   w_area.compress(VectorOperation::add);

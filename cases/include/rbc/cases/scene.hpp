@@ -69,6 +69,10 @@ struct OutputParams {
 };
 
 /// \brief SPH numerical settings.
+/// \brief SPH time integration: explicit kick–drift–kick (step bounded by sound
+/// and viscosity) or implicit (viscosity and pressure solved, step bounded by the flow).
+enum class SphIntegration { explicit_, implicit };
+
 struct SphParams {
   double spacing = 0.2e-6;            ///< initial lattice spacing dx, m
   double smoothing_ratio = 1.5;       ///< h / dx (cubic spline, support 2h = 3 dx)
@@ -82,6 +86,9 @@ struct SphParams {
   double shifting = 2.0;           ///< particle-shifting coefficient A (0: off)
   double density_diffusion = 0.1;  ///< δ of the δ-SPH density diffusion (0: off)
   int threads = 0;                 ///< 0: all cores
+  SphIntegration integration = SphIntegration::explicit_;
+  double cfl_advective = 0.25;     ///< implicit: time-step factor on h/|u|max
+  double solver_tolerance = 1e-8;  ///< implicit: relative residual of the linear solves
 };
 
 enum class IbCoupling { explicit_, semi_implicit };
