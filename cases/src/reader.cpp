@@ -345,7 +345,11 @@ const std::vector<KeySpec>& key_table() {
       };
       k.get = [](const Scene& s) { return some(integration_name(s.sph.integration)); };
       t.push_back(k);
-      KeySpec a{"sph.cfl_advective", ValueType::number, none, "", false,
+      KeySpec a{"sph.cfl_advective",
+                ValueType::number,
+                none,
+                "",
+                false,
                 "implicit integration: time-step factor on h/|u|max (|u|max at least the expected peak speed)"};
       a.min = 0.0;
       a.min_exclusive = true;
@@ -353,7 +357,11 @@ const std::vector<KeySpec>& key_table() {
       a.set = [](Scene& s, const Value& v) { s.sph.cfl_advective = std::get<double>(v); };
       a.get = [](const Scene& s) { return some(s.sph.cfl_advective); };
       t.push_back(a);
-      KeySpec r{"sph.solver_tolerance", ValueType::number, none, "", false,
+      KeySpec r{"sph.solver_tolerance",
+                ValueType::number,
+                none,
+                "",
+                false,
                 "implicit integration: relative residual at which the linear solves stop"};
       r.min = 1e-14;
       r.max = 1e-2;
