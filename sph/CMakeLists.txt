@@ -6,6 +6,8 @@ add_library(rbc_sph
   src/setup.cpp
   src/cell.cpp
   src/simulation.cpp
+  src/implicit.cpp
+  src/linear_solver.cpp
   src/run.cpp)
 add_library(rbc::sph ALIAS rbc_sph)
 target_include_directories(rbc_sph PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

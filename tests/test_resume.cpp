@@ -146,6 +146,32 @@ TEST(Resume, StoppedAndResumedEqualsUninterrupted) {
   }
 }
 
+// The implicit SPH integration carries a history (the velocity one step back,
+// the last step and pressure increment, for BDF2 and the solves' first
+// guesses): all of it is in the checkpoint, so the resumed run repeats the
+// uninterrupted one byte for byte.
+TEST(Resume, ImplicitSphStoppedAndResumedEqualsUninterruptedByteForByte) {
+  const fs::path dir = fresh("implicit");
+  const fs::path case_file = dir / "case.toml";
+  std::string c = kCase;
+  c.replace(c.find("0.04 ms"), 7, "0.1 ms");
+  c.replace(c.find("0.005 ms"), 8, "0.02 ms");
+  std::ofstream(case_file) << c << "[sph]\ntime_integration = \"implicit\"\n";
+  const fs::path full = dir / "full", cut = dir / "cut";
+  ASSERT_EQ(run_blocking("run " + case_file.string() + " --quiet --out " + full.string()), 0);
+  nlohmann::json stopped;
+  ASSERT_NO_FATAL_FAILURE(run_and_stop_at_first_checkpoint(case_file, cut, {}, &stopped));
+  EXPECT_LT(stopped["t_end_s"].get<double>(), 0.1e-3);
+  ASSERT_EQ(run_blocking("run --resume " + cut.string() + " --quiet"), 0);
+  const auto done = nlohmann::json::parse(slurp(cut / "summary.json"));
+  EXPECT_EQ(done["status"], "completed");
+  EXPECT_EQ(done["resumed"], true);
+  EXPECT_EQ(done["numerics"]["time_integration"], "implicit");
+  EXPECT_EQ(slurp(full / "timeseries.csv"), slurp(cut / "timeseries.csv"));
+  EXPECT_EQ(slurp(full / "shapes.csv"), slurp(cut / "shapes.csv"));
+  EXPECT_EQ(slurp(full / "profile.csv"), slurp(cut / "profile.csv"));
+}
+
 #ifdef RBC_HAVE_IB
 // The IB reference in a straight channel with the refined band, which is
 // re-fitted 11 times over the run.

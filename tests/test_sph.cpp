@@ -72,10 +72,16 @@ TEST(Kernel, LatticeSumsAreConsistent) {
 
 // ---- analytic flows -----------------------------------------------------------
 
-cases::Scene straight_channel(double spacing_um, double end_ms, const std::string& extra = "") {
+// Every flow test runs for both time integrations (sph.time_integration).
+class Scheme : public ::testing::TestWithParam<const char*> {};
+INSTANTIATE_TEST_SUITE_P(Sph, Scheme, ::testing::Values("explicit", "implicit"));
+
+cases::Scene straight_channel(double spacing_um, double end_ms, const std::string& scheme,
+                              const std::string& extra = "") {
   std::ostringstream t;
   t << "[geometry]\nshape = \"straight\"\nlength = \"" << std::max(4.0, 18 * spacing_um) << " um\"\n"
     << "[time]\nend = \"" << end_ms << " ms\"\n[sph]\nspacing = \"" << spacing_um << " um\"\n"
+    << "time_integration = \"" << scheme << "\"\n"
     << extra;
   return cases::read_case_text(t.str(), "test");
 }
@@ -93,29 +99,33 @@ std::pair<double, double> profile_error(const Simulation& sim, Exact exact, doub
   return {emax / scale, std::sqrt(se / sim.moving_count()) / scale};
 }
 
-TEST(Poiseuille, StartUpFollowsTheSeriesSolutionAndReachesUmax) {
-  const cases::Scene s = straight_channel(0.2, 0.1);
+TEST_P(Scheme, PoiseuilleStartUpFollowsTheSeriesSolutionAndReachesUmax) {
+  const cases::Scene s = straight_channel(0.2, 0.1, GetParam());
   Simulation sim(s);
   auto exact = [&](double y, double t) { return poiseuille_startup(y, t, 1e7, 9.8e-6, 1e-3, 1000.0); };
   // The bar for the steady peak, 1 % of u_max, applied at every time.
   for (double t : {0.005e-3, 0.02e-3, 0.1e-3}) {
     sim.advance_to(t);
     const auto [emax, erms] = profile_error(sim, exact, kUmax);
+    std::printf("%s: t = %g ms, %ld steps: error max %.3g, rms %.3g of u_max\n", GetParam(), t * 1e3, sim.steps(), emax,
+                erms);
     EXPECT_LT(emax, 0.01) << "t = " << t;
     EXPECT_LT(erms, 0.005) << "t = " << t;
   }
   // At 0.1 ms the flow is steady to 4e-5 (ten viscous times): the peak is u_max.
+  std::printf("%s: u_max %.7g m/s (%.3g %% off)\n", GetParam(), sim.diagnostics().u_max,
+              100 * (sim.diagnostics().u_max / kUmax - 1));
   EXPECT_NEAR(sim.diagnostics().u_max / kUmax, 1.0, 0.01);
   EXPECT_FALSE(sim.check().has_value());
 }
 
-TEST(Poiseuille, ConvergesUnderRefinement) {
+TEST_P(Scheme, PoiseuilleConvergesUnderRefinement) {
   // RMS error of the start-up profile at 0.02 ms for dx = 0.8, 0.4, 0.2 um at
   // h = 1.5 dx. WCSPH with a consistent wall condition is at least first order
   // until the fixed-h/dx floor of the kernel sums (~0.05 %) is reached.
   std::vector<double> err;
   for (double dx : {0.8, 0.4, 0.2}) {
-    Simulation sim(straight_channel(dx, 0.02));
+    Simulation sim(straight_channel(dx, 0.02, GetParam()));
     sim.advance_to(0.02e-3);
     err.push_back(
         profile_error(
@@ -123,20 +133,23 @@ TEST(Poiseuille, ConvergesUnderRefinement) {
             .second);
   }
   const double order = std::log(err[0] / err[2]) / std::log(4.0);
+  std::printf("%s: rms errors %.3g %.3g %.3g, order %.2f\n", GetParam(), err[0], err[1], err[2], order);
   EXPECT_GE(order, 1.0) << "errors " << err[0] << " " << err[1] << " " << err[2];
   EXPECT_LT(err[1], err[0]);
   EXPECT_LT(err[2], err[1]);
 }
 
-TEST(Couette, StartUpAndSteadyLinearProfile) {
+TEST_P(Scheme, CouetteStartUpAndSteadyLinearProfile) {
   const double u_wall = 0.05;
   const cases::Scene s =
-      straight_channel(0.2, 0.1, "[driving]\npressure_gradient = 0\ntop_wall_velocity = \"0.05 m/s\"\n");
+      straight_channel(0.2, 0.1, GetParam(), "[driving]\npressure_gradient = 0\ntop_wall_velocity = \"0.05 m/s\"\n");
   Simulation sim(s);
   auto exact = [&](double y, double t) { return couette_startup(y, t, u_wall, 9.8e-6, 1e-3, 1000.0); };
   for (double t : {0.01e-3, 0.1e-3}) {
     sim.advance_to(t);
     const auto [emax, erms] = profile_error(sim, exact, u_wall);
+    std::printf("%s: t = %g ms, %ld steps: error max %.3g, rms %.3g of u_wall\n", GetParam(), t * 1e3, sim.steps(),
+                emax, erms);
     EXPECT_LT(emax, 0.01) << "t = " << t;
     EXPECT_LT(erms, 0.005) << "t = " << t;
   }
@@ -144,17 +157,18 @@ TEST(Couette, StartUpAndSteadyLinearProfile) {
 
 // ---- the stenosed channel -----------------------------------------------------
 
-cases::Scene stenosis(double gradient, double end_ms) {
+cases::Scene stenosis(double gradient, double end_ms, const std::string& scheme) {
   std::ostringstream t;
-  t << "[time]\nend = \"" << end_ms << " ms\"\n[driving]\npressure_gradient = " << gradient << "\n";
+  t << "[time]\nend = \"" << end_ms << " ms\"\n[driving]\npressure_gradient = " << gradient << "\n"
+    << "[sph]\ntime_integration = \"" << scheme << "\"\n";
   return cases::read_case_text(t.str(), "test");
 }
 
-TEST(Stenosis, FluidAtRestStaysAtRest) {
+TEST_P(Scheme, StenosisFluidAtRestStaysAtRest) {
   // The lattice cut by the body-fitted curved walls is not uniform near them;
   // any spurious current must stay far below the flow's velocity scale:
   // bound 1 % of u_max (1.2 mm/s) over 20 us.
-  Simulation sim(stenosis(0.0, 0.02));
+  Simulation sim(stenosis(0.0, 0.02, GetParam()));
   double vmax_early = 0.0;
   auto vmax = [&] {
     const auto& p = sim.particles();
@@ -166,12 +180,13 @@ TEST(Stenosis, FluidAtRestStaysAtRest) {
     sim.advance_to(k * 1e-6);
     vmax_early = std::max(vmax_early, vmax());
   }
+  std::printf("%s: largest speed %.3g m/s\n", GetParam(), vmax_early);
   EXPECT_LT(vmax_early, 0.01 * kUmax);
   EXPECT_FALSE(sim.check().has_value());
 }
 
-TEST(Stenosis, VolumeFluxIsTheSameThroughEveryCrossSectionAndNoParticleCrossesAWall) {
-  Simulation sim(stenosis(1e7, 0.04));
+TEST_P(Scheme, StenosisVolumeFluxIsTheSameThroughEveryCrossSectionAndNoParticleCrossesAWall) {
+  Simulation sim(stenosis(1e7, 0.04, GetParam()));
   const auto& g = sim.channel();
   const std::vector<double> sections{5e-6, 15e-6, 24.5e-6, 27e-6, 29.9e-6, 33e-6, 40e-6};
   std::vector<double> q(sections.size(), 0.0);
@@ -200,7 +215,8 @@ TEST(Stenosis, VolumeFluxIsTheSameThroughEveryCrossSectionAndNoParticleCrossesAW
   EXPECT_GT(mean, 0.0);
   for (std::size_t k = 0; k < q.size(); ++k) {
     EXPECT_NEAR(q[k] / mean, 1.0, 0.01) << "x = " << sections[k];
-    std::printf("flux at x = %.1f um: %.5g m^2/s (%.3f of the mean)\n", sections[k] * 1e6, q[k], q[k] / mean);
+    std::printf("%s: flux at x = %.1f um: %.5g m^2/s (%.3f of the mean)\n", GetParam(), sections[k] * 1e6, q[k],
+                q[k] / mean);
   }
 }
 

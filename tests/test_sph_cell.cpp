@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <string>
 
 namespace rbc::sph {
@@ -41,9 +42,16 @@ TEST(SphCell, ParticlesAreLaidOutAroundTheMembrane) {
   EXPECT_FALSE(sim.check().has_value());
 }
 
-TEST(SphCell, CellAtRestInFluidAtRestKeepsItsShape) {
-  const auto s =
-      cases::read_case_text("[time]\nend = \"0.02 ms\"\n[driving]\npressure_gradient = 0\n[membrane]\n", "rest");
+// The cell's dynamics for both time integrations (sph.time_integration).
+class CellScheme : public ::testing::TestWithParam<const char*> {
+ protected:
+  [[nodiscard]] std::string sph() const { return std::string("[sph]\ntime_integration = \"") + GetParam() + "\"\n"; }
+};
+INSTANTIATE_TEST_SUITE_P(Sph, CellScheme, ::testing::Values("explicit", "implicit"));
+
+TEST_P(CellScheme, CellAtRestInFluidAtRestKeepsItsShape) {
+  const auto s = cases::read_case_text(
+      "[time]\nend = \"0.02 ms\"\n[driving]\npressure_gradient = 0\n[membrane]\n" + sph(), "rest");
   Simulation sim(s);
   const membrane::Nodes x0 = sim.cell()->positions();
   sim.advance_to(0.02e-3);
@@ -55,14 +63,19 @@ TEST(SphCell, CellAtRestInFluidAtRestKeepsItsShape) {
   EXPECT_FALSE(sim.check().has_value());
 }
 
-TEST(SphCell, InAStraightChannelTheCellMovesBetweenMeanAndPeakSpeedOnTheAxis) {
+TEST_P(CellScheme, InAStraightChannelTheCellMovesBetweenMeanAndPeakSpeedOnTheAxis) {
   const auto s = cases::read_case_text(
-      "[geometry]\nshape = \"straight\"\nlength = \"20 um\"\n[time]\nend = \"0.06 ms\"\n[membrane]\nx0 = \"10 um\"\n",
+      "[geometry]\nshape = \"straight\"\nlength = \"20 um\"\n[time]\nend = \"0.06 ms\"\n[membrane]\nx0 = \"10 um\"\n" +
+          sph(),
       "straight");
   Simulation sim(s);
   sim.advance_to(0.06e-3);
   const auto c = sim.cell_diagnostics().value();
   const auto f = sim.diagnostics();
+  std::printf(
+      "%s: %ld steps, u_cell %.5g, u_mean %.5g, u_max %.5g m/s, centroid y %.3g um, area %.5f, perimeter %.5f\n",
+      GetParam(), sim.steps(), c.u_cell, f.u_mean, f.u_max, c.centroid.y() * 1e6, c.area / kSe,
+      c.perimeter / kPerimeter);
   EXPECT_GT(c.u_cell, f.u_mean);
   EXPECT_LT(c.u_cell, f.u_max);
   // Symmetric flow keeps a symmetric cell on the axis: 1 % of a spacing.
@@ -72,11 +85,12 @@ TEST(SphCell, InAStraightChannelTheCellMovesBetweenMeanAndPeakSpeedOnTheAxis) {
   EXPECT_FALSE(sim.check().has_value());
 }
 
-TEST(SphCell, IntoTheStenosisAreaAndPerimeterAreConservedAndNothingCrosses) {
+TEST_P(CellScheme, IntoTheStenosisAreaAndPerimeterAreConservedAndNothingCrosses) {
   // Reduced study B geometry (35 um), the cell starting 4.5 um before the
   // stenosis, 0.2 ms: it enters the converging part and deforms.
   const auto s = cases::read_case(std::string(RBC_SOURCE_DIR) + "/cases/stenosis_35um.toml",
-                                  {"membrane.x0=10 um", "time.end=0.2 ms", "output.shape_times=[]"});
+                                  {"membrane.x0=10 um", "time.end=0.2 ms", "output.shape_times=[]",
+                                   std::string("sph.time_integration=") + GetParam()});
   Simulation sim(s);
   double worst_area = 0.0, worst_perimeter = 0.0, di_max = 0.0;
   for (int k = 1; k <= 40; ++k) {
@@ -93,6 +107,8 @@ TEST(SphCell, IntoTheStenosisAreaAndPerimeterAreConservedAndNothingCrosses) {
   EXPECT_LT(worst_area, 0.02);
   EXPECT_LT(worst_perimeter, 0.01);
   const auto c = sim.cell_diagnostics().value();
+  std::printf("%s: %ld steps, area error %.3g, perimeter error %.3g, DI max %.4f, centroid x %.4g um\n", GetParam(),
+              sim.steps(), worst_area, worst_perimeter, di_max, c.centroid.x() * 1e6);
   EXPECT_GT(c.centroid.x(), 14.5e-6) << "the cell should have reached the stenosis";
   EXPECT_GT(di_max, 0.5) << "the cell should have deformed from its rest DI of 0.28";
 }

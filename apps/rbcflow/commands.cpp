@@ -53,8 +53,19 @@ bool check_sph(const cases::Scene& s) {
     std::printf("  spacing dx, h, support   %.4g um, %.4g um, %.4g um\n", n.spacing * 1e6, n.h * 1e6, n.support * 1e6);
     std::printf("  particles                %d fluid + %d wall\n", n.fluid_particles, n.wall_particles);
     std::printf("  sound speed c0           %.4g m/s\n", n.c0);
-    std::printf("  dt limits                viscous %.4g s, acoustic %.4g s (at rest)\n", n.dt_viscous, n.dt_acoustic0);
-    const double dt = std::min(n.dt_viscous, n.dt_acoustic0);
+    double dt = std::min(n.dt_viscous, n.dt_acoustic0);
+    if (s.sph.integration == cases::SphIntegration::implicit) {
+      std::printf("  time integration         implicit (viscosity, pressure and membrane solved for)\n");
+      std::printf("  dt limits                advective %.4g s (at u_ref = %.4g m/s; also the net acceleration)\n",
+                  n.dt_advective0, n.reference_speed);
+      std::printf("                           not binding: viscous %.4g s, acoustic %.4g s\n", n.dt_viscous,
+                  n.dt_acoustic0);
+      dt = n.dt_advective0;
+    } else {
+      std::printf("  time integration         explicit\n");
+      std::printf("  dt limits                viscous %.4g s, acoustic %.4g s (at rest)\n", n.dt_viscous,
+                  n.dt_acoustic0);
+    }
     std::printf("  estimated steps          %.3g (%.3g particle-steps)\n", s.time.end / dt,
                 s.time.end / dt * n.fluid_particles);
     return true;

@@ -70,6 +70,17 @@ double CellCoupling::advance(ParticleArrays& p, double dt, int substeps) {
   return std::sqrt(v2max);
 }
 
+void CellCoupling::drift(ParticleArrays& p, double dt) {
+  for (int k = 0; k < node_count(); ++k) {
+    const int i = index_[static_cast<std::size_t>(k)];
+    x_(0, k) += dt * p.vx[i];
+    x_(1, k) += dt * p.vy[i];
+    p.x[i] = cases::wrap_periodic(x_(0, k), length_);
+    p.y[i] = x_(1, k);
+  }
+  update_forces();
+}
+
 double CellCoupling::mean_velocity_x(const ParticleArrays& p) const {
   double u = 0.0;
   for (const int i : index_) u += p.vx[i];

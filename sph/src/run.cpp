@@ -47,7 +47,7 @@ class SphMethod final : public run::Method {
 
   std::string_view name() const override { return "sph"; }
   std::string_view checkpoint_format() const override { return "rbcflow-sph-checkpoint"; }
-  double checkpoint_version() const override { return 1.0; }
+  double checkpoint_version() const override { return 1.1; }  // 1.1: implicit integration's history
   double setup_seconds() const override { return setup_s_; }
   const cases::ChannelGeometry& channel() const override { return sim_->channel(); }
 
@@ -123,7 +123,22 @@ class SphMethod final : public run::Method {
                      {"dt_force_s", sim_->last_step().force},
                      {"dt_limit", to_string(sim_->last_step().limit)},
                      {"dt_membrane_s", sim_->last_step().membrane},
-                     {"membrane_substeps", sim_->last_step().substeps}};
+                     {"membrane_substeps", sim_->last_step().substeps},
+                     {"time_integration", sim_->implicit() ? "implicit" : "explicit"}};
+    if (sim_->implicit()) {
+      const ImplicitStats& st = sim_->implicit_stats();
+      const double per = st.steps > 0 ? 1.0 / static_cast<double>(st.steps) : 0.0;
+      j["numerics"]["implicit"] = {{"steps", st.steps},
+                                   {"dt_advective_s", sim_->last_step().advective},
+                                   {"velocity_iterations_mean", static_cast<double>(st.velocity_iterations) * per},
+                                   {"velocity_iterations_max", st.velocity_max_iterations},
+                                   {"pressure_iterations_mean", static_cast<double>(st.pressure_iterations) * per},
+                                   {"pressure_iterations_max", st.pressure_max_iterations},
+                                   {"assemble_s", st.assemble_s},
+                                   {"velocity_solve_s", st.velocity_s},
+                                   {"pressure_solve_s", st.pressure_s},
+                                   {"step_s", st.total_s}};
+    }
   }
 
  private:

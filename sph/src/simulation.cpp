@@ -25,6 +25,8 @@ std::string_view to_string(StepLimit l) {
       return "viscous";
     case StepLimit::force:
       return "force";
+    case StepLimit::advective:
+      return "advective";
   }
   return "?";
 }
@@ -81,6 +83,8 @@ SphNumbers derive_numbers(const cases::Scene& s, const cases::ChannelGeometry& g
   const double mu_max = std::max(s.fluid.viscosity, s.fluid.cytoplasm_viscosity);
   n.dt_viscous = s.sph.cfl_viscous * n.rho0 * n.h * n.h / mu_max;
   n.dt_acoustic0 = s.sph.cfl_acoustic * n.h / n.c0;
+  n.reference_speed = reference_speed(s, g);
+  n.dt_advective0 = s.sph.cfl_advective * n.h / n.reference_speed;
   return n;
 }
 
@@ -179,6 +183,12 @@ Simulation::Simulation(const cases::Scene& scene)
     p_.id[i] = i;
   }
   for (int i = 0; i < p_.size(); ++i) p_.rho[i] = num_.rho0;
+  if (implicit()) {
+    for (int i = 0; i < n_moving_; ++i) p_.p[i] = num_.background_pressure;
+    const double tol = par_.sph.solver_tolerance;
+    velocity_solver_ = make_solver(SolverKind::bicgstab_block, tol, 2000);
+    pressure_solver_ = make_solver(SolverKind::cg_jacobi, tol, 5000);
+  }
   grad_cx_.assign(static_cast<std::size_t>(n_moving_), 0.0);
   grad_cy_.assign(static_cast<std::size_t>(n_moving_), 0.0);
 
@@ -199,6 +209,7 @@ void SimulationState::describe(State& s, Visit&& v) {
   v("v2max", st.v2max);
   v("a2max", st.a2max);
   v("shift_max", st.shift_max);
+  v("dt_prev", st.dt_prev);
   v("dt", st.dt.dt);
   v("dt_limit", st.dt.limit);
   v("dt_acoustic", st.dt.acoustic);
@@ -218,6 +229,9 @@ void SimulationState::describe(State& s, Visit&& v) {
   v("drho", p.drho);
   v("sx", p.sx);
   v("sy", p.sy);
+  v("vx0", p.vx0);
+  v("vy0", p.vy0);
+  v("dp", p.dp);
   v("kind", p.kind);
   v("id", p.id);
   v("start", s.start);
@@ -234,7 +248,7 @@ SimulationState SimulationState::load(const io::Record& r) {
   describe(s, io::RecordReader(r));
   const ParticleArrays& p = s.particles;
   const std::size_t n = p.x.size();
-  for (const auto* a : {&p.y, &p.vx, &p.vy, &p.ax, &p.ay, &p.rho, &p.p, &p.drho, &p.sx, &p.sy}) {
+  for (const auto* a : {&p.y, &p.vx, &p.vy, &p.ax, &p.ay, &p.rho, &p.p, &p.drho, &p.sx, &p.sy, &p.vx0, &p.vy0, &p.dp}) {
     if (a->size() != n) throw std::runtime_error("particle arrays of different lengths (corrupt?)");
   }
   if (p.kind.size() != n || p.id.size() != n)
@@ -255,6 +269,7 @@ void Simulation::rebuild_lists() {
 }
 
 void Simulation::equation_of_state() {
+  if (implicit()) return;  // the pressure is the implicit scheme's own unknown, the density follows from it
   const double c2 = num_.c0 * num_.c0;
   const double rho0 = num_.rho0;
   const double pb = num_.background_pressure;
@@ -302,7 +317,7 @@ void Simulation::extrapolate_walls() {
   }
 }
 
-template <bool UniformViscosity, bool Repulsion>
+template <bool UniformViscosity, bool Repulsion, bool Viscous>
 void Simulation::interactions_impl() {
   const double m = num_.mass;
   const double inv_m = 1.0 / m;
@@ -356,8 +371,14 @@ void Simulation::interactions_impl() {
         eta = 2.0 * etai * etaj / (etai + etaj);
       }
       const double c = (vi2 + vj * vj) * f;
-      axi += c * (-pij * rx + eta * dvx);
-      ayi += c * (-pij * ry + eta * dvy);
+      if constexpr (Viscous) {
+        axi += c * (-pij * rx + eta * dvx);
+        ayi += c * (-pij * ry + eta * dvy);
+      } else {
+        (void)eta;
+        axi -= c * pij * rx;
+        ayi -= c * pij * ry;
+      }
       // Concentration gradient with the anti-clumping weight.
       const double q = w * inv_wdx;
       const double weight = vj * f * (1.0 + 0.2 * q * q * q * q);
@@ -388,14 +409,21 @@ void Simulation::interactions_impl() {
 
 void Simulation::compute_interactions() {
   const bool uniform = par_.fluid.viscosity == par_.fluid.cytoplasm_viscosity;
-  if (uniform && !par_.sph.wall_repulsion)
-    interactions_impl<true, false>();
-  else if (uniform)
-    interactions_impl<true, true>();
-  else if (!par_.sph.wall_repulsion)
-    interactions_impl<false, false>();
-  else
-    interactions_impl<false, true>();
+  const bool rep = par_.sph.wall_repulsion;
+  if (implicit()) {  // viscosity is solved for, not evaluated
+    if (rep)
+      interactions_impl<true, true, false>();
+    else
+      interactions_impl<true, false, false>();
+  } else if (uniform && !rep) {
+    interactions_impl<true, false, true>();
+  } else if (uniform) {
+    interactions_impl<true, true, true>();
+  } else if (!rep) {
+    interactions_impl<false, false, true>();
+  } else {
+    interactions_impl<false, true, true>();
+  }
   if (cell_) membrane_repulsion();
 }
 
@@ -467,6 +495,30 @@ void Simulation::choose_dt(double limit_to) {
   st_.dt.viscous = num_.dt_viscous;
   st_.dt.force = st_.a2max > 0.0 ? par_.sph.cfl_force * std::sqrt(kernel_.h() / std::sqrt(st_.a2max))
                                  : std::numeric_limits<double>::infinity();
+  if (implicit()) {
+    // Sound, viscosity and the membrane's springs are implicit: the flow
+    // bounds the step, by advection (|v|max) and by how fast it changes (the
+    // net acceleration |vⁿ⁺¹ − vⁿ|/Δt of the last step, in a2max), with |v|max
+    // never below the expected peak speed u_ref; a step grows by at most 25 %.
+    // (Measured 2026-12-14: with |v|max alone, a cell starting from rest in a
+    // straight channel takes steps of ~1.4e-6 s and a particle next to the
+    // wall goes unstable within 8 steps; at u_ref the steps are 4–6e-7 s and
+    // every test case is stable. The near-wall pressure condition is the
+    // suspect; see docs/BENCHMARKS.md §14.)
+    const double v = std::max(std::sqrt(st_.v2max), num_.reference_speed);
+    st_.dt.advective = par_.sph.cfl_advective * kernel_.h() / v;
+    st_.dt.dt = st_.dt.advective;
+    st_.dt.limit = StepLimit::advective;
+    if (st_.dt_prev > 0.0 && 1.25 * st_.dt_prev < st_.dt.dt) st_.dt.dt = 1.25 * st_.dt_prev;
+    if (st_.dt.force < st_.dt.dt) {
+      st_.dt.dt = st_.dt.force;
+      st_.dt.limit = StepLimit::force;
+    }
+    st_.dt.dt = std::min(st_.dt.dt, limit_to);
+    st_.dt.membrane = 0.0;
+    st_.dt.substeps = 1;
+    return;
+  }
   st_.dt.dt = st_.dt.viscous;
   st_.dt.limit = StepLimit::viscous;
   if (st_.dt.acoustic < st_.dt.dt) {
@@ -485,6 +537,10 @@ void Simulation::choose_dt(double limit_to) {
 }
 
 void Simulation::step() {
+  if (implicit()) {
+    step_implicit();
+    return;
+  }
   const double dt = st_.dt.dt;
   const double half = 0.5 * dt;
   const double length = channel_.length();
@@ -535,6 +591,7 @@ void Simulation::advance_to(double t) {
     // blown up: stop here and let check() say so, instead of crawling on.
     if (st_.dt.dt < kCollapse * num_.dt_viscous && t - st_.time > kCollapse * num_.dt_viscous) return;
     step();
+    if (solve_failure_) return;
   }
 }
 
@@ -629,6 +686,7 @@ std::optional<cases::Failure> Simulation::check() const {
   auto at = [&](int i, std::string what) {
     return cases::Failure{std::move(what), st_.time, st_.steps, p_.id[i], {p_.x[i], p_.y[i]}};
   };
+  if (solve_failure_) return solve_failure_;
   for (int i = 0; i < n_moving_; ++i) {
     if (!std::isfinite(p_.x[i]) || !std::isfinite(p_.y[i]) || !std::isfinite(p_.vx[i]) || !std::isfinite(p_.vy[i]) ||
         !std::isfinite(p_.rho[i])) {

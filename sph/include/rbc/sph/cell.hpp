@@ -13,6 +13,7 @@
 
 #include <rbc/cases/channel.hpp>
 #include <rbc/cases/scene.hpp>
+#include <rbc/membrane/jacobian.hpp>
 #include <rbc/membrane/membrane.hpp>
 #include <rbc/membrane/metrics.hpp>
 #include <rbc/sph/particles.hpp>
@@ -45,6 +46,13 @@ class CellCoupling {
 
   /// \brief Moves the nodes to `x` (unwrapped), recomputing the forces.
   void set_positions(const membrane::Nodes& x);
+  /// \brief The membrane force at the current positions.
+  [[nodiscard]] const membrane::Nodes& forces() const { return force_; }
+  /// \brief Its exact Jacobian ∂F/∂x at the current positions (implicit integration).
+  [[nodiscard]] membrane::ForceJacobian jacobian() const { return membrane::force_jacobian(membrane_, x_); }
+  /// \brief Implicit integration: moves every node by Δt times its particle's
+  /// velocity (x of the particles wrapped into [0, L)) and recomputes the forces.
+  void drift(ParticleArrays& p, double dt);
   /// \brief Particle index of node k (valid after map_particles).
   [[nodiscard]] int particle_index(int k) const { return index_[static_cast<std::size_t>(k)]; }
   /// \brief Finds each node's particle index after the particles were sorted.

@@ -14,12 +14,14 @@ enum class Kind : std::uint8_t { plasma = 0, cytoplasm = 1, membrane = 2, wall =
 /// particles, sorted by cell at every neighbour-list rebuild; [n_moving, n)
 /// are wall particles, fixed in place and in order.
 struct ParticleArrays {
-  std::vector<double> x, y;    ///< position (x wrapped into [0, L))
-  std::vector<double> vx, vy;  ///< velocity; for walls the extrapolated (ghost) velocity
-  std::vector<double> ax, ay;  ///< acceleration (moving particles)
-  std::vector<double> rho, p;  ///< density and pressure
-  std::vector<double> drho;    ///< dρ/dt (moving particles)
-  std::vector<double> sx, sy;  ///< particle-shifting displacement applied at the next drift
+  std::vector<double> x, y;      ///< position (x wrapped into [0, L))
+  std::vector<double> vx, vy;    ///< velocity; for walls the extrapolated (ghost) velocity
+  std::vector<double> ax, ay;    ///< acceleration (moving particles)
+  std::vector<double> rho, p;    ///< density and pressure
+  std::vector<double> drho;      ///< dρ/dt (moving particles)
+  std::vector<double> sx, sy;    ///< particle-shifting displacement applied at the next drift
+  std::vector<double> vx0, vy0;  ///< implicit integration: the velocity one step back (BDF2)
+  std::vector<double> dp;        ///< implicit integration: the last pressure increment (the next solve's first guess)
   std::vector<Kind> kind;
   std::vector<int> id;  ///< identity at creation, stable under sorting
 

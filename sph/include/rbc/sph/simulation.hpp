@@ -27,11 +27,13 @@
 #include <rbc/io/record.hpp>
 #include <rbc/sph/cell.hpp>
 #include <rbc/sph/kernel.hpp>
+#include <rbc/sph/linear_solver.hpp>
 #include <rbc/sph/neighbours.hpp>
 #include <rbc/sph/particles.hpp>
 
 #include <Eigen/Core>
 
+#include <memory>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -40,18 +42,19 @@
 namespace rbc::sph {
 
 /// \brief Which bound set the time step.
-enum class StepLimit { acoustic, viscous, force };
+enum class StepLimit { acoustic, viscous, force, advective };
 [[nodiscard]] std::string_view to_string(StepLimit l);
 
 /// \brief The step limits of the last step (s) and the one that was taken.
 struct TimeStep {
   double dt = 0.0;
   StepLimit limit = StepLimit::viscous;
-  double acoustic = 0.0;  ///< cfl_acoustic · h / (c0 + |v|max)
-  double viscous = 0.0;   ///< cfl_viscous · ρ0 h² / μ_max
-  double force = 0.0;     ///< cfl_force · sqrt(h / |a|max)
-  double membrane = 0.0;  ///< the membrane substep, cfl_membrane / ω_max (0 without a cell)
-  int substeps = 1;       ///< membrane substeps per fluid step (multiple time stepping)
+  double acoustic = 0.0;   ///< cfl_acoustic · h / (c0 + |v|max)
+  double viscous = 0.0;    ///< cfl_viscous · ρ0 h² / μ_max
+  double force = 0.0;      ///< cfl_force · sqrt(h / |a|max)
+  double advective = 0.0;  ///< implicit: cfl_advective · h / max(|v|max, u_ref)
+  double membrane = 0.0;   ///< the membrane substep, cfl_membrane / ω_max (0 without a cell)
+  int substeps = 1;        ///< membrane substeps per fluid step (multiple time stepping)
 };
 
 /// \brief Bulk flow numbers of the moving fluid.
@@ -70,12 +73,23 @@ struct SphNumbers {
   double body_force = 0.0;           ///< g = G/ρ, m/s²
   double dt_viscous = 0.0;           ///< the viscous step bound (constant)
   double dt_acoustic0 = 0.0;         ///< the acoustic bound at rest
+  double reference_speed = 0.0;      ///< u_ref: the expected peak speed (Poiseuille, raised in the throat)
+  double dt_advective0 = 0.0;        ///< implicit integration: the advective bound at u_ref
   int fluid_particles = 0, wall_particles = 0;
 };
 
 /// \brief Derives the numbers above from a scene without building particles
 /// beyond counting them (for `rbcflow check`).
 [[nodiscard]] SphNumbers sph_numbers(const cases::Scene& scene);
+
+/// \brief Work of the implicit steps so far (not part of the state: a
+/// resumed run counts from its start).
+struct ImplicitStats {
+  long steps = 0;
+  long velocity_iterations = 0, pressure_iterations = 0;
+  int velocity_max_iterations = 0, pressure_max_iterations = 0;
+  double assemble_s = 0.0, velocity_s = 0.0, pressure_s = 0.0, total_s = 0.0;
+};
 
 /// \brief The scalars of a simulation's step-to-step state.
 struct StepState {
@@ -85,6 +99,7 @@ struct StepState {
   double displacement_bound = 0.0;  ///< largest displacement since the last rebuild (bound)
   double v2max = 0.0, a2max = 0.0;  ///< largest |v|² and |a|² of the last step
   double shift_max = 0.0;           ///< largest particle shift of the next drift
+  double dt_prev = 0.0;             ///< implicit integration: the last step (0: the next is the first, backward Euler)
   TimeStep dt;                      ///< the step to take next and its limits
 };
 
@@ -134,6 +149,8 @@ class Simulation {
   [[nodiscard]] const SphNumbers& numbers() const { return num_; }
   [[nodiscard]] const cases::ChannelGeometry& channel() const { return channel_; }
   [[nodiscard]] int neighbour_rebuilds() const { return st_.rebuilds; }
+  [[nodiscard]] bool implicit() const { return par_.sph.integration == cases::SphIntegration::implicit; }
+  [[nodiscard]] const ImplicitStats& implicit_stats() const { return stats_; }
   /// \brief The cell, or nullptr in a scene without one.
   [[nodiscard]] const CellCoupling* cell() const { return cell_ ? &*cell_ : nullptr; }
   [[nodiscard]] std::optional<CellDiagnostics> cell_diagnostics() const;
@@ -161,10 +178,21 @@ class Simulation {
   void rebuild_lists();
   void equation_of_state();
   void extrapolate_walls();
-  template <bool UniformViscosity, bool Repulsion>
+  template <bool UniformViscosity, bool Repulsion, bool Viscous>
   void interactions_impl();
   /// One pass over all pairs: dv/dt, dρ/dt and the concentration gradient.
+  /// With implicit integration dv/dt leaves out viscosity (it is solved for).
   void compute_interactions();
+  /// The implicit step (implicit.cpp): viscosity and the membrane's
+  /// linearised force in one velocity solve, then the pressure.
+  void step_implicit();
+  /// The viscous (and membrane) system for the velocity predictor: (1/Δt − L − Δt_move J/m) v = v_h/Δt + …,
+  /// v_h in (vx, vy); Δt_move the step the positions take.
+  void assemble_velocity(double dt, double dt_move, Eigen::VectorXd& rhs);
+  /// The pressure system; rhs is −(∇·v*)/Δt.
+  void assemble_pressure(double dt, double dte, const Eigen::VectorXd& v, Eigen::VectorXd& rhs);
+  /// No-slip ghost velocities of the walls from a velocity vector (interleaved).
+  void ghost_velocities(const Eigen::VectorXd& v, std::vector<double>& gx, std::vector<double>& gy) const;
   void compute_shift(double dt);
   /// Keeps fluid off the membrane line: a repulsion between a fluid particle
   /// and a membrane segment closer than 0.4 dx, shared by the segment's nodes.
@@ -184,6 +212,12 @@ class Simulation {
   std::vector<double> grad_cx_, grad_cy_;  ///< ∇C_i of the last interaction pass
   double w_dx_ = 0.0;                      ///< W(dx), for the anti-clumping weight
   StepState st_;
+  // Implicit integration: solvers, the last systems (kept to reuse their
+  // storage) and what the solves cost.
+  std::shared_ptr<const LinearSolver> velocity_solver_, pressure_solver_;
+  SparseMatrix a_vel_, a_pre_;
+  ImplicitStats stats_;
+  std::optional<cases::Failure> solve_failure_;
 };
 
 }  // namespace rbc::sph

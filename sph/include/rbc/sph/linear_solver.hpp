@@ -1,0 +1,58 @@
+#pragma once
+/// \file
+/// \brief The linear solves of the implicit SPH step, behind one interface.
+///
+/// The implicit step (simulation.hpp) assembles its systems as compressed
+/// sparse rows in the particles' order and hands them to a LinearSolver. The
+/// implementations here are Eigen's Krylov solvers (shared memory, threaded
+/// through Eigen's row-major products); a distributed solve (PETSc KSP, for
+/// particles split over ranks) would be another implementation of the same
+/// interface. Solvers hold no state between calls, so a simulation that is
+/// copied (the last good state) shares them.
+
+#include <Eigen/Core>
+#include <Eigen/SparseCore>
+
+#include <memory>
+#include <string_view>
+#include <vector>
+
+namespace rbc::sph {
+
+using SparseMatrix = Eigen::SparseMatrix<double, Eigen::RowMajor, int>;
+
+/// \brief How a solve ended.
+struct SolveReport {
+  int iterations = 0;
+  double residual = 0.0;  ///< relative residual |b − A x| / |b| estimated by the solver
+  bool converged = false;
+};
+
+enum class SolverKind {
+  bicgstab_jacobi,         ///< BiCGSTAB, diagonal preconditioner (any non-singular system)
+  cg_jacobi,               ///< conjugate gradients, diagonal preconditioner (symmetric positive definite)
+  cg_incomplete_cholesky,  ///< conjugate gradients, incomplete Cholesky (symmetric positive definite)
+  bicgstab_ilut,           ///< BiCGSTAB, incomplete LU with threshold
+  bicgstab_block,          ///< BiCGSTAB, diagonal preconditioner with a dense block solved exactly (below)
+};
+
+/// \brief Unknowns coupled strongly among themselves (the membrane's nodes,
+/// tied by springs far stiffer than anything in the fluid): `bicgstab_block`
+/// solves their block of the matrix exactly (dense LU) inside its
+/// preconditioner, and the rest by the diagonal. Empty: diagonal only.
+using CoupledBlock = std::vector<int>;
+
+class LinearSolver {
+ public:
+  virtual ~LinearSolver() = default;
+  /// \brief Solves A x = b; x holds the initial guess on entry.
+  virtual SolveReport solve(const SparseMatrix& a, const Eigen::VectorXd& b, Eigen::VectorXd& x,
+                            const CoupledBlock& block = {}) const = 0;
+  [[nodiscard]] virtual std::string_view name() const = 0;
+};
+
+/// \brief An Eigen solver of the given kind, stopping at the relative
+/// residual `tolerance` or after `max_iterations`.
+[[nodiscard]] std::shared_ptr<const LinearSolver> make_solver(SolverKind kind, double tolerance, int max_iterations);
+
+}  // namespace rbc::sph
