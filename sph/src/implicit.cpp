@@ -94,6 +94,22 @@ void for_each_neighbour(const NeighbourLists& l, const ParticleArrays& p, const 
   }
 }
 
+// Calls visit(j, W_wj) for every moving neighbour j of wall particle a (index
+// n_moving + a) inside the kernel's support: the sums of the walls' extrapolation.
+template <class Visit>
+void for_each_wall_neighbour(const NeighbourLists& l, const ParticleArrays& p, const CubicSpline2D& kernel,
+                             double length, int n_moving, int a, Visit&& visit) {
+  const double s2 = kernel.support() * kernel.support();
+  const int w = n_moving + a;
+  for (int k = l.wall_start[a]; k < l.wall_start[a + 1]; ++k) {
+    const int j = l.wall_index[k];
+    const double rx = min_image(p.x[w] - p.x[j], length), ry = p.y[w] - p.y[j];
+    const double r2 = rx * rx + ry * ry;
+    if (r2 >= s2) continue;
+    visit(j, kernel.w(std::sqrt(r2)));
+  }
+}
+
 }  // namespace
 
 // v_w = 2 u_w − Σ_f v_f W_wf / Σ_f W_wf, as extrapolate_walls() does for the state.
@@ -102,21 +118,14 @@ void Simulation::ghost_velocities(const Eigen::VectorXd& v, std::vector<double>&
   gx.resize(static_cast<std::size_t>(n_wall));
   gy.resize(static_cast<std::size_t>(n_wall));
   const double length = channel_.length();
-  const double s2 = kernel_.support() * kernel_.support();
 #pragma omp parallel for schedule(static)
   for (int a = 0; a < n_wall; ++a) {
-    const int w = n_moving_ + a;
     double sw = 0.0, svx = 0.0, svy = 0.0;
-    for (int k = lists_.wall_start[a]; k < lists_.wall_start[a + 1]; ++k) {
-      const int j = lists_.wall_index[k];
-      const double rx = min_image(p_.x[w] - p_.x[j], length), ry = p_.y[w] - p_.y[j];
-      const double r2 = rx * rx + ry * ry;
-      if (r2 >= s2) continue;
-      const double wk = kernel_.w(std::sqrt(r2));
+    for_each_wall_neighbour(lists_, p_, kernel_, length, n_moving_, a, [&](int j, double wk) {
       sw += wk;
       svx += v[2 * j] * wk;
       svy += v[2 * j + 1] * wk;
-    }
+    });
     gx[a] = sw > 0.0 ? 2.0 * wall_u_[a] - svx / sw : wall_u_[a];
     gy[a] = sw > 0.0 ? -svy / sw : 0.0;
   }
@@ -127,25 +136,18 @@ void Simulation::assemble_velocity(double dt, double dt_move, Eigen::VectorXd& r
   const int n_wall = wall_count();
   const double m = num_.mass, inv_m = 1.0 / m;
   const double length = channel_.length();
-  const double s2 = kernel_.support() * kernel_.support();
   // The walls' extrapolation weights a_wf = W_wf / Σ W (CSR over the wall lists).
   std::vector<int> wcount(static_cast<std::size_t>(n_wall), 0);
   std::vector<Entry> wweight(lists_.wall_index.size());
 #pragma omp parallel for schedule(static)
   for (int a = 0; a < n_wall; ++a) {
-    const int w = n_moving_ + a;
     const int b = lists_.wall_start[a];
     double sw = 0.0;
     int c = 0;
-    for (int k = b; k < lists_.wall_start[a + 1]; ++k) {
-      const int j = lists_.wall_index[k];
-      const double rx = min_image(p_.x[w] - p_.x[j], length), ry = p_.y[w] - p_.y[j];
-      const double r2 = rx * rx + ry * ry;
-      if (r2 >= s2) continue;
-      const double wk = kernel_.w(std::sqrt(r2));
+    for_each_wall_neighbour(lists_, p_, kernel_, length, n_moving_, a, [&](int j, double wk) {
       sw += wk;
       wweight[static_cast<std::size_t>(b + c++)] = {j, wk};
-    }
+    });
     for (int k = 0; k < c; ++k) wweight[static_cast<std::size_t>(b + k)].val /= sw;
     wcount[static_cast<std::size_t>(a)] = c;
   }

@@ -88,7 +88,7 @@ struct SphParams {
   int threads = 0;                 ///< 0: all cores
   SphIntegration integration = SphIntegration::explicit_;
   double cfl_advective = 0.25;     ///< implicit: time-step factor on h/|u|max
-  double solver_tolerance = 1e-8;  ///< implicit: relative residual of the linear solves
+  double solver_tolerance = 1e-6;  ///< implicit: relative residual of the linear solves
 };
 
 enum class IbCoupling { explicit_, semi_implicit };
