@@ -135,12 +135,12 @@ TEST(Resume, StoppedAndResumedEqualsUninterrupted) {
   }
   EXPECT_EQ(slurp(full / "shapes.csv"), slurp(cut / "shapes.csv"));
   EXPECT_EQ(nlohmann::json::parse(slurp(cut / "summary.json"))["status"], "completed");
-  // One HDF5 file per field snapshot (t = 0, 0.01, ..., 0.04 ms), six datasets
+  // One HDF5 file per field snapshot (t = 0, 0.01, ..., 0.04 ms), seven datasets
   // each; the resumed list names exactly the files there, none left over from
   // the snapshots the stopped run wrote after its checkpoint.
   for (const fs::path& d : {full, cut}) {
     const auto named = referenced_files(slurp(d / "fields.xdmf"));
-    EXPECT_EQ(named.size(), 6 * 5u) << d;
+    EXPECT_EQ(named.size(), 7 * 5u) << d;
     for (const auto& f : named) EXPECT_TRUE(fs::exists(d / f)) << d << " names " << f;
     EXPECT_EQ(snapshot_files(d, "fields").size(), 5u) << d;
   }

@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <sstream>
 #include <stdexcept>
+#include <type_traits>
 
 namespace rbc::io {
 
@@ -21,13 +22,14 @@ struct H5Handle {
   }
 };
 
-void write_dataset(hid_t group, const std::string& name, const double* data, hsize_t rows, hsize_t cols,
+template <class T>
+void write_dataset(hid_t group, const std::string& name, const T* data, hsize_t rows, hsize_t cols,
                    const std::filesystem::path& file) {
   const hsize_t dims[2] = {rows, cols};
+  const hid_t type = std::is_same_v<T, int> ? H5T_NATIVE_INT : H5T_NATIVE_DOUBLE;
   H5Handle space{H5Screate_simple(cols == 1 ? 1 : 2, dims, nullptr), H5Sclose};
-  H5Handle set{H5Dcreate2(group, name.c_str(), H5T_NATIVE_DOUBLE, space.id, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT),
-               H5Dclose};
-  if (set.id < 0 || H5Dwrite(set.id, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, data) < 0) {
+  H5Handle set{H5Dcreate2(group, name.c_str(), type, space.id, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Dclose};
+  if (set.id < 0 || H5Dwrite(set.id, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data) < 0) {
     throw std::runtime_error("HDF5: cannot write dataset " + name + " in " + file.string());
   }
 }
@@ -77,7 +79,7 @@ void ParticleFieldWriter::resume(double t_max) {
   };
   for (const auto& file : series_files()) {
     double t = 0.0;
-    Entry e{0.0, file.filename().string(), 0, {}, {}};
+    Entry e{0.0, file.filename().string(), 0, {}, {}, {}};
     {
       H5Handle f{H5Fopen(file.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose};
       if (f.id < 0) throw std::runtime_error("HDF5: cannot reopen " + file.string());
@@ -93,8 +95,11 @@ void ParticleFieldWriter::resume(double t_max) {
         H5Handle sp{H5Dget_space(d.id), H5Sclose};
         hsize_t dims[2] = {0, 0};
         const int rank = H5Sget_simple_extent_dims(sp.id, dims, nullptr);
+        H5Handle type{H5Dget_type(d.id), H5Tclose};
         if (name == "position") {
           e.n = static_cast<long>(dims[0]);
+        } else if (H5Tget_class(type.id) == H5T_INTEGER) {
+          e.integers.push_back(name);
         } else if (rank == 2) {
           e.vectors.push_back(name);
         } else {
@@ -119,7 +124,7 @@ ParticleFieldWriter::Entry ParticleFieldWriter::write_file(const std::filesystem
   const auto tmp = dir / (name + ".tmp");
   H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);  // errors are reported by exceptions, not printed
   const auto n = static_cast<hsize_t>(s.positions->cols());
-  Entry e{s.time, name, static_cast<long>(n), {}, {}};
+  Entry e{s.time, name, static_cast<long>(n), {}, {}, {}};
   {
     H5Handle f{H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), H5Fclose};
     if (f.id < 0) throw std::runtime_error("HDF5: cannot create " + tmp.string());
@@ -131,6 +136,10 @@ ParticleFieldWriter::Entry ParticleFieldWriter::write_file(const std::filesystem
     for (const auto& [label, v] : s.vectors) {
       write_dataset(f.id, label, xyz(*v).data(), n, 3, file);
       e.vectors.push_back(label);
+    }
+    for (const auto& [label, v] : s.integers) {
+      write_dataset(f.id, label, v->data(), n, 1, file);
+      e.integers.push_back(label);
     }
     const hsize_t one = 1;
     H5Handle sp{H5Screate_simple(1, &one, nullptr), H5Sclose};
@@ -170,6 +179,11 @@ void ParticleFieldWriter::write_xdmf(const std::filesystem::path& path, const st
     for (const auto& s : e.scalars) {
       x << "    <Attribute Name=\"" << s << "\" AttributeType=\"Scalar\" Center=\"Node\">\n"
         << "     <DataItem Dimensions=\"" << e.n << "\" NumberType=\"Float\" Precision=\"8\" Format=\"HDF\">" << h5
+        << ":/" << s << "</DataItem>\n    </Attribute>\n";
+    }
+    for (const auto& s : e.integers) {
+      x << "    <Attribute Name=\"" << s << "\" AttributeType=\"Scalar\" Center=\"Node\">\n"
+        << "     <DataItem Dimensions=\"" << e.n << "\" NumberType=\"Int\" Precision=\"4\" Format=\"HDF\">" << h5
         << ":/" << s << "</DataItem>\n    </Attribute>\n";
     }
     for (const auto& v : e.vectors) {

@@ -21,24 +21,40 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-// Writes the particle fields of the current state as one snapshot.
+// Writes the particle fields of the current state as one snapshot. Walls
+// carry their prescribed velocity in `velocity` and, apart, the mirrored
+// no-slip velocity the fluid sees in `ghost_velocity` (zero for moving
+// particles); `kind` (0 plasma, 1 cytoplasm, 2 membrane, 3 wall) and `id` are
+// integers.
 template <class Write>
-void write_particles(const ParticleArrays& p, double t, Write&& write) {
-  const int n = p.size();
-  Eigen::Matrix2Xd pos(2, n), vel(2, n);
-  Eigen::VectorXd pressure(n), density(n), kind(n), id(n);
+void write_particles(const Simulation& sim, Write&& write) {
+  const ParticleArrays& p = sim.particles();
+  const int n = p.size(), n_moving = sim.moving_count();
+  Eigen::Matrix2Xd pos(2, n), vel(2, n), ghost = Eigen::Matrix2Xd::Zero(2, n);
+  Eigen::VectorXd pressure(n), density(n);
+  Eigen::VectorXi kind(n), id(n);
   for (int i = 0; i < n; ++i) {
     pos(0, i) = p.x[i];
     pos(1, i) = p.y[i];
-    vel(0, i) = p.vx[i];
-    vel(1, i) = p.vy[i];
+    if (i < n_moving) {
+      vel(0, i) = p.vx[i];
+      vel(1, i) = p.vy[i];
+    } else {
+      vel(0, i) = sim.wall_velocity_x()[static_cast<std::size_t>(i - n_moving)];
+      vel(1, i) = 0.0;
+      ghost(0, i) = p.vx[i];
+      ghost(1, i) = p.vy[i];
+    }
     pressure(i) = p.p[i];
     density(i) = p.rho[i];
-    kind(i) = static_cast<double>(p.kind[i]);
+    kind(i) = static_cast<int>(p.kind[i]);
     id(i) = p.id[i];
   }
-  write(io::ParticleSnapshot{
-      t, &pos, {{"pressure", &pressure}, {"density", &density}, {"kind", &kind}, {"id", &id}}, {{"velocity", &vel}}});
+  write(io::ParticleSnapshot{sim.time(),
+                             &pos,
+                             {{"pressure", &pressure}, {"density", &density}},
+                             {{"velocity", &vel}, {"ghost_velocity", &ghost}},
+                             {{"kind", &kind}, {"id", &id}}});
 }
 
 class SphMethod final : public run::Method {
@@ -76,11 +92,10 @@ class SphMethod final : public run::Method {
     if (resumed) fields_->resume(sim_->time() * (1 + 1e-12));
   }
   void write_fields() override {
-    write_particles(sim_->particles(), sim_->time(), [&](const io::ParticleSnapshot& s) { fields_->write(s); });
+    write_particles(*sim_, [&](const io::ParticleSnapshot& s) { fields_->write(s); });
   }
   void write_fields_once(const std::filesystem::path& dir, const std::string& name) override {
-    write_particles(sim_->particles(), sim_->time(),
-                    [&](const io::ParticleSnapshot& s) { io::ParticleFieldWriter::write_single(dir, name, s); });
+    write_particles(*sim_, [&](const io::ParticleSnapshot& s) { io::ParticleFieldWriter::write_single(dir, name, s); });
   }
 
   void save(io::Record& r) const override { sim_->state().save(r); }

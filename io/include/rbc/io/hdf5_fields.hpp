@@ -4,7 +4,7 @@
 ///
 /// Each snapshot is its own file `<stem>_NNNNN.h5` with the datasets
 /// `position` (n×3, z = 0) and any number of per-particle scalars (n) and
-/// vectors (n×3), and an attribute `time`; `<stem>.xdmf` lists them as a
+/// vectors (n×3) and integers (n, 32-bit), and an attribute `time`; `<stem>.xdmf` lists them as a
 /// temporal collection of polyvertex grids. A snapshot file is written under a
 /// temporary name and renamed, and the list is rewritten atomically after it,
 /// so a killed run leaves only complete files and a list that names only
@@ -25,6 +25,7 @@ struct ParticleSnapshot {
   const Eigen::Matrix2Xd* positions = nullptr;
   std::vector<std::pair<std::string, const Eigen::VectorXd*>> scalars;
   std::vector<std::pair<std::string, const Eigen::Matrix2Xd*>> vectors;
+  std::vector<std::pair<std::string, const Eigen::VectorXi*>> integers;  ///< written as 32-bit integers
 };
 
 /// \brief Writes snapshots to `<dir>/<stem>_NNNNN.h5`, listed in `<dir>/<stem>.xdmf`.
@@ -47,7 +48,7 @@ class ParticleFieldWriter {
     double time;
     std::string file;  ///< the HDF5 file, relative to dir_
     long n;
-    std::vector<std::string> scalars, vectors;
+    std::vector<std::string> scalars, vectors, integers;
   };
   [[nodiscard]] std::vector<std::filesystem::path> series_files() const;
   static Entry write_file(const std::filesystem::path& dir, const std::string& file, const ParticleSnapshot& s);

@@ -149,6 +149,8 @@ class Simulation {
   [[nodiscard]] const SphNumbers& numbers() const { return num_; }
   [[nodiscard]] const cases::ChannelGeometry& channel() const { return channel_; }
   [[nodiscard]] int neighbour_rebuilds() const { return st_.rebuilds; }
+  /// \brief The prescribed x-velocity of each wall particle (by wall index).
+  [[nodiscard]] const std::vector<double>& wall_velocity_x() const { return wall_u_; }
   [[nodiscard]] bool implicit() const { return par_.sph.integration == cases::SphIntegration::implicit; }
   [[nodiscard]] const ImplicitStats& implicit_stats() const { return stats_; }
   /// \brief The cell, or nullptr in a scene without one.
