@@ -94,38 +94,53 @@ void for_each_neighbour(const NeighbourLists& l, const ParticleArrays& p, const 
   }
 }
 
-// Calls visit(j, W_wj) for every moving neighbour j of wall particle a (index
-// n_moving + a) inside the kernel's support: the sums of the walls' extrapolation.
-template <class Visit>
-void for_each_wall_neighbour(const NeighbourLists& l, const ParticleArrays& p, const CubicSpline2D& kernel,
-                             double length, int n_moving, int a, Visit&& visit) {
-  const double s2 = kernel.support() * kernel.support();
-  const int w = n_moving + a;
-  for (int k = l.wall_start[a]; k < l.wall_start[a + 1]; ++k) {
-    const int j = l.wall_index[k];
-    const double rx = min_image(p.x[w] - p.x[j], length), ry = p.y[w] - p.y[j];
-    const double r2 = rx * rx + ry * ry;
-    if (r2 >= s2) continue;
-    visit(j, kernel.w(std::sqrt(r2)));
+}  // namespace
+
+void Simulation::wall_weights() {
+  const int n_wall = wall_count();
+  const double length = channel_.length();
+  const double s2 = kernel_.support() * kernel_.support();
+  WallWeights& ww = wall_w_;
+  ww.count.assign(static_cast<std::size_t>(n_wall), 0);
+  ww.sum.assign(static_cast<std::size_t>(n_wall), 0.0);
+  ww.index.resize(lists_.wall_index.size());
+  ww.w.resize(lists_.wall_index.size());
+#pragma omp parallel for schedule(static)
+  for (int a = 0; a < n_wall; ++a) {
+    const int w = n_moving_ + a;
+    const int b = lists_.wall_start[a];
+    double sw = 0.0;
+    int c = 0;
+    for (int k = b; k < lists_.wall_start[a + 1]; ++k) {
+      const int j = lists_.wall_index[k];
+      const double rx = min_image(p_.x[w] - p_.x[j], length), ry = p_.y[w] - p_.y[j];
+      const double r2 = rx * rx + ry * ry;
+      if (r2 >= s2) continue;
+      const double wk = kernel_.w(std::sqrt(r2));
+      sw += wk;
+      ww.index[static_cast<std::size_t>(b + c)] = j;
+      ww.w[static_cast<std::size_t>(b + c++)] = wk;
+    }
+    ww.count[static_cast<std::size_t>(a)] = c;
+    ww.sum[static_cast<std::size_t>(a)] = sw;
   }
 }
-
-}  // namespace
 
 // v_w = 2 u_w − Σ_f v_f W_wf / Σ_f W_wf, as extrapolate_walls() does for the state.
 void Simulation::ghost_velocities(const Eigen::VectorXd& v, std::vector<double>& gx, std::vector<double>& gy) const {
   const int n_wall = wall_count();
   gx.resize(static_cast<std::size_t>(n_wall));
   gy.resize(static_cast<std::size_t>(n_wall));
-  const double length = channel_.length();
+  const WallWeights& ww = wall_w_;
 #pragma omp parallel for schedule(static)
   for (int a = 0; a < n_wall; ++a) {
-    double sw = 0.0, svx = 0.0, svy = 0.0;
-    for_each_wall_neighbour(lists_, p_, kernel_, length, n_moving_, a, [&](int j, double wk) {
-      sw += wk;
-      svx += v[2 * j] * wk;
-      svy += v[2 * j + 1] * wk;
-    });
+    const auto b = static_cast<std::size_t>(lists_.wall_start[a]);
+    double svx = 0.0, svy = 0.0;
+    for (std::size_t k = b; k < b + static_cast<std::size_t>(ww.count[a]); ++k) {
+      svx += v[2 * ww.index[k]] * ww.w[k];
+      svy += v[2 * ww.index[k] + 1] * ww.w[k];
+    }
+    const double sw = ww.sum[a];
     gx[a] = sw > 0.0 ? 2.0 * wall_u_[a] - svx / sw : wall_u_[a];
     gy[a] = sw > 0.0 ? -svy / sw : 0.0;
   }
@@ -133,30 +148,15 @@ void Simulation::ghost_velocities(const Eigen::VectorXd& v, std::vector<double>&
 
 void Simulation::assemble_velocity(double dt, double dt_move, Eigen::VectorXd& rhs) {
   const int n = n_moving_;
-  const int n_wall = wall_count();
   const double m = num_.mass, inv_m = 1.0 / m;
   const double length = channel_.length();
-  // The walls' extrapolation weights a_wf = W_wf / Σ W (CSR over the wall lists).
-  std::vector<int> wcount(static_cast<std::size_t>(n_wall), 0);
-  std::vector<Entry> wweight(lists_.wall_index.size());
-#pragma omp parallel for schedule(static)
-  for (int a = 0; a < n_wall; ++a) {
-    const int b = lists_.wall_start[a];
-    double sw = 0.0;
-    int c = 0;
-    for_each_wall_neighbour(lists_, p_, kernel_, length, n_moving_, a, [&](int j, double wk) {
-      sw += wk;
-      wweight[static_cast<std::size_t>(b + c++)] = {j, wk};
-    });
-    for (int k = 0; k < c; ++k) wweight[static_cast<std::size_t>(b + k)].val /= sw;
-    wcount[static_cast<std::size_t>(a)] = c;
-  }
+  const WallWeights& ww = wall_w_;
   // The membrane's rows: −Δt J/m (band and the area's rank-one part, dense over the nodes).
   const int n_nodes = cell_ ? cell_->node_count() : 0;
-  membrane::ForceJacobian jac;
+  Eigen::MatrixXd jac;  // dense over the nodes: 2N_nodes² entries
   std::vector<int> node_of(static_cast<std::size_t>(n), -1);
   if (cell_) {
-    jac = cell_->jacobian();
+    jac = cell_->jacobian().dense();
     for (int k = 0; k < n_nodes; ++k) node_of[static_cast<std::size_t>(cell_->particle_index(k))] = k;
   }
   // Row bounds: scalar row i has its moving neighbours, the extrapolation
@@ -167,7 +167,7 @@ void Simulation::assemble_velocity(double dt, double dt_move, Eigen::VectorXd& r
     int b = 1;
     for (int k = lists_.start[i]; k < lists_.start[i + 1]; ++k) {
       const int j = lists_.index[k];
-      b += j < n ? 1 : wcount[static_cast<std::size_t>(j - n)];
+      b += j < n ? 1 : ww.count[static_cast<std::size_t>(j - n)];
     }
     if (node_of[static_cast<std::size_t>(i)] >= 0) b += 2 * n_nodes;
     off[2 * i + 1] = off[2 * i] + b;
@@ -197,17 +197,18 @@ void Simulation::assemble_velocity(double dt, double dt_move, Eigen::VectorXd& r
         ex[c] = {2 * j, -kij};
         ey[c++] = {2 * j + 1, -kij};
       } else {
-        // −k v_w with v_w = 2 u_w − Σ a_wf v_f: + k a_wf on v_f, 2 k u_w to the right-hand side.
-        const int a = j - n;
-        const int cnt = wcount[static_cast<std::size_t>(a)];
-        const Entry* wa = wweight.data() + lists_.wall_start[a];
+        // −k v_w with v_w = 2 u_w − Σ a_wf v_f, a_wf = W_wf/Σ W: + k a_wf on v_f, 2 k u_w to the right-hand side.
+        const auto a = static_cast<std::size_t>(j - n);
+        const int cnt = ww.count[a];
+        const auto b = static_cast<std::size_t>(lists_.wall_start[a]);
         if (cnt == 0) {
-          bx += kij * wall_u_[static_cast<std::size_t>(a)];
+          bx += kij * wall_u_[a];
         } else {
-          bx += 2.0 * kij * wall_u_[static_cast<std::size_t>(a)];
-          for (int q = 0; q < cnt; ++q) {
-            ex[c] = {2 * wa[q].col, kij * wa[q].val};
-            ey[c++] = {2 * wa[q].col + 1, kij * wa[q].val};
+          bx += 2.0 * kij * wall_u_[a];
+          for (std::size_t q = b; q < b + static_cast<std::size_t>(cnt); ++q) {
+            const double awf = ww.w[q] / ww.sum[a];
+            ex[c] = {2 * ww.index[q], kij * awf};
+            ey[c++] = {2 * ww.index[q] + 1, kij * awf};
           }
         }
       }
@@ -229,8 +230,7 @@ void Simulation::assemble_velocity(double dt, double dt_move, Eigen::VectorXd& r
           const int pl = cell_->particle_index(l);
           for (int dd = 0; dd < 2; ++dd) {
             const int col = 2 * l + dd;
-            const double jv = jac.band.coeff(row, col) - jac.kappa * jac.g[row] * jac.g[col];
-            e[cc++] = {2 * pl + dd, -dt_move * jv * inv_m};
+            e[cc++] = {2 * pl + dd, -dt_move * jac(row, col) * inv_m};
           }
         }
         len[static_cast<std::size_t>(2 * i + d)] = cc;
@@ -293,6 +293,7 @@ void Simulation::step_implicit() {
 
   // 1. Velocity predictor.
   auto t0 = Clock::now();
+  wall_weights();
   // BDF2 with a variable step (ω = Δt/Δt_prev): (vⁿ⁺¹ − v_h)/(β Δt) = f(vⁿ⁺¹),
   // β = (1+ω)/(1+2ω), v_h = α1 vⁿ − α2 vⁿ⁻¹, α1 = (1+ω)²/(1+2ω), α2 = ω²/(1+2ω);
   // backward Euler (β = α1 = 1, α2 = 0) on the first step.

@@ -193,6 +193,8 @@ class Simulation {
   void assemble_velocity(double dt, double dt_move, Eigen::VectorXd& rhs);
   /// The pressure system; rhs is −(∇·v*)/Δt.
   void assemble_pressure(double dt, double dte, const Eigen::VectorXd& v, Eigen::VectorXd& rhs);
+  /// The walls' kernel weights over their moving neighbours (wall_w_), once per step.
+  void wall_weights();
   /// No-slip ghost velocities of the walls from a velocity vector (interleaved).
   void ghost_velocities(const Eigen::VectorXd& v, std::vector<double>& gx, std::vector<double>& gy) const;
   void compute_shift(double dt);
@@ -218,6 +220,12 @@ class Simulation {
   // storage) and what the solves cost.
   std::shared_ptr<const LinearSolver> velocity_solver_, pressure_solver_;
   SparseMatrix a_vel_, a_pre_;
+  /// Wall a's moving neighbours inside the support: (index, W) at
+  /// wall_start[a] + k, k < count[a], and their sum Σ W (derived each step).
+  struct WallWeights {
+    std::vector<int> count, index;
+    std::vector<double> w, sum;
+  } wall_w_;
   ImplicitStats stats_;
   std::optional<cases::Failure> solve_failure_;
 };
