@@ -215,6 +215,7 @@ void SimulationState::describe(State& s, Visit&& v) {
   v("dt_acoustic", st.dt.acoustic);
   v("dt_viscous", st.dt.viscous);
   v("dt_force", st.dt.force);
+  v("dt_advective", st.dt.advective);
   v("dt_membrane", st.dt.membrane);
   v("substeps", st.dt.substeps);
   auto& p = s.particles;
