@@ -70,11 +70,11 @@ double CellCoupling::advance(ParticleArrays& p, double dt, int substeps) {
   return std::sqrt(v2max);
 }
 
-void CellCoupling::drift(ParticleArrays& p, double dt) {
+void CellCoupling::drift(ParticleArrays& p) {
   for (int k = 0; k < node_count(); ++k) {
     const int i = index_[static_cast<std::size_t>(k)];
-    x_(0, k) += dt * p.vx[i];
-    x_(1, k) += dt * p.vy[i];
+    x_(0, k) += p.mx[i];
+    x_(1, k) += p.my[i];
     p.x[i] = cases::wrap_periodic(x_(0, k), length_);
     p.y[i] = x_(1, k);
   }

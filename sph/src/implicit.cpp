@@ -1,30 +1,37 @@
 // The implicit SPH step (sph.time_integration = "implicit"): the step is
-// bounded by the flow, not by sound, viscosity or the membrane's springs.
+// bounded by the flow, not by sound, viscosity, the membrane's springs or the
+// repulsions.
 //
-// One step from (xⁿ, vⁿ, pⁿ), Δt:
-//  1. velocity predictor, backward Euler in the viscous term and in the
-//     membrane force linearised about xⁿ (F(xⁿ⁺¹) ≈ F(xⁿ) + J Δt v):
-//       (1/Δt − L_η − Δt J/m) v* = vⁿ/Δt + a_e + F(xⁿ)/m,
+// One step from (xⁿ, vⁿ, pⁿ), Δt, BDF2 with a variable step (β, α1, α2 below;
+// backward Euler on the first step), the positions moving by
+// mⁿ⁺¹ = α2 mⁿ + β Δt vⁿ⁺¹ (mⁿ the last step's displacement by the flow):
+//  1. velocity predictor, implicit in the viscous term and in the stiff
+//     forces linearised about xⁿ (F(xⁿ⁺¹) ≈ F(xⁿ) + J mⁿ⁺¹):
+//       (1/(βΔt) − L_η − βΔt J/m) v* = v_h/(βΔt) + a_e + (F(xⁿ) + J α2 mⁿ)/m,
 //     L_η the SPH viscous operator of the explicit scheme (Adami 2012 eq. 8,
 //     the same pair weights) with the walls' no-slip ghost velocities
-//     v_w = 2 u_w − Σ_f a_wf v_f written into the matrix, and a_e the explicit
-//     accelerations (pressure gradient of pⁿ with the walls' extrapolated
-//     pressure, body force, repulsions);
+//     v_w = 2 u_w − Σ_f a_wf v_f written into the matrix; J the membrane's
+//     exact Jacobian (shared_membrane) and the normal stiffness of the wall
+//     and membrane–fluid repulsions; a_e the explicit accelerations
+//     (pressure gradient of pⁿ with the walls' extrapolated pressure, body
+//     force, the repulsions at xⁿ);
 //  2. pressure: the linearised continuity equation with the explicit scheme's
-//     equation of state, δp = −ρ c0² Δt ∇·vⁿ⁺¹, and vⁿ⁺¹ = v* − Δt ∇δp/ρ give
-//       δp/(ρ c0² Δt²) − (1/ρ) ∇²δp = −(∇·v*)/Δt,
+//     equation of state, δp = −ρ c0² Δt ∇·vⁿ⁺¹, and vⁿ⁺¹ = v* − βΔt ∇δp/ρ give
+//       δp/(ρ c0² Δt βΔt) − (1/ρ) ∇²δp = −(∇·v*)/(βΔt),
 //     with the SPH Laplacian of the same pair weights and ∂δp/∂n = 0 at the
 //     walls (a wall neighbour takes the particle's own δp): a symmetric
 //     positive definite system. pⁿ⁺¹ = pⁿ + δp and ρ = ρ0 + (p − p_b)/c0², so
 //     the density error is that of the explicit scheme at the same c0, and as
 //     Δt → 0 the step tends to the explicit one;
-//  3. vⁿ⁺¹ = v* − Δt ∇δp/ρ (the explicit scheme's pressure-gradient form),
-//     xⁿ⁺¹ = xⁿ + Δt vⁿ⁺¹ + the particle shift.
+//  3. vⁿ⁺¹ = v* − βΔt ∇δp/ρ (the explicit scheme's pressure-gradient form),
+//     xⁿ⁺¹ = xⁿ + mⁿ⁺¹ + the particle shift.
 // The projection is approximate (the SPH divergence, gradient and Laplacian
 // are not exact adjoints); particle shifting keeps the particles spread.
 
 #include <rbc/cases/periodic.hpp>
 #include <rbc/sph/simulation.hpp>
+
+#include "repulsion.hpp"
 
 #include <algorithm>
 #include <chrono>
@@ -51,7 +58,19 @@ void compress_rows(int n, std::vector<Entry>& buf, const std::vector<int>& off, 
 #pragma omp parallel for schedule(static)
   for (int r = 0; r < n; ++r) {
     Entry* b = buf.data() + off[r];
-    std::sort(b, b + len[r], [](const Entry& x, const Entry& y) { return x.col < y.col; });
+    // A fluid row arrives nearly sorted (the neighbour lists visit cells in
+    // index order and the particles are sorted by cell): insertion sort. The
+    // long rows (membrane nodes: all nodes' columns) take std::sort.
+    if (len[r] > 96) {
+      std::sort(b, b + len[r], [](const Entry& x, const Entry& y) { return x.col < y.col; });
+    } else {
+      for (int k = 1; k < len[r]; ++k) {
+        const Entry e = b[k];
+        int q = k;
+        for (; q > 0 && b[q - 1].col > e.col; --q) b[q] = b[q - 1];
+        b[q] = e;
+      }
+    }
     int m = 0;
     for (int k = 0; k < len[r]; ++k) {
       if (m > 0 && b[m - 1].col == b[k].col)
@@ -146,7 +165,7 @@ void Simulation::ghost_velocities(const Eigen::VectorXd& v, std::vector<double>&
   }
 }
 
-void Simulation::assemble_velocity(double dt, double dt_move, Eigen::VectorXd& rhs) {
+void Simulation::assemble_velocity(double dt, double dt_move, double alpha2, Eigen::VectorXd& rhs) {
   const int n = n_moving_;
   const double m = num_.mass, inv_m = 1.0 / m;
   const double length = channel_.length();
@@ -159,19 +178,46 @@ void Simulation::assemble_velocity(double dt, double dt_move, Eigen::VectorXd& r
     jac = cell_->jacobian().dense();
     for (int k = 0; k < n_nodes; ++k) node_of[static_cast<std::size_t>(cell_->particle_index(k))] = k;
   }
+  // The repulsions' stiffness, linearised like the membrane force: a wall
+  // neighbour closer than dx adds Δt_move k n nᵀ to the particle's own 2 × 2
+  // block; a membrane contact ties the fluid particle and the segment's nodes,
+  // −Δt_move ∂a/∂x = Δt_move k (w wᵀ ⊗ n nᵀ), w = (1, −(1 − t), −t) (the
+  // foot point's weights, fixed over the step; equal masses).
+  const bool wall_rep = par_.sph.wall_repulsion;
+  const double r0_sq = num_.spacing * num_.spacing, d_rep = num_.c0 * num_.c0;
+  std::vector<int> c_start(static_cast<std::size_t>(n + 1), 0), c_list;
+  for (const MembraneContact& q : contacts_) {
+    ++c_start[static_cast<std::size_t>(q.fluid) + 1];
+    ++c_start[static_cast<std::size_t>(q.a) + 1];
+    ++c_start[static_cast<std::size_t>(q.b) + 1];
+  }
+  for (int i = 0; i < n; ++i) c_start[i + 1] += c_start[i];
+  c_list.resize(static_cast<std::size_t>(c_start[n]));
+  {
+    std::vector<int> fill(c_start.begin(), c_start.end() - 1);
+    for (int q = 0; q < static_cast<int>(contacts_.size()); ++q) {
+      const MembraneContact& c = contacts_[static_cast<std::size_t>(q)];
+      for (const int who : {c.fluid, c.a, c.b}) c_list[static_cast<std::size_t>(fill[who]++)] = q;
+    }
+  }
   // Row bounds: scalar row i has its moving neighbours, the extrapolation
-  // columns of its wall neighbours and the diagonal; rows 2i + c copy it,
-  // and a membrane row adds 2 × 2N_nodes columns.
+  // columns of its wall neighbours and the diagonal; rows 2i + c copy it;
+  // a membrane row adds 2 × 2N_nodes columns, the wall repulsion 2 and each
+  // membrane contact 6.
   std::vector<int> off(static_cast<std::size_t>(2 * n + 1), 0), len(static_cast<std::size_t>(2 * n), 0);
+#pragma omp parallel for schedule(static)
   for (int i = 0; i < n; ++i) {
-    int b = 1;
+    int b = 1 + (wall_rep ? 2 : 0) + 6 * (c_start[i + 1] - c_start[i]);
     for (int k = lists_.start[i]; k < lists_.start[i + 1]; ++k) {
       const int j = lists_.index[k];
       b += j < n ? 1 : ww.count[static_cast<std::size_t>(j - n)];
     }
     if (node_of[static_cast<std::size_t>(i)] >= 0) b += 2 * n_nodes;
-    off[2 * i + 1] = off[2 * i] + b;
-    off[2 * i + 2] = off[2 * i + 1] + b;
+    len[static_cast<std::size_t>(2 * i)] = b;  // capacity, until the rows are written
+  }
+  for (int i = 0; i < n; ++i) {
+    off[2 * i + 1] = off[2 * i] + len[static_cast<std::size_t>(2 * i)];
+    off[2 * i + 2] = off[2 * i + 1] + len[static_cast<std::size_t>(2 * i)];
   }
   std::vector<Entry> buf(static_cast<std::size_t>(off[2 * n]));
   rhs.resize(2 * n);
@@ -181,10 +227,11 @@ void Simulation::assemble_velocity(double dt, double dt_move, Eigen::VectorXd& r
     const double vi = m / rho[i];
     const double etai = viscosity_of(p_.kind[i]);
     double diag = 1.0 / dt, bx = 0.0;
+    double sxx = 0.0, sxy = 0.0, syy = 0.0;  // the wall repulsion's Σ k n nᵀ
     Entry* ex = buf.data() + off[2 * i];
     Entry* ey = buf.data() + off[2 * i + 1];
     int c = 0;
-    for_each_neighbour(lists_, p_, kernel_, length, i, [&](int j, double, double, double f) {
+    for_each_neighbour(lists_, p_, kernel_, length, i, [&](int j, double rx, double ry, double f) {
       const double vj = m / rho[j];
       double eta = etai;
       if (j < n) {
@@ -199,6 +246,13 @@ void Simulation::assemble_velocity(double dt, double dt_move, Eigen::VectorXd& r
       } else {
         // −k v_w with v_w = 2 u_w − Σ a_wf v_f, a_wf = W_wf/Σ W: + k a_wf on v_f, 2 k u_w to the right-hand side.
         const auto a = static_cast<std::size_t>(j - n);
+        const double r2 = rx * rx + ry * ry;
+        if (wall_rep && r2 < r0_sq) {
+          const double k = repulsion::stiffness(d_rep, r0_sq, r2) / r2;  // k n nᵀ = (k / r²) r rᵀ
+          sxx += k * rx * rx;
+          sxy += k * rx * ry;
+          syy += k * ry * ry;
+        }
         const int cnt = ww.count[a];
         const auto b = static_cast<std::size_t>(lists_.wall_start[a]);
         if (cnt == 0) {
@@ -215,30 +269,52 @@ void Simulation::assemble_velocity(double dt, double dt_move, Eigen::VectorXd& r
     });
     ex[c] = {2 * i, diag};
     ey[c++] = {2 * i + 1, diag};
+    int lx = c, ly = c;
     rhs[2 * i] = p_.vx[i] / dt + p_.ax[i] + bx;
     rhs[2 * i + 1] = p_.vy[i] / dt + p_.ay[i];
+    // The stiff forces are linearised about xⁿ over the displacement α2 mⁿ + Δt_move v (BDF2):
+    // their entries K (in the matrix as Δt_move K) also take −K α2 mⁿ to the right-hand side.
+    auto stiff = [&](int row, Entry*& e_row, int& l_row, int col, double k) {
+      e_row[l_row++] = {col, dt_move * k};
+      rhs[row] -= k * alpha2 * (col % 2 == 0 ? p_.mx[col / 2] : p_.my[col / 2]);
+    };
+    if (wall_rep) {
+      stiff(2 * i, ex, lx, 2 * i, sxx);
+      stiff(2 * i, ex, lx, 2 * i + 1, sxy);
+      stiff(2 * i + 1, ey, ly, 2 * i, sxy);
+      stiff(2 * i + 1, ey, ly, 2 * i + 1, syy);
+    }
     const int node = node_of[static_cast<std::size_t>(i)];
     if (node >= 0) {
       rhs[2 * i] += cell_->forces()(0, node) * inv_m;
       rhs[2 * i + 1] += cell_->forces()(1, node) * inv_m;
-      // −Δt_move/m (band − κ g gᵀ) (the nodes move by Δt_move v), rows 2 node + d, over all nodes' columns.
+      // K = −(band − κ g gᵀ)/m, rows 2 node + d, over all nodes' columns.
       for (int d = 0; d < 2; ++d) {
-        Entry* e = d == 0 ? ex : ey;
-        int cc = c;
+        Entry*& e = d == 0 ? ex : ey;
+        int& l_row = d == 0 ? lx : ly;
         const int row = 2 * node + d;
         for (int l = 0; l < n_nodes; ++l) {
           const int pl = cell_->particle_index(l);
-          for (int dd = 0; dd < 2; ++dd) {
-            const int col = 2 * l + dd;
-            e[cc++] = {2 * pl + dd, -dt_move * jac(row, col) * inv_m};
-          }
+          for (int dd = 0; dd < 2; ++dd) stiff(2 * i + d, e, l_row, 2 * pl + dd, -jac(row, 2 * l + dd) * inv_m);
         }
-        len[static_cast<std::size_t>(2 * i + d)] = cc;
       }
-    } else {
-      len[static_cast<std::size_t>(2 * i)] = c;
-      len[static_cast<std::size_t>(2 * i + 1)] = c;
     }
+    for (int q = c_start[i]; q < c_start[i + 1]; ++q) {
+      const MembraneContact& mc = contacts_[static_cast<std::size_t>(c_list[static_cast<std::size_t>(q)])];
+      const int who[3] = {mc.fluid, mc.a, mc.b};
+      const double w[3] = {1.0, -(1.0 - mc.t), -mc.t};
+      const double wi = i == mc.fluid ? w[0] : i == mc.a ? w[1] : w[2];
+      const double nrm[2] = {mc.nx, mc.ny};
+      for (int r = 0; r < 3; ++r) {
+        const double k = mc.k * wi * w[r];
+        for (int dd = 0; dd < 2; ++dd) {
+          stiff(2 * i, ex, lx, 2 * who[r] + dd, k * nrm[0] * nrm[dd]);
+          stiff(2 * i + 1, ey, ly, 2 * who[r] + dd, k * nrm[1] * nrm[dd]);
+        }
+      }
+    }
+    len[static_cast<std::size_t>(2 * i)] = lx;
+    len[static_cast<std::size_t>(2 * i + 1)] = ly;
   }
   compress_rows(2 * n, buf, off, len, a_vel_);
 }
@@ -310,18 +386,25 @@ void Simulation::step_implicit() {
     p_.vx[i] = hx;
     p_.vy[i] = hy;
   }
-  assemble_velocity(dte, dt, rhs);  // reads the history from vx, vy
+  assemble_velocity(dte, dte, alpha2, rhs);  // reads the history from vx, vy
   stats_.assemble_s += seconds_since(t0);
   for (int i = 0; i < n; ++i) {
     v[2 * i] = p_.vx0[i] + dt * p_.ax[i];
     v[2 * i + 1] = p_.vy0[i] + dt * p_.ay[i];
   }
   t0 = Clock::now();
+  // The membrane's nodes and the fluid particles in contact with it are tied
+  // far more stiffly than anything else: their block is solved exactly.
   CoupledBlock block;
   if (cell_) {
-    for (int k = 0; k < cell_->node_count(); ++k) {
-      block.push_back(2 * cell_->particle_index(k));
-      block.push_back(2 * cell_->particle_index(k) + 1);
+    std::vector<int> in_block;
+    for (int k = 0; k < cell_->node_count(); ++k) in_block.push_back(cell_->particle_index(k));
+    for (const MembraneContact& q : contacts_) in_block.push_back(q.fluid);
+    std::sort(in_block.begin(), in_block.end());
+    in_block.erase(std::unique(in_block.begin(), in_block.end()), in_block.end());
+    for (const int i : in_block) {
+      block.push_back(2 * i);
+      block.push_back(2 * i + 1);
     }
   }
   const SolveReport rv = velocity_solver_->solve(a_vel_, rhs, v, block);
@@ -362,19 +445,24 @@ void Simulation::step_implicit() {
     p_.vy[i] = v[2 * i + 1] - dte * gy / m;
     v2max = std::max(v2max, p_.vx[i] * p_.vx[i] + p_.vy[i] * p_.vy[i]);
   }
-  double a2max = 0.0;
+  // Positions by BDF2 as well: xⁿ⁺¹ − xⁿ = α2 (xⁿ − xⁿ⁻¹) + β Δt vⁿ⁺¹, that
+  // displacement (the flow's, the shift left out) kept in (mx, my).
+  double a2max = 0.0, m2max = 0.0;
   for (int i = 0; i < n; ++i) {
     const double ax = (p_.vx[i] - p_.vx0[i]) / dt, ay = (p_.vy[i] - p_.vy0[i]) / dt;
     a2max = std::max(a2max, ax * ax + ay * ay);
     p_.dp[i] = dp[i];
     p_.p[i] += dp[i];
     p_.rho[i] = num_.rho0 + (p_.p[i] - num_.background_pressure) / c2;
+    p_.mx[i] = alpha2 * p_.mx[i] + dte * p_.vx[i];
+    p_.my[i] = alpha2 * p_.my[i] + dte * p_.vy[i];
+    m2max = std::max(m2max, p_.mx[i] * p_.mx[i] + p_.my[i] * p_.my[i]);
     if (p_.kind[i] == Kind::membrane) continue;  // moved with the membrane below
-    p_.x[i] = cases::wrap_periodic(p_.x[i] + dt * p_.vx[i] + p_.sx[i], length);
-    p_.y[i] += dt * p_.vy[i] + p_.sy[i];
+    p_.x[i] = cases::wrap_periodic(p_.x[i] + p_.mx[i] + p_.sx[i], length);
+    p_.y[i] += p_.my[i] + p_.sy[i];
   }
-  if (cell_) cell_->drift(p_, dt);
-  st_.displacement_bound += std::sqrt(v2max) * dt + st_.shift_max;
+  if (cell_) cell_->drift(p_);
+  st_.displacement_bound += std::sqrt(m2max) + st_.shift_max;
   if (2.0 * st_.displacement_bound > num_.skin) rebuild_lists();
   extrapolate_walls();
   compute_interactions();

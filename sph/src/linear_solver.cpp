@@ -3,12 +3,16 @@
 #include <Eigen/IterativeLinearSolvers>
 #include <Eigen/LU>
 
+#include <cmath>
+
 namespace rbc::sph {
 
 namespace {
 
-// Eigen preconditioner: the inverse diagonal, except on a block of unknowns
-// whose submatrix is factorised densely (its couplings to the rest are left out).
+// Eigen preconditioner for interleaved (x, y) unknowns: each pair (2q, 2q + 1)
+// is inverted as its 2 × 2 diagonal block (a wall repulsion ties a particle's
+// two components), except on a block of unknowns whose submatrix is
+// factorised densely (its couplings to the rest are left out).
 class BlockJacobi {
  public:
   using StorageIndex = int;
@@ -22,7 +26,7 @@ class BlockJacobi {
   template <class M>
   BlockJacobi& factorize(const M& a) {
     const Eigen::Index n = a.rows();
-    inv_diag_.setOnes(n);
+    pairs_.assign(static_cast<std::size_t>(2 * n + 2), 0.0);  // row r: (A_r,2q, A_r,2q+1), q = r / 2
     std::vector<int> where(static_cast<std::size_t>(n), -1);
     for (std::size_t k = 0; k < block_.size(); ++k) where[static_cast<std::size_t>(block_[k])] = static_cast<int>(k);
     const auto nb = static_cast<Eigen::Index>(block_.size());
@@ -30,9 +34,32 @@ class BlockJacobi {
     for (Eigen::Index r = 0; r < a.outerSize(); ++r) {
       for (typename M::InnerIterator it(a, r); it; ++it) {
         const auto row = it.row(), col = it.col();
-        if (row == col && it.value() != 0.0) inv_diag_[row] = 1.0 / it.value();
+        if (row / 2 == col / 2 && (n % 2 == 0 || row < n - 1))
+          pairs_[static_cast<std::size_t>(2 * row + col % 2)] += it.value();
         const int br = where[static_cast<std::size_t>(row)], bc = where[static_cast<std::size_t>(col)];
         if (br >= 0 && bc >= 0) dense(br, bc) += it.value();
+      }
+    }
+    // Invert each pair's block in place: (a b; c d)⁻¹ = (d −b; −c a)/(ad − bc); a single
+    // trailing unknown (odd n) or a singular block falls back to the diagonal.
+    for (Eigen::Index q = 0; 2 * q < n; ++q) {
+      double* e = pairs_.data() + 4 * q;
+      if (2 * q + 1 >= n) {
+        const double d = a.coeff(2 * q, 2 * q);
+        e[0] = d != 0.0 ? 1.0 / d : 1.0;
+        continue;
+      }
+      const double a00 = e[0], a01 = e[1], a10 = e[2], a11 = e[3];
+      const double det = a00 * a11 - a01 * a10;
+      if (det != 0.0 && std::abs(det) > 1e-14 * std::abs(a00 * a11)) {
+        e[0] = a11 / det;
+        e[1] = -a01 / det;
+        e[2] = -a10 / det;
+        e[3] = a00 / det;
+      } else {
+        e[0] = a00 != 0.0 ? 1.0 / a00 : 1.0;
+        e[1] = e[2] = 0.0;
+        e[3] = a11 != 0.0 ? 1.0 / a11 : 1.0;
       }
     }
     if (nb > 0) lu_.compute(dense);
@@ -44,7 +71,17 @@ class BlockJacobi {
   }
   template <class Rhs>
   Eigen::VectorXd solve(const Rhs& b) const {
-    Eigen::VectorXd x = inv_diag_.cwiseProduct(b);
+    const Eigen::Index n = b.size();
+    Eigen::VectorXd x(n);
+    for (Eigen::Index q = 0; 2 * q < n; ++q) {
+      const double* e = pairs_.data() + 4 * q;
+      if (2 * q + 1 >= n) {
+        x[2 * q] = e[0] * b[2 * q];
+        continue;
+      }
+      x[2 * q] = e[0] * b[2 * q] + e[1] * b[2 * q + 1];
+      x[2 * q + 1] = e[2] * b[2 * q] + e[3] * b[2 * q + 1];
+    }
     if (!block_.empty()) {
       Eigen::VectorXd bb(static_cast<Eigen::Index>(block_.size()));
       for (std::size_t k = 0; k < block_.size(); ++k) bb[static_cast<Eigen::Index>(k)] = b[block_[k]];
@@ -57,7 +94,7 @@ class BlockJacobi {
 
  private:
   CoupledBlock block_;
-  Eigen::VectorXd inv_diag_;
+  std::vector<double> pairs_;  ///< the inverted 2 × 2 blocks, row-major, 4 per pair
   Eigen::PartialPivLU<Eigen::MatrixXd> lu_;
 };
 

@@ -63,7 +63,9 @@ class SphMethod final : public run::Method {
 
   std::string_view name() const override { return "sph"; }
   std::string_view checkpoint_format() const override { return "rbcflow-sph-checkpoint"; }
-  double checkpoint_version() const override { return 1.1; }  // 1.1: implicit integration's history
+  double checkpoint_version() const override {
+    return 1.2;
+  }  // 1.1: implicit integration's history; 1.2: its displacement
   double setup_seconds() const override { return setup_s_; }
   const cases::ChannelGeometry& channel() const override { return sim_->channel(); }
 

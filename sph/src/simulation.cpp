@@ -5,6 +5,8 @@
 #include <rbc/sph/setup.hpp>
 #include <rbc/sph/simulation.hpp>
 
+#include "repulsion.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -233,6 +235,8 @@ void SimulationState::describe(State& s, Visit&& v) {
   v("vx0", p.vx0);
   v("vy0", p.vy0);
   v("dp", p.dp);
+  v("mx", p.mx);
+  v("my", p.my);
   v("kind", p.kind);
   v("id", p.id);
   v("start", s.start);
@@ -249,7 +253,8 @@ SimulationState SimulationState::load(const io::Record& r) {
   describe(s, io::RecordReader(r));
   const ParticleArrays& p = s.particles;
   const std::size_t n = p.x.size();
-  for (const auto* a : {&p.y, &p.vx, &p.vy, &p.ax, &p.ay, &p.rho, &p.p, &p.drho, &p.sx, &p.sy, &p.vx0, &p.vy0, &p.dp}) {
+  for (const auto* a :
+       {&p.y, &p.vx, &p.vy, &p.ax, &p.ay, &p.rho, &p.p, &p.drho, &p.sx, &p.sy, &p.vx0, &p.vy0, &p.dp, &p.mx, &p.my}) {
     if (a->size() != n) throw std::runtime_error("particle arrays of different lengths (corrupt?)");
   }
   if (p.kind.size() != n || p.id.size() != n)
@@ -362,8 +367,8 @@ void Simulation::interactions_impl() {
       const double rhoj = rho[j];
       const double vj = m / rhoj;
       const double dvx = vxi - vx[j], dvy = vyi - vy[j];
-      // Continuity: v_ij · ∇_i W_ij V_j.
-      div += vj * f * (dvx * rx + dvy * ry);
+      // Continuity: v_ij · ∇_i W_ij V_j (the implicit scheme's density follows from its pressure instead).
+      if constexpr (Viscous) div += vj * f * (dvx * rx + dvy * ry);
       // Momentum (Adami 2012 eq. 8).
       const double pij = (rhoj * pi + rhoi * pr[j]) / (rhoi + rhoj);
       double eta = etai;
@@ -386,17 +391,16 @@ void Simulation::interactions_impl() {
       gcx += weight * rx;
       gcy += weight * ry;
       if (j < n_moving) {
-        diff += (rhoi - rhoj) * vj * f;  // δ-SPH density diffusion, fluid pairs only
+        if constexpr (Viscous) diff += (rhoi - rhoj) * vj * f;  // δ-SPH density diffusion, fluid pairs only
       } else if constexpr (Repulsion) {
         if (r2 < r0 * r0) {
-          const double q2 = r0 * r0 / r2;  // (r0/r)^2
-          const double mag = d_rep * (q2 * q2 - q2) / r2;
+          const double mag = repulsion::acceleration(d_rep, r0 * r0, r2);
           rep_x += mag * rx;
           rep_y += mag * ry;
         }
       }
     }
-    p_.drho[i] = rhoi * div + delta_term * diff;
+    if constexpr (Viscous) p_.drho[i] = rhoi * div + delta_term * diff;
     const double ax = axi * inv_m + gx + rep_x;
     const double ay = ayi * inv_m + rep_y;
     p_.ax[i] = ax;
@@ -441,6 +445,7 @@ void Simulation::membrane_repulsion() {
   const int n = cell_->node_count();
   const int* start = lists_.start.data();
   const int* index = lists_.index.data();
+  contacts_.clear();
   for (int k = 0; k < n; ++k) {
     const int a = cell_->particle_index(k);
     const int b = cell_->particle_index((k + 1) % n);
@@ -454,8 +459,9 @@ void Simulation::membrane_repulsion() {
       const double dx = rx - t * ex, dy = ry - t * ey;
       const double d2 = dx * dx + dy * dy;
       if (d2 >= d0 * d0 || d2 == 0.0) continue;
-      const double q2 = d0 * d0 / d2;
-      const double mag = d_rep * (q2 * q2 - q2) / d2;  // acceleration per unit offset
+      const double mag = repulsion::acceleration(d_rep, d0 * d0, d2);
+      const double d = std::sqrt(d2);
+      contacts_.push_back({j, a, b, t, dx / d, dy / d, repulsion::stiffness(d_rep, d0 * d0, d2)});
       p_.ax[j] += mag * dx;
       p_.ay[j] += mag * dy;
       p_.ax[a] -= (1.0 - t) * mag * dx;
@@ -497,25 +503,36 @@ void Simulation::choose_dt(double limit_to) {
   st_.dt.force = st_.a2max > 0.0 ? par_.sph.cfl_force * std::sqrt(kernel_.h() / std::sqrt(st_.a2max))
                                  : std::numeric_limits<double>::infinity();
   if (implicit()) {
-    // Sound, viscosity and the membrane's springs are implicit: the flow
-    // bounds the step, by advection (|v|max) and by how fast it changes (the
-    // net acceleration |vⁿ⁺¹ − vⁿ|/Δt of the last step, in a2max), with |v|max
-    // never below the expected peak speed u_ref; a step grows by at most 25 %.
-    // (Measured 2026-12-14: with |v|max alone, a cell starting from rest in a
-    // straight channel takes steps of ~1.4e-6 s and a particle next to the
-    // wall goes unstable within 8 steps; at u_ref the steps are 4–6e-7 s and
-    // every test case is stable. The near-wall pressure condition is the
-    // suspect; see docs/BENCHMARKS.md §14.)
+    // Sound, viscosity, the membrane's springs and the repulsions are
+    // implicit: the flow bounds the step, by advection (|v|max, never below
+    // the expected peak speed u_ref, so that a slow start or a slower flow
+    // than expected does not stretch the step) and by how fast it changes
+    // (the net acceleration |vⁿ⁺¹ − vⁿ|/Δt of the last step, in a2max).
+    // Measured 2026-12-14 (docs/BENCHMARKS.md §14): with the wall repulsion
+    // explicit, particles next to the throat's walls carried net
+    // accelerations of 1–3e5 m/s² (1.4e3 with the repulsion off), which bound
+    // half of study A's steps and made cfl 0.5 unstable; with it implicit no
+    // step of study A is force-bound.
     const double v = std::max(std::sqrt(st_.v2max), num_.reference_speed);
     st_.dt.advective = par_.sph.cfl_advective * kernel_.h() / v;
     st_.dt.dt = st_.dt.advective;
     st_.dt.limit = StepLimit::advective;
+    // The first step is the explicit scheme's (an impulsive start is resolved
+    // as finely as there); from there the step grows by at most 25 % a step,
+    // well inside variable-step BDF2's zero-stability bound (ratio < 2.414).
+    const double explicit_dt = std::min(st_.dt.viscous, st_.dt.acoustic);
+    if (st_.dt_prev == 0.0 && explicit_dt < st_.dt.dt) st_.dt.dt = explicit_dt;
     if (st_.dt_prev > 0.0 && 1.25 * st_.dt_prev < st_.dt.dt) st_.dt.dt = 1.25 * st_.dt_prev;
     if (st_.dt.force < st_.dt.dt) {
       st_.dt.dt = st_.dt.force;
       st_.dt.limit = StepLimit::force;
     }
-    st_.dt.dt = std::min(st_.dt.dt, limit_to);
+    // Land on the next output time in equal steps rather than a sliver: a
+    // sliver would make the following steps regrow from it at 25 % a step.
+    if (limit_to < std::numeric_limits<double>::infinity() && limit_to > 0.0) {
+      const double k = std::ceil(limit_to / st_.dt.dt * (1.0 - 1e-12));
+      st_.dt.dt = limit_to / std::max(1.0, k);
+    }
     st_.dt.membrane = 0.0;
     st_.dt.substeps = 1;
     return;

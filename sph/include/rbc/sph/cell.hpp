@@ -50,9 +50,10 @@ class CellCoupling {
   [[nodiscard]] const membrane::Nodes& forces() const { return force_; }
   /// \brief Its exact Jacobian ∂F/∂x at the current positions (implicit integration).
   [[nodiscard]] membrane::ForceJacobian jacobian() const { return membrane::force_jacobian(membrane_, x_); }
-  /// \brief Implicit integration: moves every node by Δt times its particle's
-  /// velocity (x of the particles wrapped into [0, L)) and recomputes the forces.
-  void drift(ParticleArrays& p, double dt);
+  /// \brief Implicit integration: moves every node by its particle's
+  /// displacement of this step (mx, my; x of the particles wrapped into
+  /// [0, L)) and recomputes the forces.
+  void drift(ParticleArrays& p);
   /// \brief Particle index of node k (valid after map_particles).
   [[nodiscard]] int particle_index(int k) const { return index_[static_cast<std::size_t>(k)]; }
   /// \brief Finds each node's particle index after the particles were sorted.

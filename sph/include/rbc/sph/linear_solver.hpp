@@ -33,13 +33,16 @@ enum class SolverKind {
   cg_jacobi,               ///< conjugate gradients, diagonal preconditioner (symmetric positive definite)
   cg_incomplete_cholesky,  ///< conjugate gradients, incomplete Cholesky (symmetric positive definite)
   bicgstab_ilut,           ///< BiCGSTAB, incomplete LU with threshold
-  bicgstab_block,          ///< BiCGSTAB, diagonal preconditioner with a dense block solved exactly (below)
+  bicgstab_block,          ///< BiCGSTAB, 2 × 2 block-diagonal preconditioner with a dense block solved exactly (below)
 };
 
-/// \brief Unknowns coupled strongly among themselves (the membrane's nodes,
-/// tied by springs far stiffer than anything in the fluid): `bicgstab_block`
-/// solves their block of the matrix exactly (dense LU) inside its
-/// preconditioner, and the rest by the diagonal. Empty: diagonal only.
+/// \brief Unknowns coupled strongly among themselves (the membrane's nodes
+/// and the fluid particles touching it, tied by springs and repulsion far
+/// stiffer than anything in the fluid): `bicgstab_block` solves their block
+/// of the matrix exactly (dense LU) inside its preconditioner. It treats the
+/// unknowns as interleaved (x, y) pairs and inverts the 2 × 2 diagonal block
+/// of every other pair (a wall repulsion ties a particle's two components).
+/// Empty: 2 × 2 blocks only.
 using CoupledBlock = std::vector<int>;
 
 class LinearSolver {

@@ -22,6 +22,8 @@ struct ParticleArrays {
   std::vector<double> sx, sy;    ///< particle-shifting displacement applied at the next drift
   std::vector<double> vx0, vy0;  ///< implicit integration: the velocity one step back (BDF2)
   std::vector<double> dp;        ///< implicit integration: the last pressure increment (the next solve's first guess)
+  std::vector<double> mx,
+      my;  ///< implicit integration: the last step's displacement by the flow, shift excluded (BDF2)
   std::vector<Kind> kind;
   std::vector<int> id;  ///< identity at creation, stable under sorting
 

@@ -189,8 +189,8 @@ class Simulation {
   /// linearised force in one velocity solve, then the pressure.
   void step_implicit();
   /// The viscous (and membrane) system for the velocity predictor: (1/Δt − L − Δt_move J/m) v = v_h/Δt + …,
-  /// v_h in (vx, vy); Δt_move the step the positions take.
-  void assemble_velocity(double dt, double dt_move, Eigen::VectorXd& rhs);
+  /// v_h in (vx, vy); the positions move by α2 (mx, my) + Δt_move v.
+  void assemble_velocity(double dt, double dt_move, double alpha2, Eigen::VectorXd& rhs);
   /// The pressure system; rhs is −(∇·v*)/Δt.
   void assemble_pressure(double dt, double dte, const Eigen::VectorXd& v, Eigen::VectorXd& rhs);
   /// The walls' kernel weights over their moving neighbours (wall_w_), once per step.
@@ -226,6 +226,15 @@ class Simulation {
     std::vector<int> count, index;
     std::vector<double> w, sum;
   } wall_w_;
+  /// A fluid particle inside the membrane repulsion's range of segment (a, b),
+  /// foot point at parameter t, unit normal n (segment to fluid) and the
+  /// law's stiffness k (found by membrane_repulsion(); the implicit step
+  /// puts −Δt ∂a/∂x of these contacts into its velocity matrix).
+  struct MembraneContact {
+    int fluid, a, b;
+    double t, nx, ny, k;
+  };
+  std::vector<MembraneContact> contacts_;
   ImplicitStats stats_;
   std::optional<cases::Failure> solve_failure_;
 };
