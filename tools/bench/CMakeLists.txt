@@ -16,7 +16,10 @@ if(RBC_BUILD_TESTS)
   # The CI subsets of the stability stress suite (docs/STABILITY.md): every run
   # either completes physically or is caught by the blow-up detection.
   add_test(NAME StressSuite.QuickSubsetHasNoUncaughtNonPhysicalRun COMMAND bench_stress --quick)
-  set(_stress_tests StressSuite.QuickSubsetHasNoUncaughtNonPhysicalRun)
+  add_test(NAME StressSuite.ImplicitQuickSubsetHasNoUncaughtNonPhysicalRun COMMAND bench_stress --quick --scheme
+                                                                                   implicit)
+  set(_stress_tests StressSuite.QuickSubsetHasNoUncaughtNonPhysicalRun
+                    StressSuite.ImplicitQuickSubsetHasNoUncaughtNonPhysicalRun)
   if(TARGET rbc_ib)
     add_test(NAME StressSuite.IbQuickSubsetHasNoUncaughtNonPhysicalRun COMMAND bench_stress --quick --method ib)
     list(APPEND _stress_tests StressSuite.IbQuickSubsetHasNoUncaughtNonPhysicalRun)

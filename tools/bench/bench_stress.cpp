@@ -14,7 +14,11 @@
 // mesh refinement; time step: multiples of the case's ib.time_step, which the
 // semi-implicit coupling does not compute from a limit).
 //
-//   bench_stress [--quick] [--end-ms 0.15] [--method sph|ib]
+// --scheme implicit runs the SPH sweeps with sph.time_integration =
+// "implicit" (time step: multiples of its advective and force factors, 0.25
+// each; sampled every 2.5 us so that the samples do not cap the step).
+//
+//   bench_stress [--quick] [--end-ms 0.15] [--method sph|ib] [--scheme explicit|implicit]
 #include <rbc/cases/reader.hpp>
 #include <rbc/membrane/metrics.hpp>
 #include <rbc/sph/simulation.hpp>
@@ -120,7 +124,7 @@ class IbStepper final : public Stepper {
 int main(int argc, char** argv) {
   bool quick = false;
   double end_ms = 0.15;
-  std::string method = "sph";
+  std::string method = "sph", scheme = "explicit";
   for (int i = 1; i < argc; ++i) {
     if (std::strcmp(argv[i], "--quick") == 0) {
       quick = true;
@@ -128,8 +132,13 @@ int main(int argc, char** argv) {
       end_ms = std::atof(argv[++i]);
     } else if (std::strcmp(argv[i], "--method") == 0 && i + 1 < argc) {
       method = argv[++i];
+    } else if (std::strcmp(argv[i], "--scheme") == 0 && i + 1 < argc) {
+      scheme = argv[++i];
     } else {
-      std::fprintf(stderr, "usage: bench_stress [--quick] [--end-ms T] [--method sph|ib] (not: %s)\n", argv[i]);
+      std::fprintf(stderr,
+                   "usage: bench_stress [--quick] [--end-ms T] [--method sph|ib] [--scheme explicit|implicit] (not: "
+                   "%s)\n",
+                   argv[i]);
       return 2;
     }
   }
@@ -142,6 +151,11 @@ int main(int argc, char** argv) {
     return 2;
   }
   const bool ib = method == "ib";
+  const bool implicit = scheme == "implicit";
+  if ((scheme != "explicit" && !implicit) || (implicit && ib)) {
+    std::fprintf(stderr, "bench_stress: --scheme explicit or implicit, and only with --method sph\n");
+    return 2;
+  }
   const std::string base_case = std::string(RBC_SOURCE_DIR) + "/cases/stenosis_35um.toml";
   std::vector<std::string> base{"membrane.x0=14 um", "time.end=" + std::to_string(end_ms) + " ms",
                                 "output.shape_times=[]", "study.values=[\"5e-10 J/m\"]"};
@@ -149,12 +163,27 @@ int main(int argc, char** argv) {
   auto add = [&](const std::string& par, const std::string& val, std::vector<std::string> ov) {
     variants.push_back({par, val, std::move(ov)});
   };
+  if (implicit) base.push_back("sph.time_integration=implicit");
+  // The SPH time-step factors scaled by f: the explicit scheme's four, or the implicit one's two.
+  auto dt_factors = [&](double f) {
+    char a[64], b[64], c[64], d[64];
+    if (implicit) {
+      std::snprintf(a, sizeof a, "sph.cfl_advective=%g", 0.25 * f);
+      std::snprintf(b, sizeof b, "sph.cfl_force=%g", 0.25 * f);
+      return std::vector<std::string>{a, b};
+    }
+    std::snprintf(a, sizeof a, "sph.cfl_acoustic=%g", 0.25 * f);
+    std::snprintf(b, sizeof b, "sph.cfl_viscous=%g", 0.125 * f);
+    std::snprintf(c, sizeof c, "sph.cfl_force=%g", 0.25 * f);
+    std::snprintf(d, sizeof d, "sph.cfl_membrane=%g", 1.0 * f);
+    return std::vector<std::string>{a, b, c, d};
+  };
   if (quick && !ib) {
     // The CI subset: coarse, and the extremes most likely to break.
     base.push_back("sph.spacing=0.4 um");
     add("K_b", "5e-12 J/m", {"membrane.kb=5e-12"});
     add("G", "x5", {"driving.pressure_gradient=5e7"});
-    add("dt", "x4", {"sph.cfl_acoustic=1.0", "sph.cfl_viscous=0.5", "sph.cfl_force=1.0", "sph.cfl_membrane=4.0"});
+    add("dt", "x4", dt_factors(4.0));
   } else if (quick) {
     base.push_back("ib.membrane_refinement=0");
     add("K_b", "5e-12 J/m", {"membrane.kb=5e-12"});
@@ -184,14 +213,9 @@ int main(int argc, char** argv) {
       for (const char* dx : {"0.4", "0.3", "0.2", "0.15"})
         add("dx", std::string(dx) + " um", {std::string("sph.spacing=") + dx + " um"});
       for (const double f : {0.5, 1.0, 2.0, 4.0}) {
-        char a[64], b[64], c[64], d[64];
-        std::snprintf(a, sizeof a, "sph.cfl_acoustic=%g", 0.25 * f);
-        std::snprintf(b, sizeof b, "sph.cfl_viscous=%g", 0.125 * f);
-        std::snprintf(c, sizeof c, "sph.cfl_force=%g", 0.25 * f);
-        std::snprintf(d, sizeof d, "sph.cfl_membrane=%g", 1.0 * f);
         char name[16];
         std::snprintf(name, sizeof name, "x%g", f);
-        add("dt", name, {a, b, c, d});
+        add("dt", name, dt_factors(f));
       }
     }
   }
@@ -222,8 +246,9 @@ int main(int argc, char** argv) {
     if (!sim) sim = std::make_unique<SphStepper>(s);
     std::string outcome = "completed", detail, problem;
     double peak_di = 0.0, worst_area = 0.0, worst_perimeter = 0.0, min_gap = 1.0;
-    // Sampled every 0.5 us, or every step when the steps are longer.
-    const double dt_sample = ib ? std::max(0.5e-6, s.ib.time_step) : 0.5e-6;
+    // Sampled every 0.5 us, or every step when the steps are longer (the
+    // implicit SPH every 2.5 us: its output times would otherwise cap its step).
+    const double dt_sample = ib ? std::max(0.5e-6, s.ib.time_step) : implicit ? 2.5e-6 : 0.5e-6;
     for (int k = 1; k * dt_sample <= s.time.end * (1 + 1e-9); ++k) {
       if (const std::string bad = sim->advance_to(k * dt_sample); !bad.empty()) {
         outcome = "caught";
