@@ -381,6 +381,9 @@ void Simulation::step_implicit() {
   Eigen::VectorXd rhs, v(2 * n);
   for (int i = 0; i < n; ++i) {  // the history, then vⁿ becomes vⁿ⁻¹
     const double hx = alpha1 * p_.vx[i] - alpha2 * p_.vx0[i], hy = alpha1 * p_.vy[i] - alpha2 * p_.vy0[i];
+    // First guess: vⁿ extrapolated linearly in time (after the first step).
+    v[2 * i] = omega > 0.0 ? p_.vx[i] + omega * (p_.vx[i] - p_.vx0[i]) : p_.vx[i] + dt * p_.ax[i];
+    v[2 * i + 1] = omega > 0.0 ? p_.vy[i] + omega * (p_.vy[i] - p_.vy0[i]) : p_.vy[i] + dt * p_.ay[i];
     p_.vx0[i] = p_.vx[i];
     p_.vy0[i] = p_.vy[i];
     p_.vx[i] = hx;
@@ -388,10 +391,6 @@ void Simulation::step_implicit() {
   }
   assemble_velocity(dte, dte, alpha2, rhs);  // reads the history from vx, vy
   stats_.assemble_s += seconds_since(t0);
-  for (int i = 0; i < n; ++i) {
-    v[2 * i] = p_.vx0[i] + dt * p_.ax[i];
-    v[2 * i + 1] = p_.vy0[i] + dt * p_.ay[i];
-  }
   t0 = Clock::now();
   // The membrane's nodes and the fluid particles in contact with it are tied
   // far more stiffly than anything else: their block is solved exactly.
