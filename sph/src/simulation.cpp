@@ -78,6 +78,10 @@ SphNumbers derive_numbers(const cases::Scene& s, const cases::ChannelGeometry& g
         g.length() * 1e6, 3.0 * (n.support + n.skin) * 1e6, n.spacing * 1e6, s.sph.smoothing_ratio);
     throw cases::CaseError(s.source_file, 0, "geometry.length", msg);
   }
+  // The implicit step moves a particle further than half any useful skin, so
+  // its lists are rebuilt after every step, at the positions they then serve
+  // until the next one: a skin would only lengthen them.
+  if (s.sph.integration == cases::SphIntegration::implicit) n.skin = 0.0;
   n.rho0 = s.fluid.density;
   n.c0 = s.sph.sound_speed.value_or(default_sound_speed(s, g));
   n.background_pressure = s.sph.background_pressure;
