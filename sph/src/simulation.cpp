@@ -531,11 +531,16 @@ void Simulation::choose_dt(double limit_to) {
       st_.dt.dt = st_.dt.force;
       st_.dt.limit = StepLimit::force;
     }
-    // Land on the next output time in equal steps rather than a sliver: a
-    // sliver would make the following steps regrow from it at 25 % a step.
+    // Land on the next output time without a sliver (the following steps
+    // would regrow from it at 25 % a step): the last two steps before it
+    // share what remains. (Splitting the whole interval into equal steps
+    // instead locks the step: with four or fewer steps an interval, rounding
+    // their count up cancels the 25 % growth, measured 2026-12-14.)
     if (limit_to < std::numeric_limits<double>::infinity() && limit_to > 0.0) {
-      const double k = std::ceil(limit_to / st_.dt.dt * (1.0 - 1e-12));
-      st_.dt.dt = limit_to / std::max(1.0, k);
+      if (limit_to <= st_.dt.dt * (1.0 + 1e-12))
+        st_.dt.dt = limit_to;
+      else if (limit_to < 2.0 * st_.dt.dt)
+        st_.dt.dt = 0.5 * limit_to;
     }
     st_.dt.membrane = 0.0;
     st_.dt.substeps = 1;
@@ -665,14 +670,18 @@ void Simulation::restore(const SimulationState& s) {
     cell_->map_particles(p_, n_moving_);
   }
   // ∇C is derived data of the last interaction pass; recompute it as the
-  // uninterrupted run has it (the pass is a pure function of the state).
+  // uninterrupted run has it (the pass is a pure function of the state). The
+  // pass also sets a2max, which for the implicit scheme is the last step's
+  // net acceleration instead: keep the state's.
   const std::vector<double> ax = p_.ax, ay = p_.ay, drho = p_.drho;
+  const double a2max = st_.a2max;
   equation_of_state();
   extrapolate_walls();
   compute_interactions();
   p_.ax = ax;
   p_.ay = ay;
   p_.drho = drho;
+  st_.a2max = a2max;
 }
 
 std::optional<CellDiagnostics> Simulation::cell_diagnostics() const {
