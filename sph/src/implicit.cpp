@@ -165,7 +165,7 @@ void Simulation::ghost_velocities(const Eigen::VectorXd& v, std::vector<double>&
   }
 }
 
-void Simulation::assemble_velocity(double dt, double dt_move, double alpha2, Eigen::VectorXd& rhs) {
+void Simulation::assemble_velocity(double dt, double alpha2, Eigen::VectorXd& rhs) {
   const int n = n_moving_;
   const double m = num_.mass, inv_m = 1.0 / m;
   const double length = channel_.length();
@@ -179,9 +179,9 @@ void Simulation::assemble_velocity(double dt, double dt_move, double alpha2, Eig
     for (int k = 0; k < n_nodes; ++k) node_of[static_cast<std::size_t>(cell_->particle_index(k))] = k;
   }
   // The repulsions' stiffness, linearised like the membrane force: a wall
-  // neighbour closer than dx adds Δt_move k n nᵀ to the particle's own 2 × 2
+  // neighbour closer than dx adds βΔt k n nᵀ to the particle's own 2 × 2
   // block; a membrane contact ties the fluid particle and the segment's nodes,
-  // −Δt_move ∂a/∂x = Δt_move k (w wᵀ ⊗ n nᵀ), w = (1, −(1 − t), −t) (the
+  // −βΔt ∂a/∂x = βΔt k (w wᵀ ⊗ n nᵀ), w = (1, −(1 − t), −t) (the
   // foot point's weights, fixed over the step; equal masses).
   const bool wall_rep = par_.sph.wall_repulsion;
   const double r0_sq = num_.spacing * num_.spacing, d_rep = num_.c0 * num_.c0;
@@ -272,10 +272,10 @@ void Simulation::assemble_velocity(double dt, double dt_move, double alpha2, Eig
     int lx = c, ly = c;
     rhs[2 * i] = p_.vx[i] / dt + p_.ax[i] + bx;
     rhs[2 * i + 1] = p_.vy[i] / dt + p_.ay[i];
-    // The stiff forces are linearised about xⁿ over the displacement α2 mⁿ + Δt_move v (BDF2):
-    // their entries K (in the matrix as Δt_move K) also take −K α2 mⁿ to the right-hand side.
+    // The stiff forces are linearised about xⁿ over the displacement α2 mⁿ + βΔt v (BDF2):
+    // their entries K (in the matrix as βΔt K) also take −K α2 mⁿ to the right-hand side.
     auto stiff = [&](int row, Entry*& e_row, int& l_row, int col, double k) {
-      e_row[l_row++] = {col, dt_move * k};
+      e_row[l_row++] = {col, dt * k};
       rhs[row] -= k * alpha2 * (col % 2 == 0 ? p_.mx[col / 2] : p_.my[col / 2]);
     };
     if (wall_rep) {
@@ -389,7 +389,7 @@ void Simulation::step_implicit() {
     p_.vx[i] = hx;
     p_.vy[i] = hy;
   }
-  assemble_velocity(dte, dte, alpha2, rhs);  // reads the history from vx, vy
+  assemble_velocity(dte, alpha2, rhs);  // reads the history from vx, vy
   stats_.assemble_s += seconds_since(t0);
   t0 = Clock::now();
   // The membrane's nodes and the fluid particles in contact with it are tied

@@ -188,9 +188,9 @@ class Simulation {
   /// The implicit step (implicit.cpp): viscosity and the membrane's
   /// linearised force in one velocity solve, then the pressure.
   void step_implicit();
-  /// The viscous (and membrane) system for the velocity predictor: (1/Δt − L − Δt_move J/m) v = v_h/Δt + …,
-  /// v_h in (vx, vy); the positions move by α2 (mx, my) + Δt_move v.
-  void assemble_velocity(double dt, double dt_move, double alpha2, Eigen::VectorXd& rhs);
+  /// The viscous (and membrane) system for the velocity predictor: (1/(βΔt) − L − βΔt J/m) v = v_h/(βΔt) + …,
+  /// v_h in (vx, vy); the positions move by α2 (mx, my) + βΔt v.
+  void assemble_velocity(double dt, double alpha2, Eigen::VectorXd& rhs);
   /// The pressure system; rhs is −(∇·v*)/Δt.
   void assemble_pressure(double dt, double dte, const Eigen::VectorXd& v, Eigen::VectorXd& rhs);
   /// The walls' kernel weights over their moving neighbours (wall_w_), once per step.
