@@ -3,7 +3,9 @@ add_library(rbc_cases
   src/units.cpp
   src/channel.cpp
   src/reader.cpp
-  src/cell.cpp)
+  src/cell.cpp
+  src/phase.cpp
+  src/resources.cpp)
 add_library(rbc::cases ALIAS rbc_cases)
 target_include_directories(rbc_cases PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(rbc_cases PUBLIC Eigen3::Eigen rbc_membrane PRIVATE PkgConfig::TOMLPP rbc_warnings)

@@ -10,7 +10,8 @@ endif()
 add_library(rbc_ib
   src/mesh.cpp
   src/solver.cpp
-  src/run.cpp)
+  src/run.cpp
+  src/estimate.cpp)
 add_library(rbc::ib ALIAS rbc_ib)
 target_include_directories(rbc_ib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_include_directories(rbc_ib SYSTEM PUBLIC ${DEAL_II_INCLUDE_DIRS})

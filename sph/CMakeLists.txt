@@ -4,6 +4,7 @@ add_library(rbc_sph
   src/particles.cpp
   src/neighbours.cpp
   src/setup.cpp
+  src/numbers.cpp
   src/cell.cpp
   src/simulation.cpp
   src/implicit.cpp

@@ -36,6 +36,13 @@ target_link_libraries(test_sph PRIVATE rbc_sph rbc_cases)
 rbc_test(test_sph_cell test_sph_cell.cpp)
 target_link_libraries(test_sph_cell PRIVATE rbc_sph rbc_cases rbc_membrane)
 
+rbc_test(test_resources test_resources.cpp)
+target_link_libraries(test_resources PRIVATE rbc_sph rbc_cases)
+if(TARGET rbc_ib)
+  target_link_libraries(test_resources PRIVATE rbc_ib)
+  target_compile_definitions(test_resources PRIVATE RBC_HAVE_IB)
+endif()
+
 rbc_test(test_resume test_resume.cpp)
 target_link_libraries(test_resume PRIVATE rbc_io nlohmann_json::nlohmann_json)
 add_dependencies(test_resume rbcflow)

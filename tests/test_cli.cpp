@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include <array>
+#include <chrono>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -20,15 +21,17 @@ struct Result {
   std::string output;  // stdout and stderr together
 };
 
-Result run(const std::string& args) {
-  const std::string cmd = std::string(RBC_BINARY) + " " + args + " 2>&1";
-  std::FILE* p = popen(cmd.c_str(), "r");
+// A shell command line as given (for ulimit and the like), stdout and stderr together.
+Result run_shell(const std::string& cmd) {
+  std::FILE* p = popen(("(" + cmd + ") 2>&1").c_str(), "r");
   std::string out;
   std::array<char, 4096> buf{};
   while (std::fgets(buf.data(), buf.size(), p) != nullptr) out += buf.data();
   const int status = pclose(p);
   return {WEXITSTATUS(status), out};
 }
+
+Result run(const std::string& args) { return run_shell(std::string(RBC_BINARY) + " " + args); }
 
 std::string source(const std::string& rel) { return std::string(RBC_SOURCE_DIR) + "/" + rel; }
 
@@ -111,6 +114,81 @@ TEST(Cli, SolverSpecificBadInputIsReportedAsBadInput) {
 #ifdef RBC_HAVE_IB
   EXPECT_NE(contrast.output.find("not for this scene"), std::string::npos) << contrast.output;
 #endif
+}
+
+// The inputs that used to hang or crash `check` (a slipped digit, an ambitious
+// refinement, a membrane of 1e5 nodes, springs 25x too long): each is refused
+// with exit 2 and the key named, before anything large is built.
+TEST(Cli, ScenesThatCannotRunAreRefusedAtOnce) {
+  struct Case {
+    const char* set;
+    const char* key;
+    const char* says;
+  };
+  const Case cases[] = {
+      {"\"sph.spacing=0.001 um\"", "key 'sph.spacing'", "beyond the memory budget"},
+      {"ib.refinement=12", "key 'ib.refinement'", "must be <= 8 (got 12)"},
+      {"ib.refinement=8", "key 'ib.refinement'", "beyond the memory budget"},
+      {"membrane.nodes=100000", "key 'membrane.nodes'", "far from the initial circle"},
+      {"membrane.nodes=100000 --set \"membrane.l0=0.00017593 um\"", "key 'membrane.nodes'", "over twice the cap"},
+      {"\"membrane.l0=5 um\"", "key 'membrane.l0'", "far from the initial circle"},
+  };
+  for (const Case& c : cases) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const Result r = run("check " + source("cases/stenosis_45um.toml") + " --set " + c.set);
+    const double dt = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    std::printf("check --set %s: exit %d in %.2f s\n", c.set, r.code, dt);
+    EXPECT_EQ(r.code, 2) << c.set << ": " << r.output;
+    EXPECT_NE(r.output.find(c.key), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find(c.says), std::string::npos) << r.output;
+    EXPECT_EQ(r.output.find("nan"), std::string::npos) << r.output;
+    // Well under a second alone on the machine (0.3-0.6 s, mostly loading the
+    // libraries); the bound leaves room for ctest running tests side by side.
+    EXPECT_LT(dt, 3.0) << c.set;
+  }
+  // `run` refuses the same way, before it writes anything.
+  const auto out = temp_dir("refused_run");
+  std::filesystem::remove_all(out);
+  const Result r = run("run " + source("cases/stenosis_45um.toml") +
+                       " --set \"sph.spacing=0.001 um\" --quiet --no-plots --out " + out.string());
+  EXPECT_EQ(r.code, 2) << r.output;
+  EXPECT_NE(r.output.find("662 GiB"), std::string::npos) << r.output;
+  EXPECT_FALSE(std::filesystem::exists(out)) << "nothing written for a refused run";
+}
+
+TEST(Cli, TheMemoryBudgetIsPrintedAndCanBeSet) {
+  const Result normal = run("check " + source("cases/compare_ci.toml"));
+  ASSERT_EQ(normal.code, 0) << normal.output;
+  EXPECT_NE(normal.output.find("memory budget"), std::string::npos) << normal.output;
+  EXPECT_NE(normal.output.find("half of this machine's"), std::string::npos) << normal.output;
+  EXPECT_NE(normal.output.find("estimate "), std::string::npos) << normal.output;
+  // Lowered below what compare_ci needs (~170 MiB): refused, naming the budget's source.
+  const Result low = run("check " + source("cases/compare_ci.toml") + " --memory-gib 0.1");
+  EXPECT_EQ(low.code, 2) << low.output;
+  EXPECT_NE(low.output.find("(--memory-gib 0.1)"), std::string::npos) << low.output;
+  const Result key = run("check " + source("cases/compare_ci.toml") + " --set resources.memory_gib=0.1");
+  EXPECT_EQ(key.code, 2) << key.output;
+  EXPECT_NE(key.output.find("resources.memory_gib = 0.1"), std::string::npos) << key.output;
+  // The command line wins over the case key.
+  const Result both =
+      run("check " + source("cases/compare_ci.toml") + " --set resources.memory_gib=0.1 --memory-gib 4");
+  EXPECT_EQ(both.code, 0) << both.output;
+}
+
+// A budget raised beyond what the process may have: the allocation that fails
+// is an error naming the phase (exit 1), not an abort. The limit is real: the
+// shell's ulimit -v (RLIMIT_AS) of 1.5 GB on a scene of ~2.8e7 particles.
+TEST(Cli, OutOfMemoryIsAnErrorThatNamesThePhase) {
+  const auto out = temp_dir("oom");
+  const std::string cmd =
+      "ulimit -v 1500000; " + std::string(RBC_BINARY) + " run " + source("cases/stenosis_45um.toml") +
+      " --set \"sph.spacing=0.004 um\" --memory-gib 100 --quiet --no-plots --out " + out.string() + "/limited";
+  const Result limited = run_shell(cmd);
+  EXPECT_EQ(limited.code, 1) << limited.output;
+  EXPECT_NE(limited.output.find("error: out of memory while setting up the SPH particles"), std::string::npos)
+      << limited.output;
+  EXPECT_EQ(limited.output.find("terminate"), std::string::npos) << limited.output;
+  EXPECT_FALSE(std::filesystem::exists(out / "limited" / "summary.json")) << "no half-written result";
 }
 
 TEST(Cli, BenchListsAndRunsTheBenchmarkPrograms) {

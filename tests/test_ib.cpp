@@ -3,6 +3,7 @@
 // fluid at rest (rest shape recovered, area drift measured).
 #include <rbc/cases/cell.hpp>
 #include <rbc/cases/reader.hpp>
+#include <rbc/ib/estimate.hpp>
 #include <rbc/ib/solver.hpp>
 #include <rbc/membrane/metrics.hpp>
 
@@ -161,6 +162,28 @@ TEST(IbCell, RefinedBandFollowsTheCellAndMatchesTheUniformMesh) {
   EXPECT_LT(static_cast<double>(band.numbers().dofs), 0.6 * static_cast<double>(uniform.numbers().dofs))
       << "the band saves unknowns (more so in the 45 um channel: 4 176 against 10 811)";
   EXPECT_GE(band.adaptations(), 1) << "the band was re-fitted as the cell moved";
+}
+
+TEST(IbEstimate, FormulaCountsBoundTheBuiltMesh) {
+  // ib::estimate counts without building; here against the meshes built. With
+  // no band the count is that of the uniform mesh; with a band the estimate is
+  // the band's peak in the throat (cells shrunk by h3/h1), so it lies above
+  // the start's count, by less than the squeeze h1/h3 = 1.71 of study A.
+  for (const char* ib : {"ib.refinement=1", "ib.refinement=2", "ib.refinement=3"}) {
+    for (const char* band : {"ib.membrane_refinement=0", "ib.membrane_refinement=1", "ib.membrane_refinement=2"}) {
+      const cases::Scene s = cases::read_case(std::string(RBC_SOURCE_DIR) + "/cases/stenosis_45um.toml", {ib, band});
+      const cases::Estimate e = estimate(s);
+      const Solver solver(s, MPI_COMM_WORLD);
+      const double built = static_cast<double>(solver.numbers().dofs);
+      std::printf("%s %s: %.0f unknowns built at the start, %.0f estimated\n", ib, band, built, e.unknowns);
+      if (s.ib.membrane_refinement == 0) {
+        EXPECT_NEAR(e.unknowns / built, 1.0, 0.05) << ib << " " << band;
+      } else {
+        EXPECT_GT(e.unknowns, built) << ib << " " << band;
+        EXPECT_LT(e.unknowns, 1.71 * built) << ib << " " << band;
+      }
+    }
+  }
 }
 
 }  // namespace

@@ -6,6 +6,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 #include <random>
@@ -246,6 +247,39 @@ TEST(RestShape, ConvergesToABiconcaveShapeOfTheTargetAreaAndPerimeter) {
   Nodes f;
   m.forces(r.nodes, f);
   EXPECT_LT(f.colwise().norm().maxCoeff(), 1e-9 * 5e-8 / kL0 * 1.0001);
+}
+
+TEST(RestShape, NonFiniteForceStopsAtOnceWithTheNodeAndIteration) {
+  // Springs 25x too long for the initial circle (l0 = 5 um, 88 nodes, R0 = 2.8 um):
+  // the first versions ran the 2e6 iterations on NaN and reported max|F| = -nan.
+  MembraneParameters p = model_parameters();
+  p.l0 = 5e-6;
+  const Membrane m(p);
+  int calls = 0;
+  RestShapeOptions opt;
+  opt.progress_every = 1000;
+  opt.progress = [&](int, double) { ++calls; };
+  const RestShapeResult r = relax_rest_shape(m, kR0, opt);
+  EXPECT_FALSE(r.converged);
+  ASSERT_FALSE(r.failure.empty()) << "iterations " << r.iterations << " max|F| " << r.max_force;
+  EXPECT_NE(r.failure.find("non-finite at node"), std::string::npos) << r.failure;
+  EXPECT_LT(r.iterations, 1'000'000) << "stopped at the first non-finite force, not at the cap";
+  EXPECT_FALSE(std::isnan(r.max_force)) << "no NaN reaches the caller as a number";
+  EXPECT_EQ(calls, std::max(0, r.iterations - 1) / 1000) << "the progress callback saw every 1000th iteration";
+}
+
+TEST(RestShape, ProgressIsReportedAndChangesNothing) {
+  const Membrane m(model_parameters());
+  RestShapeOptions opt;
+  std::vector<double> seen;
+  opt.progress = [&](int, double f) { seen.push_back(f); };
+  const RestShapeResult quiet = relax_rest_shape(m, kR0);
+  const RestShapeResult loud = relax_rest_shape(m, kR0, opt);
+  ASSERT_TRUE(loud.converged);
+  EXPECT_TRUE(loud.failure.empty());
+  EXPECT_EQ(static_cast<int>(seen.size()), loud.iterations / opt.progress_every);
+  EXPECT_EQ(loud.iterations, quiet.iterations);
+  EXPECT_EQ((loud.nodes - quiet.nodes).cwiseAbs().maxCoeff(), 0.0) << "bit-identical with and without progress";
 }
 
 TEST(Metrics, SquareHasKnownAreaPerimeterCentroidAndExtents) {

@@ -125,6 +125,64 @@ TEST(Reader, NonPhysicalValues) {
   expect_message_has(e, "must be <= 1");
 }
 
+TEST(Reader, IntegerKeysAreHeldToTheirRange) {
+  // The key table's bounds held for quantities only: ib.refinement = 12 went
+  // through to a mesh of 4^12 x 288 cells and an uncaught std::bad_alloc.
+  CaseError e = error_of(kMinimal, {"ib.refinement=12"});
+  EXPECT_EQ(e.key(), "ib.refinement");
+  expect_message_has(e, "must be <= 8 (got 12)");
+  e = error_of(kMinimal + "[membrane]\nnodes = 7\n");
+  EXPECT_EQ(e.key(), "membrane.nodes");
+  expect_message_has(e, "must be >= 8 (got 7)");
+  e = error_of(kMinimal, {"sph.threads=-1"});
+  EXPECT_EQ(e.key(), "sph.threads");
+  e = error_of(kMinimal, {"membrane.nodes=4294967384"});  // 2^32 + 88: must not wrap to 88 in an int
+  EXPECT_EQ(e.key(), "membrane.nodes");
+  // The bounds themselves are accepted.
+  EXPECT_EQ(read_case_text(kMinimal, "ok.toml", {"ib.refinement=8"}).ib.refinement, 8);
+  EXPECT_EQ(read_case_text(kMinimal, "ok.toml", {"ib.refinement=0"}).ib.refinement, 0);
+}
+
+TEST(Reader, RestPerimeterMustMatchTheInitialCircleAndEncloseTheArea) {
+  // l0 = 5 um with 88 nodes: a rest perimeter of 440 um around a circle of
+  // 17.6 um; check printed "max |F| = -nan" for it.
+  CaseError e = error_of(kMinimal + "[membrane]\n", {"membrane.l0=5 um"});
+  EXPECT_EQ(e.key(), "membrane.l0");
+  expect_message_has(e, "440 um is far from the initial circle's 2 pi R0 = 17.59 um");
+  expect_message_has(e, "l0 = 2 pi R0 / N = 0.1999 um");
+  // The key the user changed is the one named.
+  e = error_of(kMinimal + "[membrane]\nl0 = \"0.2 um\"\n", {"membrane.nodes=100000"});
+  EXPECT_EQ(e.key(), "membrane.nodes");
+  // A perimeter that cannot hold the target area even as a circle.
+  e = error_of(kMinimal + "[membrane]\nl0 = \"0.18 um\"\narea_ratio = 0.95\n");
+  EXPECT_EQ(e.key(), "membrane.area_ratio");
+  expect_message_has(e, "cannot be enclosed by the rest perimeter");
+  // Within a factor of two of the circle, and an area it can hold: accepted.
+  EXPECT_NO_THROW((void)read_case_text(kMinimal + "[membrane]\nl0 = \"0.18 um\"\n", "ok.toml"));
+  EXPECT_NO_THROW((void)read_case_text(kMinimal + "[membrane]\nnodes = 176\nl0 = \"0.1 um\"\n", "ok.toml"));
+}
+
+TEST(Reader, RestShapeCostIsPredictedAndHopelessRelaxationsRefused) {
+  // The N^2 law against the iterations measured (membrane-rest with l0 = 2 pi R0 / N):
+  // within 6 % of each.
+  MembraneSpec m;
+  EXPECT_NEAR(rest_shape_cost(m).iterations / 48724.0, 1.0, 0.1) << "measured at N = 88";
+  m.nodes = 176;
+  EXPECT_NEAR(rest_shape_cost(m).iterations / 219162.0, 1.0, 0.1) << "measured at N = 176";
+  m.nodes = 352;
+  EXPECT_NEAR(rest_shape_cost(m).iterations / 821991.0, 1.0, 0.1) << "measured at N = 352";
+  Scene s = read_case_text(kMinimal + "[membrane]\nnodes = 352\nl0 = \"0.05 um\"\n", "ok.toml");
+  EXPECT_NO_THROW(require_relaxable(s));
+  s = read_case_text(kMinimal + "[membrane]\nnodes = 1000\nl0 = \"0.0176 um\"\n", "big.toml");
+  try {
+    require_relaxable(s);
+    ADD_FAILURE() << "1000 nodes did not converge within the cap when tried; expected a refusal";
+  } catch (const CaseError& err) {
+    EXPECT_EQ(err.key(), "membrane.nodes");
+    expect_message_has(err, "over twice the cap");
+  }
+}
+
 TEST(Reader, SyntaxErrorNamesTheLine) {
   const CaseError e = error_of(kMinimal + "[fluid]\nviscosity = = 3\n");
   EXPECT_EQ(e.line(), 4);

@@ -56,12 +56,13 @@ case "${1:-run}" in
     asan="${build}-asan"
     [ -f "$asan/CMakeCache.txt" ] || cmake -S "$here" -B "$asan" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
       -DRBC_SANITIZE=ON -DRBC_WITH_IB=OFF -DRBC_BUILD_BENCHMARKS=OFF
-    cmake --build "$asan" -j "$jobs" --target test_membrane test_cases test_driver test_sph test_sph_cell
+    cmake --build "$asan" -j "$jobs" --target test_membrane test_cases test_driver test_sph test_sph_cell test_resources
     export ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
     "$asan/tests/test_membrane"
     "$asan/tests/test_cases"
     "$asan/tests/test_driver"
     "$asan/tests/test_sph"
+    "$asan/tests/test_resources"
     # The long passage through the stenosis is left to the optimised build.
     "$asan/tests/test_sph_cell" --gtest_filter=-*IntoTheStenosis*
     ;;
@@ -83,7 +84,7 @@ case "${1:-run}" in
     cmake --build "$fz" -j "$jobs" --target fuzz_case_reader
     work="$(mktemp -d)"
     cp "$here"/tests/fuzz/corpus/* "$work"/
-    "$fz/tests/fuzz/fuzz_case_reader" -seed="${RBC_FUZZ_SEED:-1}" -max_total_time="${2:-60}" -timeout=10 -rss_limit_mb=4096 "$work"
+    "$fz/tests/fuzz/fuzz_case_reader" -seed="${RBC_FUZZ_SEED:-1}" -max_total_time="${2:-60}" -timeout=10 -rss_limit_mb=2048 -malloc_limit_mb=64 "$work"
     ;;
   format)
     # The committed .clang-format applied to every tracked C++ file (checked, not changed).

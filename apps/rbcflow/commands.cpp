@@ -2,21 +2,26 @@
 
 #include <rbc/cases/cell.hpp>
 #include <rbc/cases/channel.hpp>
+#include <rbc/cases/phase.hpp>
 #include <rbc/cases/reader.hpp>
+#include <rbc/cases/resources.hpp>
 #include <rbc/comparison/compare.hpp>
 #include <rbc/io/atomic_file.hpp>
 #include <rbc/io/csv.hpp>
 #include <rbc/membrane/metrics.hpp>
 #include <rbc/run/checkpoint.hpp>
 #include <rbc/run/driver.hpp>
+#include <rbc/run/progress.hpp>
 
 #include <nlohmann/json.hpp>
 
 #ifdef RBC_HAVE_SPH
+#include <rbc/sph/numbers.hpp>
 #include <rbc/sph/run.hpp>
 #include <rbc/sph/simulation.hpp>
 #endif
 #ifdef RBC_HAVE_IB
+#include <rbc/ib/estimate.hpp>
 #include <rbc/ib/run.hpp>
 #endif
 
@@ -25,6 +30,7 @@
 #include <cmath>
 #include <cstdio>
 #include <exception>
+#include <new>
 #include <optional>
 
 namespace rbc::app {
@@ -44,31 +50,51 @@ std::optional<cases::Scene> load(const CaseArgs& a) {
   }
 }
 
+// A method's estimate as `check` prints it, under the method's block.
+void print_estimate(const cases::Estimate& e) {
+  std::printf("  estimate                 %s; memory %s\n", e.counts.c_str(), cases::format_bytes(e.bytes).c_str());
+  std::printf("                           %.3g steps, %.3g %s-steps: ~%s", e.steps, e.steps * e.unknowns,
+              e.unknown.c_str(), run::format_duration(e.step_seconds + e.setup_seconds).c_str());
+  if (e.setup_seconds >= 1.0) std::printf(" (set-up %s)", run::format_duration(e.setup_seconds).c_str());
+  std::printf(" at %s\n", e.throughput.c_str());
+}
+
+// Prints a method's estimate under its block and holds it to the budget: false
+// (with the refusal on stderr) when it is beyond.
+bool estimate_within_budget(const cases::Scene& s, const cases::Estimate& e, const cases::Budget& budget) {
+  print_estimate(e);
+  try {
+    cases::require_within_budget(s, e, budget);
+  } catch (const cases::CaseError& err) {
+    std::printf("  refused                  beyond the memory budget (%s)\n",
+                cases::format_bytes(budget.bytes).c_str());
+    std::fprintf(stderr, "error: %s\n", err.what());
+    return false;
+  }
+  return true;
+}
+
 #ifdef RBC_HAVE_SPH
-// `check` for SPH: the lattice, the sound speed and the step bounds.
-bool check_sph(const cases::Scene& s) {
+// `check` for SPH: the lattice, the sound speed and the step bounds, counted
+// from the geometry (nothing is built), and what the run needs.
+bool check_sph(const cases::Scene& s, const cases::Budget& budget) {
   try {
     const sph::SphNumbers n = sph::sph_numbers(s);
     std::printf("sph\n");
     std::printf("  spacing dx, h, support   %.4g um, %.4g um, %.4g um\n", n.spacing * 1e6, n.h * 1e6, n.support * 1e6);
-    std::printf("  particles                %d fluid + %d wall\n", n.fluid_particles, n.wall_particles);
     std::printf("  sound speed c0           %.4g m/s\n", n.c0);
-    double dt = std::min(n.dt_viscous, n.dt_acoustic0);
     if (s.sph.integration == cases::SphIntegration::implicit) {
       std::printf("  time integration         implicit (viscosity, pressure and membrane solved for)\n");
       std::printf("  dt limits                advective %.4g s (at u_ref = %.4g m/s; also the net acceleration)\n",
                   n.dt_advective0, n.reference_speed);
       std::printf("                           not binding: viscous %.4g s, acoustic %.4g s\n", n.dt_viscous,
                   n.dt_acoustic0);
-      dt = n.dt_advective0;
     } else {
       std::printf("  time integration         explicit\n");
       std::printf("  dt limits                viscous %.4g s, acoustic %.4g s (at rest)\n", n.dt_viscous,
                   n.dt_acoustic0);
     }
-    std::printf("  estimated steps          %.3g (%.3g particle-steps)\n", s.time.end / dt,
-                s.time.end / dt * n.fluid_particles);
-    return true;
+    return estimate_within_budget(s, sph::estimate(s), budget);
   } catch (const cases::CaseError& e) {
     std::fprintf(stderr, "error: %s\n", e.what());
     return false;
@@ -77,30 +103,23 @@ bool check_sph(const cases::Scene& s) {
 #endif
 
 #ifdef RBC_HAVE_IB
-// `check` for the IB: the mesh as the run starts (the refined band placed
-// around the cell). A scene only SPH can run is still a valid case: say why, and go on.
-bool check_ib(const cases::Scene& s) {
-  std::optional<ib::IbNumbers> ibn;
-  std::string ib_refusal;
+// `check` for the IB: the mesh and what the run needs, from formulas. A scene
+// only SPH can run is still a valid case: say why, and go on.
+bool check_ib(const cases::Scene& s, const cases::Budget& budget) {
+  std::printf("ib\n");
+  std::optional<cases::Estimate> e;
   try {
-    ibn = ib::ib_numbers(s);
-  } catch (const cases::CaseError& e) {
-    ib_refusal = e.what();
+    e = ib::estimate(s);
+  } catch (const cases::CaseError& err) {
+    std::printf("  not for this scene: %s\n", err.what());
+    return true;
   }
-  if (ib::is_root() && !ibn) std::printf("ib\n  not for this scene: %s\n", ib_refusal.c_str());
-  if (ib::is_root() && ibn) {
-    const ib::IbNumbers& n = *ibn;
-    std::printf("ib\n");
-    std::printf("  mesh                     %u cells, %llu unknowns (Q%d/Q%d), smallest cell diameter %.4g um\n",
-                n.cells, n.dofs, n.degree, n.degree - 1, n.h_min * 1e6);
-    std::printf("  time step                %.4g s, %.3g steps", n.dt, s.time.end / n.dt);
-    if (s.membrane) {
-      std::printf(" (explicit coupling's scale mu h/(K_l/l0) = %.3g s; %s coupling)", n.dt_explicit,
-                  s.ib.coupling == cases::IbCoupling::semi_implicit ? "semi-implicit" : "explicit");
-    }
-    std::printf("\n");
+  std::printf("  time step                %.4g s", s.ib.time_step);
+  if (s.membrane) {
+    std::printf(" (%s coupling)", s.ib.coupling == cases::IbCoupling::semi_implicit ? "semi-implicit" : "explicit");
   }
-  return true;
+  std::printf("\n");
+  return estimate_within_budget(s, *e, budget);
 }
 #endif
 
@@ -109,20 +128,43 @@ bool check_ib(const cases::Scene& s) {
 struct MethodEntry {
   const char* name;
   run::RunResult (*run)(const cases::Scene&, const run::RunOptions&);
-  const char* unknown;                 // what its unknowns are: "particle", "dof"
-  const char* last_good;               // the fields file of the last good state
-  bool (*prints)();                    // false on the other MPI ranks
-  bool (*check)(const cases::Scene&);  // prints its numbers for `check`; false for bad input
+  const char* unknown;                                       // what its unknowns are: "particle", "dof"
+  const char* last_good;                                     // the fields file of the last good state
+  bool (*prints)();                                          // false on the other MPI ranks
+  bool (*check)(const cases::Scene&, const cases::Budget&);  // prints its numbers for `check`; false for bad input
+  cases::Estimate (*estimate)(const cases::Scene&);          // what a run needs, from formulas
 };
 
 constexpr MethodEntry kMethods[] = {
 #ifdef RBC_HAVE_SPH
-    {"sph", &sph::run, "particle", "last_good.xdmf", [] { return true; }, &check_sph},
+    {"sph", &sph::run, "particle", "last_good.xdmf", [] { return true; }, &check_sph, &sph::estimate},
 #endif
 #ifdef RBC_HAVE_IB
-    {"ib", &ib::run, "dof", "last_good.pvd", &ib::is_root, &check_ib},
+    {"ib", &ib::run, "dof", "last_good.pvd", &ib::is_root, &check_ib, &ib::estimate},
 #endif
 };
+
+// Where the relaxed cell sits (when relaxing is quick): the gap to the
+// nearest wall, and whether it fits with half an SPH spacing to spare.
+bool check_placement(const cases::Scene& s, const cases::ChannelGeometry& g) {
+  const cases::RestShapeCost cost = cases::rest_shape_cost(*s.membrane);
+  if (cost.seconds > 0.5) {
+    std::printf("  rest shape               not relaxed by check: ~%.3g FIRE iterations, ~%s\n", cost.iterations,
+                run::format_duration(cost.seconds).c_str());
+    return true;
+  }
+  try {
+    membrane::RestShapeResult rest;
+    const membrane::Nodes x = cases::placed_cell(s, g, 0.5 * s.sph.spacing, &rest);
+    const double gap = membrane::min_wall_distance(x, [&](const Eigen::Vector2d& p) { return g.signed_distance(p); });
+    std::printf("  rest shape               DI %.4f after %d FIRE iterations; %.4g um from the nearest wall\n",
+                membrane::deformation_index(rest.nodes), rest.iterations, gap * 1e6);
+  } catch (const cases::CaseError& e) {
+    std::fprintf(stderr, "error: %s\n", e.what());
+    return false;
+  }
+  return true;
+}
 
 }  // namespace
 
@@ -157,9 +199,18 @@ int cmd_check(const CaseArgs& a) {
     std::printf("  K_l, K_b, K_s            %.3g, %.3g, %.3g J/m\n", m.kl, m.kb, m.ks);
   }
   std::printf("time: end %.4g ms, samples every %.4g ms\n", s.time.end * 1e3, s.time.sample_interval * 1e3);
-  for (const MethodEntry& m : kMethods) {
-    if (!m.check(s)) return bad_input;
+  try {
+    cases::require_relaxable(s);
+  } catch (const cases::CaseError& e) {
+    std::fprintf(stderr, "error: %s\n", e.what());
+    return bad_input;
   }
+  if (s.membrane && !check_placement(s, g)) return bad_input;
+  const cases::Budget budget = cases::memory_budget(s, a.memory_gib);
+  std::printf("memory budget              %s (%s)\n", cases::format_bytes(budget.bytes).c_str(), budget.source.c_str());
+  bool within = true;
+  for (const MethodEntry& m : kMethods) within = m.check(s, budget) && within;
+  if (!within) return bad_input;
   if (s.study) {
     std::printf("study: %s over", s.study->parameter.c_str());
     for (const auto& v : s.study->values) std::printf(" %s", v.c_str());
@@ -179,10 +230,20 @@ int cmd_membrane_rest(const CaseArgs& a, const std::filesystem::path& out, bool 
   }
   const auto& m = *scene->membrane;
   try {
+    cases::require_relaxable(*scene);
+  } catch (const cases::CaseError& e) {
+    std::fprintf(stderr, "error: %s\n", e.what());
+    return bad_input;
+  }
+  try {
     std::filesystem::create_directories(out);
     const auto t0 = std::chrono::steady_clock::now();
     const auto r = cases::relaxed_cell(m);
     const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    if (!r.failure.empty()) {
+      std::fprintf(stderr, "error: %s: rest shape: %s\n", scene->source_file.c_str(), r.failure.c_str());
+      return failure;
+    }
     {
       io::CsvWriter csv(out / "rest_shape.csv", {"x_m", "y_m"});
       for (Eigen::Index i = 0; i < r.nodes.cols(); ++i) csv.row({r.nodes(0, i), r.nodes(1, i)});
@@ -268,6 +329,12 @@ int guarded(Body&& body) {
   } catch (const cases::CaseError& e) {
     std::fprintf(stderr, "error: %s\n", e.what());
     return bad_input;
+  } catch (const std::bad_alloc&) {
+    std::fprintf(stderr,
+                 "error: out of memory while %s (the memory budget admitted the scene's estimate; lower "
+                 "--memory-gib or resources.memory_gib to what this machine can give)\n",
+                 cases::current_phase().c_str());
+    return failure;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "error: %s\n", e.what());
     return failure;
@@ -288,19 +355,39 @@ int exit_code(const run::RunResult& r, const std::string& last_good) {
   return ok;
 }
 
+// What a run of `m` needs, from formulas, before the method builds anything;
+// throws CaseError for a scene beyond the budget or a hopeless rest shape.
+cases::Estimate require_runnable(const cases::Scene& scene, const MethodEntry& m, const RunArgs& a) {
+  cases::require_relaxable(scene);
+  const cases::Estimate need = m.estimate(scene);
+  cases::require_within_budget(scene, need, cases::memory_budget(scene, a.input.memory_gib));
+  return need;
+}
+
+const MethodEntry* find_method(const std::string& name) {
+  for (const MethodEntry& e : kMethods) {
+    if (name == e.name) return &e;
+  }
+  return nullptr;
+}
+
 // One method on one scene; the exit code of the run.
 int run_one(const cases::Scene& scene, const RunArgs& a, const std::filesystem::path& out) {
-  const MethodEntry* m = nullptr;
-  std::string known;
-  for (const MethodEntry& e : kMethods) {
-    if (a.method == e.name) m = &e;
-    known += (known.empty() ? "" : ", ") + std::string(e.name);
-  }
+  const MethodEntry* m = find_method(a.method);
   if (m == nullptr) {
+    std::string known;
+    for (const MethodEntry& e : kMethods) known += (known.empty() ? "" : ", ") + std::string(e.name);
     std::fprintf(stderr, "error: --method %s is not available in this build (known: %s)\n", a.method.c_str(),
                  known.c_str());
     return bad_input;
   }
+  const cases::Estimate need = require_runnable(scene, *m, a);
+  if (a.progress && m->prints()) {
+    std::fprintf(stderr, "[%s] %s: %s, ~%s, %.3g steps, ~%s\n", m->name, scene.name.c_str(), need.counts.c_str(),
+                 cases::format_bytes(need.bytes).c_str(), need.steps,
+                 run::format_duration(need.step_seconds + need.setup_seconds).c_str());
+  }
+  cases::Phase::set_reporting(a.progress);
   run::RunOptions opt;
   opt.out = out;
   opt.progress = a.progress;
@@ -408,6 +495,11 @@ std::optional<nlohmann::json> compare_one(const cases::Scene& scene, const Compa
                                           std::filesystem::path ib_dir, int& rc) {
   std::filesystem::path dirs[2] = {std::move(sph_dir), std::move(ib_dir)};
   const char* methods[2] = {"sph", "ib"};
+  // Both runs are held to the budget before either starts.
+  for (int m = 0; m < 2; ++m) {
+    const MethodEntry* e = find_method(methods[m]);
+    if (dirs[m].empty() && e != nullptr) (void)require_runnable(scene, *e, a.run);
+  }
   for (int m = 0; m < 2; ++m) {
     if (!dirs[m].empty()) continue;
     dirs[m] = out / methods[m];

@@ -3,6 +3,7 @@
 // 0 success, 1 runtime failure, 2 bad input, 3 numerically unstable run.
 
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -13,6 +14,7 @@ enum ExitCode : int { ok = 0, failure = 1, bad_input = 2, unstable = 3 };
 struct CaseArgs {
   std::string file;  // may be empty where a default case is allowed
   std::vector<std::string> overrides;
+  std::optional<double> memory_gib;  // --memory-gib: the memory budget, over resources.memory_gib
 };
 
 int cmd_check(const CaseArgs& a);

@@ -18,6 +18,8 @@ int main(int argc, char** argv) {
   auto* check = app.add_subcommand("check", "validate a case file and print the derived numbers");
   check->add_option("case", check_args.file, "case file (TOML)")->required();
   check->add_option("--set", check_args.overrides, "override a key: --set section.key=value (repeatable)");
+  const char* budget_help = "memory budget in GiB (default: resources.memory_gib, else half the physical memory)";
+  check->add_option("--memory-gib", check_args.memory_gib, budget_help)->check(CLI::PositiveNumber);
 
   CaseArgs rest_args;
   std::string rest_out = "rest_shape";
@@ -35,6 +37,7 @@ int main(int argc, char** argv) {
   run->add_option("case", run_args.input.file, "case file (TOML); not with --resume");
   run->add_option("--resume", resume_dir, "continue the run in this folder from its checkpoint.h5");
   run->add_option("--set", run_args.input.overrides, "override a key (repeatable)");
+  run->add_option("--memory-gib", run_args.input.memory_gib, budget_help)->check(CLI::PositiveNumber);
   auto* method = run->add_option("--method", run_args.method, "sph or ib (with --resume: the checkpoint's)")
                      ->capture_default_str();
   run->add_option("--out", run_args.out, "output folder (required unless --resume)");
@@ -47,6 +50,7 @@ int main(int argc, char** argv) {
   auto* cmp = app.add_subcommand("compare", "run SPH and IB on one case (or reuse their folders) and compare the cell");
   cmp->add_option("case", cmp_args.run.input.file, "case file (TOML)")->required();
   cmp->add_option("--set", cmp_args.run.input.overrides, "override a key (repeatable)");
+  cmp->add_option("--memory-gib", cmp_args.run.input.memory_gib, budget_help)->check(CLI::PositiveNumber);
   cmp->add_option("--out", cmp_args.run.out, "output folder (runs go to OUT/sph and OUT/ib)")->required();
   cmp->add_option("--sph", cmp_sph, "reuse this SPH run folder instead of running");
   cmp->add_option("--ib", cmp_ib, "reuse this IB run folder instead of running");

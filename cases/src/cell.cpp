@@ -1,7 +1,10 @@
 #include <rbc/cases/cell.hpp>
+#include <rbc/cases/phase.hpp>
 #include <rbc/cases/reader.hpp>
 #include <rbc/membrane/metrics.hpp>
 
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <string>
 
@@ -11,10 +14,43 @@ membrane::MembraneParameters membrane_parameters(const MembraneSpec& m) {
   return {m.nodes, m.kl, m.kb, m.ks, m.l0, m.area_target()};
 }
 
+RestShapeCost rest_shape_cost(const MembraneSpec& m) {
+  RestShapeCost c;
+  c.cap = membrane::RestShapeOptions{}.max_iterations;
+  const double n = m.nodes;
+  c.iterations = 6.667 * n * n;  // the mean of iterations / N^2 over the three measurements
+  c.seconds = std::min(c.iterations, static_cast<double>(c.cap)) * n * 5e-8;
+  return c;
+}
+
+void require_relaxable(const Scene& scene) {
+  if (!scene.membrane) return;
+  const RestShapeCost c = rest_shape_cost(*scene.membrane);
+  if (c.iterations <= 2.0 * c.cap) return;
+  char buf[400];
+  std::snprintf(buf, sizeof buf,
+                "a rest shape of %d nodes needs ~%.2g FIRE iterations (they grow as N^2, 48724 at the model's 88), "
+                "over twice the cap of %d, so the relaxation would run for ~%.0f s and then fail; use at most ~%d "
+                "nodes (with l0 = 2 pi R0 / N)",
+                scene.membrane->nodes, c.iterations, c.cap, c.seconds,
+                static_cast<int>(std::sqrt(2.0 * c.cap / 6.667)));
+  throw CaseError(scene.source_file, 0, "membrane.nodes", buf);
+}
+
 membrane::RestShapeResult relaxed_cell(const MembraneSpec& m) {
   const membrane::Membrane mem(membrane_parameters(m));
   membrane::RestShapeOptions opt;
   opt.force_tolerance = m.rest_force_tolerance;
+  Phase phase("relaxing the rest shape of " + std::to_string(m.nodes) + " nodes");
+  const double predicted = std::min(rest_shape_cost(m).iterations, static_cast<double>(opt.max_iterations));
+  const double tolerance = m.rest_force_tolerance * m.kl / m.l0;
+  opt.progress_every = std::max(1000, 2'000'000 / std::max(1, m.nodes));
+  opt.progress = [&](int it, double max_force) {
+    char buf[160];
+    std::snprintf(buf, sizeof buf, "%d FIRE iterations, max|F| %.3g N/m (converged below %.3g)", it, max_force,
+                  tolerance);
+    phase.tick(buf, it / predicted);
+  };
   return membrane::relax_rest_shape(mem, m.radius, opt);
 }
 
@@ -22,6 +58,7 @@ membrane::Nodes placed_cell(const Scene& scene, const ChannelGeometry& channel, 
                             membrane::RestShapeResult* rest_out) {
   const MembraneSpec& m = scene.membrane.value();
   membrane::RestShapeResult rest = relaxed_cell(m);
+  if (!rest.failure.empty()) throw CaseError(scene.source_file, 0, "membrane", "rest shape: " + rest.failure);
   if (!rest.converged) {
     throw CaseError(scene.source_file, 0, "membrane.rest_force_tolerance",
                     "rest shape did not converge in " + std::to_string(rest.iterations) +

@@ -415,6 +415,15 @@ const std::vector<KeySpec>& key_table() {
     t.push_back(flag(
         "ib.convection", "include the Navier-Stokes convective term", [](Scene& s) -> bool& { return s.ib.convection; },
         [](const Scene& s) { return s.ib.convection; }));
+    // ---- [resources]
+    {
+      KeySpec k = RBC_Q("resources.memory_gib", none, "",
+                        "memory budget in GiB a run may plan for (0: half of this machine's physical memory); "
+                        "a scene estimated beyond it is refused before anything is allocated",
+                        resources.memory_gib, 0.0, false);
+      k.type = ValueType::number;
+      t.push_back(k);
+    }
     // ---- [study]
     {
       KeySpec k{"study.parameter",
@@ -631,10 +640,18 @@ class Reader {
       case ValueType::number:
         v = to_quantity(spec, n, fail);
         break;
-      case ValueType::integer:
+      case ValueType::integer: {
         if (!n.is_integer()) throw fail("expected an integer, got " + show(n));
-        v = n.as_integer()->get();
+        const long long i = n.as_integer()->get();
+        if (spec.min && static_cast<double>(i) < *spec.min) {
+          throw fail("must be >= " + format_number(*spec.min) + " (got " + std::to_string(i) + ")");
+        }
+        if (spec.max && static_cast<double>(i) > *spec.max) {
+          throw fail("must be <= " + format_number(*spec.max) + " (got " + std::to_string(i) + ")");
+        }
+        v = i;
         break;
+      }
       case ValueType::boolean:
         if (!n.is_boolean()) throw fail("expected true or false, got " + show(n));
         v = n.as_boolean()->get();
@@ -839,6 +856,40 @@ class Reader {
                                        " does not fit the channel of height " + um(h_local) + " at x0 = " + um(m.x0));
       }
       if (2.0 * m.radius > c.length) fail_at("membrane.radius", "the cell is longer than the periodic channel");
+      // The rest shape is relaxed from the initial circle: its springs must
+      // start near their rest length, and the rest perimeter must be able to
+      // enclose the target area (a circle encloses the most, P^2 / 4 pi).
+      const double perimeter = m.nodes * m.l0, circle = 2.0 * std::numbers::pi * m.radius;
+      // Blame the key the user set last: one from the command line first.
+      std::string blame = "membrane.l0";
+      for (const char* k : {"membrane.radius", "membrane.nodes", "membrane.l0"}) {
+        if (given(k) && where(k).file.starts_with("command line")) blame = k;
+      }
+      if (blame == "membrane.l0" && !given("membrane.l0")) {
+        for (const char* k : {"membrane.radius", "membrane.nodes"}) {
+          if (given(k)) blame = k;
+        }
+      }
+      auto len = [](double x) {
+        char b[32];
+        std::snprintf(b, sizeof b, "%.4g um", x * 1e6);
+        return std::string(b);
+      };
+      if (!(perimeter >= 0.5 * circle && perimeter <= 2.0 * circle)) {
+        fail_at(blame, "the rest perimeter N l0 = " + std::to_string(m.nodes) + " x " + len(m.l0) + " = " +
+                           len(perimeter) + " is far from the initial circle's 2 pi R0 = " + len(circle) +
+                           " (membrane.radius = " + len(m.radius) +
+                           "); the rest shape is relaxed from that circle, so N l0 must lie within a factor 2 of it "
+                           "(l0 = 2 pi R0 / N = " +
+                           len(circle / m.nodes) + " matches it)");
+      }
+      const double most = perimeter * perimeter / (4.0 * std::numbers::pi);
+      if (m.area_target() > most) {
+        fail_at(given("membrane.area_ratio") ? "membrane.area_ratio" : blame,
+                "the target area s_e = area_ratio x pi R0^2 = " + format_number(m.area_target() * 1e12) +
+                    " um^2 cannot be enclosed by the rest perimeter N l0 = " + len(perimeter) +
+                    " (a circle of it holds " + format_number(most * 1e12) + " um^2 at most)");
+      }
     }
     if (s.study) {
       const auto& st = *s.study;
@@ -967,6 +1018,15 @@ std::string to_case_toml(const Scene& scene) {
     const std::string leaf = k.key.substr(k.key.find('.') + 1);
     if (!v) continue;  // optional and absent (derived)
     out += leaf + " = " + format_value(k, *v) + "\n";
+  }
+  return out;
+}
+
+std::vector<NumericKey> numeric_keys() {
+  std::vector<NumericKey> out;
+  for (const auto& k : key_table()) {
+    if (k.type != ValueType::quantity && k.type != ValueType::number && k.type != ValueType::integer) continue;
+    out.push_back({k.key, k.type == ValueType::integer, k.min, k.max, k.min_exclusive});
   }
   return out;
 }

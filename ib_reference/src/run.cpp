@@ -2,6 +2,8 @@
 // solver steps; the driver schedules and writes. Every member is called on
 // every MPI rank; rank 0 writes.
 
+#include <rbc/cases/cell.hpp>
+#include <rbc/cases/phase.hpp>
 #include <rbc/ib/run.hpp>
 #include <rbc/ib/solver.hpp>
 #include <rbc/io/record.hpp>
@@ -12,10 +14,12 @@
 
 #include <deal.II/base/mpi.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <memory>
+#include <numbers>
 
 namespace rbc::ib {
 
@@ -200,14 +204,9 @@ bool is_root() {
   return rank == 0;
 }
 
-IbNumbers ib_numbers(const cases::Scene& scene) {
-  ensure_mpi();
-  const Solver solver(scene, MPI_COMM_WORLD);
-  return solver.numbers();
-}
-
 run::RunResult run(const cases::Scene& scene, const run::RunOptions& opt) {
   ensure_mpi();
+  if (!is_root()) cases::Phase::set_reporting(false);
   IbMethod method(scene, MPI_COMM_WORLD);
   return run::drive(method, scene, opt);
 }

@@ -1,5 +1,6 @@
 #include <rbc/cases/cell.hpp>
 #include <rbc/cases/periodic.hpp>
+#include <rbc/cases/phase.hpp>
 #include <rbc/cases/reader.hpp>
 #include <rbc/ib/mesh.hpp>
 #include <rbc/ib/solver.hpp>
@@ -178,15 +179,10 @@ Solver::Impl::Impl(const cases::Scene& s, MPI_Comm c)
   periodic = s.ib.driving == cases::IbDriving::periodic_body_force;
   convection = s.ib.convection;
   coupling = s.ib.coupling == cases::IbCoupling::semi_implicit ? 1.0 : 0.0;
-  if (s.membrane && std::abs(s.fluid.cytoplasm_viscosity - s.fluid.viscosity) > 1e-12 * s.fluid.viscosity) {
-    throw cases::CaseError(s.source_file, 0, "fluid.cytoplasm_viscosity",
-                           "the IB reference has one fluid inside and outside the cell; a viscosity contrast is "
-                           "SPH-only");
-  }
-  if (s.driving.top_wall_velocity != 0.0) {
-    throw cases::CaseError(s.source_file, 0, "driving.top_wall_velocity", "a moving wall is SPH-only");
-  }
+  refuse_unsupported(s);
+  cases::Phase phase("building the IB mesh and its system");
   make_channel_mesh(tria, channel, s.ib.cells_across, s.ib.refinement, periodic);
+  phase.tick(std::to_string(tria.n_global_active_cells()) + " cells after the global refinements");
   if (s.membrane) {
     x = cases::placed_cell(s, channel, 0.5 * GridTools::minimal_cell_diameter(tria, mapping));
     v = membrane::Nodes::Zero(2, x.cols());
@@ -194,10 +190,12 @@ Solver::Impl::Impl(const cases::Scene& s, MPI_Comm c)
     for (int l = 0; l < s.ib.membrane_refinement; ++l) {
       mark_for_membrane();
       tria.execute_coarsening_and_refinement();
+      phase.tick(std::to_string(tria.n_global_active_cells()) + " cells after band level " + std::to_string(l + 1));
     }
     x_at_adapt = x;
   }
   setup_dofs();
+  phase.tick(std::to_string(dof.n_dofs()) + " unknowns distributed; assembling and factorising");
   rebuild_for_mesh();
 }
 

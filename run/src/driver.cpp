@@ -1,4 +1,5 @@
 #include <rbc/cases/analytic.hpp>
+#include <rbc/cases/phase.hpp>
 #include <rbc/cases/reader.hpp>
 #include <rbc/io/atomic_file.hpp>
 #include <rbc/io/csv.hpp>
@@ -164,6 +165,7 @@ RunResult drive(Method& m, const cases::Scene& scene, const RunOptions& opt) {
   // ---- the time loop
   {
     const StopSignals signals;
+    const cases::Phase phase("time stepping");
     Progress progress(std::string(m.name()), m.time(), t_end, opt.progress && root);
     const auto t_loop = Clock::now();
     while (!due(m.time(), t_end)) {

@@ -7,7 +7,12 @@ namespace rbc::run {
 
 std::string format_duration(double s) {
   char buf[32];
-  if (s >= 3600)
+  if (!(s < 1e15)) return "forever";
+  if (s >= 365.25 * 86400)
+    std::snprintf(buf, sizeof buf, "%.3g years", s / (365.25 * 86400));
+  else if (s >= 4 * 86400)
+    std::snprintf(buf, sizeof buf, "%.3g days", s / 86400);
+  else if (s >= 3600)
     std::snprintf(buf, sizeof buf, "%dh%02dm", static_cast<int>(s / 3600), static_cast<int>(s / 60) % 60);
   else if (s >= 60)
     std::snprintf(buf, sizeof buf, "%dm%02ds", static_cast<int>(s / 60), static_cast<int>(s) % 60);

@@ -5,6 +5,8 @@
 #include <Eigen/Geometry>
 
 #include <cmath>
+#include <limits>
+#include <string>
 
 namespace rbc::membrane {
 
@@ -53,7 +55,19 @@ RestShapeResult relax_rest_shape(const Membrane& membrane, double radius, const 
   Nodes xr = x / len;
   reduced_forces(xr);
   for (r.iterations = 0; r.iterations < options.max_iterations; ++r.iterations) {
+    if (!f.allFinite()) {
+      Eigen::Index bad = 0;
+      while (bad + 1 < f.cols() && f.col(bad).allFinite()) ++bad;
+      r.failure = "the membrane force became non-finite at node " + std::to_string(bad) + " after " +
+                  std::to_string(r.iterations) + " FIRE iterations (the springs started at " +
+                  std::to_string(perimeter(x) / (p.nodes * p.l0)) +
+                  " times their rest length; the parameters admit no rest shape near that circle)";
+      break;
+    }
     r.max_force = max_node_norm(f) * force_unit;
+    if (options.progress && r.iterations > 0 && r.iterations % options.progress_every == 0) {
+      options.progress(r.iterations, r.max_force);
+    }
     if (r.max_force < options.force_tolerance * force_unit) {
       r.converged = true;
       break;
@@ -80,6 +94,10 @@ RestShapeResult relax_rest_shape(const Membrane& membrane, double radius, const 
     reduced_forces(xr);
   }
   r.nodes = xr * len;
+  if (!r.failure.empty()) {
+    r.max_force = std::numeric_limits<double>::infinity();
+    return r;
+  }
   orient_long_axis_along_y(r.nodes);
   r.energy = membrane.energy(r.nodes);
   r.max_force = max_node_norm(f) * force_unit;

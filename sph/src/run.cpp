@@ -1,6 +1,7 @@
 // The SPH method as the run driver sees it (rbc/run/method.hpp): the
 // simulation advances; the driver schedules and writes.
 
+#include <rbc/cases/cell.hpp>
 #include <rbc/io/hdf5_fields.hpp>
 #include <rbc/io/record.hpp>
 #include <rbc/run/contract.hpp>
@@ -8,7 +9,9 @@
 #include <rbc/sph/run.hpp>
 #include <rbc/sph/simulation.hpp>
 
+#include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 
 #ifdef _OPENMP

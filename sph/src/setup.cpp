@@ -1,6 +1,8 @@
+#include <rbc/cases/phase.hpp>
 #include <rbc/sph/kernel.hpp>
 #include <rbc/sph/setup.hpp>
 
+#include <algorithm>
 #include <cmath>
 
 namespace rbc::sph {
@@ -59,8 +61,11 @@ ChannelLattice fill_channel(const cases::ChannelGeometry& g, double spacing, dou
   // With body-fitted walls, fluid keeps half a spacing from the wall, as the
   // lattice does in the straight parts.
   const double fluid_margin = fitted ? 0.5 * lat.dy * (1.0 - 1e-9) : 0.0;
-  const int jmax = ny + layers + 1;
-  for (int j = -jmax; j <= jmax; ++j) {
+  // Rows beyond the wall layers hold nothing: j from -(layers + 1) to ny + layers.
+  const int j0 = -(layers + 1), j1 = ny + layers;
+  cases::Phase phase("filling the channel with " + std::to_string(nx) + " x " + std::to_string(ny) + " lattice points");
+  for (int j = j0; j <= j1; ++j) {
+    phase.tick("row " + std::to_string(j - j0) + " of " + std::to_string(j1 - j0 + 1), (j - j0) / (j1 - j0 + 1.0));
     const double y = -half + (j + 0.5) * lat.dy;
     for (int i = 0; i < nx; ++i) {
       const Eigen::Vector2d p((i + 0.5) * lat.dx, y);
@@ -86,6 +91,37 @@ ChannelLattice fill_channel(const cases::ChannelGeometry& g, double spacing, dou
     }
   }
   return lat;
+}
+
+LatticeCount count_channel(const cases::ChannelGeometry& g, double spacing, double wall_depth) {
+  // The same lattice as fill_channel, in doubles (an absurd spacing must not overflow a count).
+  const double length = g.length(), h1 = g.inlet_height();
+  const double nx = std::max(1.0, std::round(length / spacing));
+  const double ny = std::max(1.0, std::round(h1 / spacing));
+  const double dx = length / nx, dy = h1 / ny;
+  const double layers = std::ceil(wall_depth / dy - 1e-9);
+  LatticeCount c;
+  if (!g.is_stenosed()) {
+    c.fluid = nx * ny;
+    c.wall = 2.0 * layers * nx;
+    return c;
+  }
+  // Curved walls: fluid rows per column inside half a spacing of the wall,
+  // and body-fitted wall layers spaced dx along the wall's arc.
+  const double columns = std::min(nx, 2e4);
+  const double step = length / columns;
+  double rows = 0.0, arc = 0.0;
+  double prev = g.half_height(0.0);
+  for (double i = 0.0; i < columns; i += 1.0) {
+    const double x = (i + 0.5) * step;
+    const double hh = g.half_height(x);
+    if (hh > 0.5 * dy) rows += std::floor(2.0 * (hh - 0.5 * dy) / dy + 1e-6) + 1.0;
+    arc += std::hypot(step, hh - prev);
+    prev = hh;
+  }
+  c.fluid = rows * nx / columns;
+  c.wall = 2.0 * layers * std::round(arc / dx);
+  return c;
 }
 
 double lattice_kernel_sum(double dx, double dy, double h) {

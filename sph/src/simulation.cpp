@@ -1,10 +1,12 @@
 #include <rbc/cases/cell.hpp>
 #include <rbc/cases/periodic.hpp>
+#include <rbc/cases/phase.hpp>
 #include <rbc/cases/reader.hpp>
 #include <rbc/membrane/metrics.hpp>
 #include <rbc/sph/setup.hpp>
 #include <rbc/sph/simulation.hpp>
 
+#include "numbers_impl.hpp"
 #include "repulsion.hpp"
 
 #include <algorithm>
@@ -35,76 +37,9 @@ std::string_view to_string(StepLimit l) {
 
 namespace {
 
-constexpr double kSkinFraction = 0.1;  // Verlet skin as a fraction of the kernel support
-constexpr double kCollapse = 1e-3;     // a step below this fraction of the viscous bound has collapsed
-
-// The expected peak speed: Poiseuille at the inlet, raised by continuity in the
-// throat, or the moving wall.
-double reference_speed(const cases::Scene& s, const cases::ChannelGeometry& g) {
-  const double u_pois =
-      cases::poiseuille_u_max(std::abs(s.driving.pressure_gradient), g.inlet_height(), s.fluid.viscosity);
-  const double u = std::max(u_pois * g.inlet_height() / g.min_height(), std::abs(s.driving.top_wall_velocity));
-  return u > 0.0 ? u : 0.1;  // a fluid at rest still needs a sound speed: 1 m/s
-}
-
-// Weakly compressible: density may vary by δ = 1 %. Following Morris et al.
-// (JCP 136, 1997), c0² ≥ max(U²/δ, ν U/(L δ), |g| L_p/δ): the flow speed, the
-// viscous stresses across the narrowest height, and the pressure the body
-// force builds up along L_p when the flow is obstructed (by a stenosis or a
-// cell; L_p = 0 in a plain channel, where the pressure stays uniform).
-double default_sound_speed(const cases::Scene& s, const cases::ChannelGeometry& g) {
-  constexpr double delta = 0.01;
-  const double u = reference_speed(s, g);
-  const double nu = std::max(s.fluid.viscosity, s.fluid.cytoplasm_viscosity) / s.fluid.density;
-  const double lp = (g.is_stenosed() || s.membrane) ? g.length() : 0.0;
-  const double gbody = std::abs(s.driving.pressure_gradient) / s.fluid.density;
-  const double c2 = std::max({u * u / delta, nu * u / (g.min_height() * delta), gbody * lp / delta});
-  return std::sqrt(c2);
-}
-
-SphNumbers derive_numbers(const cases::Scene& s, const cases::ChannelGeometry& g) {
-  SphNumbers n;
-  n.spacing = s.sph.spacing;
-  n.h = s.sph.smoothing_ratio * s.sph.spacing;
-  n.support = 2.0 * n.h;
-  n.skin = kSkinFraction * n.support;
-  // The periodic cell lists need three cells of (support + skin) along x.
-  if (g.length() < 3.0 * (n.support + n.skin)) {
-    char msg[256];
-    std::snprintf(
-        msg, sizeof msg,
-        "is %.4g um, shorter than three SPH neighbour cells (3 x 1.1 x 2h = %.4g um at sph.spacing = %.4g um, "
-        "sph.smoothing_ratio = %.4g); lengthen the channel or refine sph.spacing",
-        g.length() * 1e6, 3.0 * (n.support + n.skin) * 1e6, n.spacing * 1e6, s.sph.smoothing_ratio);
-    throw cases::CaseError(s.source_file, 0, "geometry.length", msg);
-  }
-  // The implicit step moves a particle further than half any useful skin, so
-  // its lists are rebuilt after every step, at the positions they then serve
-  // until the next one: a skin would only lengthen them.
-  if (s.sph.integration == cases::SphIntegration::implicit) n.skin = 0.0;
-  n.rho0 = s.fluid.density;
-  n.c0 = s.sph.sound_speed.value_or(default_sound_speed(s, g));
-  n.background_pressure = s.sph.background_pressure;
-  n.body_force = s.driving.pressure_gradient / s.fluid.density;
-  const double mu_max = std::max(s.fluid.viscosity, s.fluid.cytoplasm_viscosity);
-  n.dt_viscous = s.sph.cfl_viscous * n.rho0 * n.h * n.h / mu_max;
-  n.dt_acoustic0 = s.sph.cfl_acoustic * n.h / n.c0;
-  n.reference_speed = reference_speed(s, g);
-  n.dt_advective0 = s.sph.cfl_advective * n.h / n.reference_speed;
-  return n;
-}
+constexpr double kCollapse = 1e-3;  // a step below this fraction of the viscous bound has collapsed
 
 }  // namespace
-
-SphNumbers sph_numbers(const cases::Scene& scene) {
-  const cases::ChannelGeometry g(scene.channel);
-  SphNumbers n = derive_numbers(scene, g);
-  const ChannelLattice lat = fill_channel(g, n.spacing, n.support, scene.driving.top_wall_velocity);
-  n.mass = n.rho0 / lattice_kernel_sum(lat.dx, lat.dy, n.h);
-  n.fluid_particles = static_cast<int>(lat.fluid.size());
-  n.wall_particles = static_cast<int>(lat.wall.size());
-  return n;
-}
 
 Simulation::Simulation(const cases::Scene& scene)
     : channel_(scene.channel),
@@ -116,6 +51,7 @@ Simulation::Simulation(const cases::Scene& scene)
 #ifdef _OPENMP
   if (scene.sph.threads > 0) omp_set_num_threads(scene.sph.threads);
 #endif
+  const cases::Phase phase("setting up the SPH particles");
   const ChannelLattice lat = fill_channel(channel_, num_.spacing, num_.support, scene.driving.top_wall_velocity);
   // Particle volume V = m/ρ0 such that Σ_j V W_ij = 1 on the full lattice
   // (zeroth-order consistency; V = dx dy would leave the kernel-sum error of

@@ -13,7 +13,25 @@ namespace rbc::cases {
 /// \brief Membrane parameters of the scene's cell (s_e = area_ratio · π R0²).
 [[nodiscard]] membrane::MembraneParameters membrane_parameters(const MembraneSpec& m);
 
-/// \brief The relaxed rest shape, long axis along y, centroid at the origin.
+/// \brief What relaxing the rest shape will take, predicted without relaxing:
+/// FIRE's iterations grow as N², ~6.67 N² (measured with MODEL.md's stiffnesses,
+/// l0 = 2π R0 / N and the default tolerance: 48 724 at N = 88, 219 162 at 176,
+/// 821 991 at 352, all within 6 % of the law; 1000 nodes did not converge
+/// within the 2e6 cap), each costing ~5e-8 s per node.
+struct RestShapeCost {
+  double iterations = 0.0;  ///< predicted to converge (may exceed the cap)
+  double seconds = 0.0;     ///< wall time of the iterations actually run (capped)
+  int cap = 0;              ///< the iteration cap of the relaxation
+};
+[[nodiscard]] RestShapeCost rest_shape_cost(const MembraneSpec& m);
+
+/// \brief Throws CaseError (key membrane.nodes) when the relaxation is
+/// predicted to need over twice its iteration cap: it would run for the
+/// predicted time and then fail.
+void require_relaxable(const Scene& scene);
+
+/// \brief The relaxed rest shape, long axis along y, centroid at the origin
+/// (a Phase: a long relaxation shows its progress).
 [[nodiscard]] membrane::RestShapeResult relaxed_cell(const MembraneSpec& m);
 
 /// \brief The rest shape placed at (x0, y0); throws CaseError when it does not

@@ -5,6 +5,7 @@
 #include <rbc/cases/scene.hpp>
 
 #include <filesystem>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <string_view>
@@ -38,6 +39,16 @@ class CaseError : public std::runtime_error {
 /// the `case.used.toml` a run writes next to its results. Reading it back gives
 /// the same scene.
 [[nodiscard]] std::string to_case_toml(const Scene& scene);
+
+/// \brief A numeric key's limits as the key table holds them (for tests that
+/// try every key at its extremes).
+struct NumericKey {
+  std::string key;
+  bool integer = false;
+  std::optional<double> min, max;  ///< SI
+  bool min_exclusive = false;
+};
+[[nodiscard]] std::vector<NumericKey> numeric_keys();
 
 /// \brief Markdown reference of every key (unit, default, meaning), generated
 /// from the same table the reader checks against.

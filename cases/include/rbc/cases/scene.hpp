@@ -107,6 +107,11 @@ struct IbParams {
   bool convection = true;  ///< Navier–Stokes convective term (explicit)
 };
 
+/// \brief What a run may use of the machine.
+struct ResourceParams {
+  double memory_gib = 0.0;  ///< memory budget in GiB; 0: half of the machine's physical memory
+};
+
 /// \brief A one-parameter study: the same case run once per value.
 struct StudyParams {
   std::string parameter;            ///< a case key, e.g. "membrane.kb"
@@ -126,6 +131,7 @@ struct Scene {
   OutputParams output;
   SphParams sph;
   IbParams ib;
+  ResourceParams resources;
   std::optional<StudyParams> study;
 };
 

@@ -19,11 +19,6 @@ namespace rbc::ib {
 /// Throws cases::CaseError for a scene this method cannot run.
 [[nodiscard]] run::RunResult run(const cases::Scene& scene, const run::RunOptions& options);
 
-/// \brief The mesh and step sizes a run of the scene starts with (builds the
-/// mesh; MPI is initialised here when the caller has not). Collective.
-/// Throws cases::CaseError for a scene this method cannot run.
-[[nodiscard]] IbNumbers ib_numbers(const cases::Scene& scene);
-
 /// \brief True on the rank that prints and writes (rank 0, or no MPI yet).
 [[nodiscard]] bool is_root();
 

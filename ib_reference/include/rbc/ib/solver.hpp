@@ -23,6 +23,7 @@
 #include <rbc/cases/channel.hpp>
 #include <rbc/cases/failure.hpp>
 #include <rbc/cases/scene.hpp>
+#include <rbc/ib/estimate.hpp>
 #include <rbc/membrane/membrane.hpp>
 
 #include <mpi.h>

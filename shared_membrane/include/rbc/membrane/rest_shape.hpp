@@ -4,6 +4,9 @@
 
 #include <rbc/membrane/membrane.hpp>
 
+#include <functional>
+#include <string>
+
 namespace rbc::membrane {
 
 /// \brief When to stop the minimiser.
@@ -12,6 +15,10 @@ struct RestShapeOptions {
   /// criterion on the force, not an iteration count).
   double force_tolerance = 1e-9;
   int max_iterations = 2'000'000;  ///< a safety net; hitting it is reported as not converged
+  /// Called every `progress_every` iterations with the iteration and max_i |F_i| (N/m), so a
+  /// long relaxation can show it is alive; empty: silent.
+  std::function<void(int iteration, double max_force)> progress;
+  int progress_every = 20'000;
 };
 
 /// \brief Outcome of the relaxation.
@@ -21,6 +28,9 @@ struct RestShapeResult {
   double max_force = 0.0;  ///< max_i |F_i| at the end
   int iterations = 0;
   bool converged = false;
+  /// Empty, or why the relaxation stopped early: a non-finite force, with
+  /// the node and the iteration (the result is then not a shape).
+  std::string failure;
 };
 
 /// \brief Minimises the membrane energy with FIRE (Bitzek et al., PRL 97, 170201, 2006).

@@ -28,6 +28,15 @@ struct ChannelLattice {
 [[nodiscard]] ChannelLattice fill_channel(const cases::ChannelGeometry& g, double spacing, double wall_depth,
                                           double top_wall_velocity = 0.0);
 
+/// \brief How many points fill_channel would place, from the geometry alone
+/// (no lattice is built; O(columns) work, columns sampled beyond 2e4): exact
+/// for a straight channel, within a few per cent where the walls are curved.
+struct LatticeCount {
+  double fluid = 0.0;
+  double wall = 0.0;
+};
+[[nodiscard]] LatticeCount count_channel(const cases::ChannelGeometry& g, double spacing, double wall_depth);
+
 /// \brief Σ_j W(|r_j|) over an infinite rectangular lattice (dx, dy), self included:
 /// the summation density of a full lattice is m times this.
 [[nodiscard]] double lattice_kernel_sum(double dx, double dy, double h);

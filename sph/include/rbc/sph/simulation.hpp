@@ -29,6 +29,7 @@
 #include <rbc/sph/kernel.hpp>
 #include <rbc/sph/linear_solver.hpp>
 #include <rbc/sph/neighbours.hpp>
+#include <rbc/sph/numbers.hpp>
 #include <rbc/sph/particles.hpp>
 
 #include <Eigen/Core>
@@ -64,23 +65,6 @@ struct FlowDiagnostics {
   double kinetic_energy = 0.0;     ///< Σ ½ m v², J/m
   double max_density_error = 0.0;  ///< max |ρ/ρ0 − 1|
 };
-
-/// \brief Derived numerical parameters (SI), reported by `check` and in summaries.
-struct SphNumbers {
-  double spacing = 0.0, h = 0.0, support = 0.0, skin = 0.0;
-  double rho0 = 0.0, c0 = 0.0, mass = 0.0;
-  double background_pressure = 0.0;  ///< p_b in p = c0² (ρ − ρ0) + p_b
-  double body_force = 0.0;           ///< g = G/ρ, m/s²
-  double dt_viscous = 0.0;           ///< the viscous step bound (constant)
-  double dt_acoustic0 = 0.0;         ///< the acoustic bound at rest
-  double reference_speed = 0.0;      ///< u_ref: the expected peak speed (Poiseuille, raised in the throat)
-  double dt_advective0 = 0.0;        ///< implicit integration: the advective bound at u_ref
-  int fluid_particles = 0, wall_particles = 0;
-};
-
-/// \brief Derives the numbers above from a scene without building particles
-/// beyond counting them (for `rbcflow check`).
-[[nodiscard]] SphNumbers sph_numbers(const cases::Scene& scene);
 
 /// \brief Work of the implicit steps so far (not part of the state: a
 /// resumed run counts from its start).
