@@ -84,10 +84,7 @@ SphNumbers sph_numbers(const cases::Scene& scene) {
   const LatticeCount c = count_channel(g, n.spacing, n.support);
   n.fluid_count = c.fluid;
   n.wall_count = c.wall;
-  // fill_channel's adjusted spacings, for the particle mass.
-  const double dx = g.length() / std::max(1.0, std::round(g.length() / n.spacing));
-  const double dy = g.inlet_height() / std::max(1.0, std::round(g.inlet_height() / n.spacing));
-  n.mass = n.rho0 / lattice_kernel_sum(dx, dy, n.h);
+  n.mass = n.rho0 / lattice_kernel_sum(c.dx, c.dy, n.h);
   return n;
 }
 

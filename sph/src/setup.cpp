@@ -101,6 +101,8 @@ LatticeCount count_channel(const cases::ChannelGeometry& g, double spacing, doub
   const double dx = length / nx, dy = h1 / ny;
   const double layers = std::ceil(wall_depth / dy - 1e-9);
   LatticeCount c;
+  c.dx = dx;
+  c.dy = dy;
   if (!g.is_stenosed()) {
     c.fluid = nx * ny;
     c.wall = 2.0 * layers * nx;

@@ -34,6 +34,7 @@ struct ChannelLattice {
 struct LatticeCount {
   double fluid = 0.0;
   double wall = 0.0;
+  double dx = 0.0, dy = 0.0;  ///< the spacings fill_channel adjusts to (ChannelLattice::dx, dy)
 };
 [[nodiscard]] LatticeCount count_channel(const cases::ChannelGeometry& g, double spacing, double wall_depth);
 
