@@ -69,3 +69,18 @@ if(TARGET rbc_ib)
            COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/ib_mpi_same_di.sh $<TARGET_FILE:rbcflow> ${PROJECT_SOURCE_DIR}
                    ${CMAKE_CURRENT_BINARY_DIR}/ib_mpi)
 endif()
+
+# What a ParaView user sees (issue #19): ParaView's own readers on a short run's
+# files, and a rendered picture. Needs ParaView (Debian: paraview,
+# python3-paraview, xvfb; `tools/quickstart.sh paraview` installs them);
+# skipped without it unless RBC_REQUIRE_PARAVIEW=1 is set (CI sets it).
+if(TARGET rbc_ib)
+  set(rbc_pv_ib 1)
+else()
+  set(rbc_pv_ib 0)
+endif()
+add_test(NAME ParaView.DefaultReadersShowParticlesMeshMembraneAndWalls
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/paraview/run_check.sh $<TARGET_FILE:rbcflow> ${PROJECT_SOURCE_DIR}
+                 ${CMAKE_CURRENT_BINARY_DIR}/paraview_check ${rbc_pv_ib})
+set_tests_properties(ParaView.DefaultReadersShowParticlesMeshMembraneAndWalls PROPERTIES
+                     SKIP_RETURN_CODE 77 ENVIRONMENT "${RBC_TEST_ENV}")

@@ -135,14 +135,21 @@ TEST(Resume, StoppedAndResumedEqualsUninterrupted) {
   }
   EXPECT_EQ(slurp(full / "shapes.csv"), slurp(cut / "shapes.csv"));
   EXPECT_EQ(nlohmann::json::parse(slurp(cut / "summary.json"))["status"], "completed");
-  // One HDF5 file per field snapshot (t = 0, 0.01, ..., 0.04 ms), seven datasets
-  // each; the resumed list names exactly the files there, none left over from
-  // the snapshots the stopped run wrote after its checkpoint.
+  // One HDF5 file per field snapshot (t = 0, 0.01, ..., 0.04 ms), eight datasets
+  // each (positions, vertices, six fields), and one membrane outline; the
+  // resumed lists name exactly the files there, none left over from the
+  // snapshots the stopped run wrote after its checkpoint.
   for (const fs::path& d : {full, cut}) {
     const auto named = referenced_files(slurp(d / "fields.xdmf"));
-    EXPECT_EQ(named.size(), 7 * 5u) << d;
+    EXPECT_EQ(named.size(), 8 * 5u) << d;
     for (const auto& f : named) EXPECT_TRUE(fs::exists(d / f)) << d << " names " << f;
     EXPECT_EQ(snapshot_files(d, "fields").size(), 5u) << d;
+    const auto outlines = referenced_files(slurp(d / "fields_membrane.pvd"));
+    EXPECT_EQ(outlines.size(), 5u) << d;
+    for (const auto& f : outlines) EXPECT_TRUE(fs::exists(d / f)) << d << " names " << f;
+    std::size_t vtp = 0;
+    for (const auto& e : fs::directory_iterator(d)) vtp += e.path().extension() == ".vtp" ? 1 : 0;
+    EXPECT_EQ(vtp, 6u) << d << ": five outlines and channel_walls.vtp";
   }
 }
 

@@ -2,6 +2,7 @@
 # rbcflow quick start: installs what is missing (Debian packages), builds, then
 #   tools/quickstart.sh run    runs the main job on the default case
 #   tools/quickstart.sh test   runs the test suite
+#   tools/quickstart.sh paraview [RUN_DIR]   installs ParaView; renders a run's snapshots
 # Idempotent: with everything installed and built it only re-checks and runs.
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -15,18 +16,19 @@ packages=(cmake ninja-build g++ pkg-config
           libgtest-dev libgmock-dev libbenchmark-dev
           python3 python3-matplotlib python3-numpy python3-h5py
           libdeal.ii-dev)
-missing=()
-missing_fuzz=()
-for p in "${packages[@]}"; do
-  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
-done
-if [ "${#missing[@]}" -gt 0 ]; then
+# Installs those of the named Debian packages that are missing.
+ensure_packages() {
+  local missing=() p sudo_cmd=""
+  for p in "$@"; do
+    dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+  done
+  [ "${#missing[@]}" -gt 0 ] || return 0
   echo "quickstart: installing ${missing[*]}"
-  sudo_cmd=""
   [ "$(id -u)" -eq 0 ] || sudo_cmd="sudo"
   $sudo_cmd apt-get update -qq
   DEBIAN_FRONTEND=noninteractive $sudo_cmd apt-get install -y -qq --no-install-recommends "${missing[@]}"
-fi
+}
+ensure_packages "${packages[@]}"
 
 # Open MPI refuses to run as root unless told; CI runs as root.
 if [ "$(id -u)" -eq 0 ]; then
@@ -70,14 +72,7 @@ case "${1:-run}" in
     # The case reader under libFuzzer (clang), for ${2:-60} seconds, from the committed corpus.
     # The seed is fixed (RBC_FUZZ_SEED, default 1) so that a CI failure can be replayed;
     # exploratory fuzzing: RBC_FUZZ_SEED=0 (libFuzzer picks one) and a longer time.
-    for p in clang libclang-rt-14-dev; do
-      dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing_fuzz+=("$p")
-    done
-    if [ "${#missing_fuzz[@]}" -gt 0 ]; then
-      sudo_cmd=""; [ "$(id -u)" -eq 0 ] || sudo_cmd="sudo"
-      $sudo_cmd apt-get update -qq
-      DEBIAN_FRONTEND=noninteractive $sudo_cmd apt-get install -y -qq --no-install-recommends "${missing_fuzz[@]}"
-    fi
+    ensure_packages clang libclang-rt-14-dev
     fz="${build}-fuzz"
     [ -f "$fz/CMakeCache.txt" ] || CC=clang CXX=clang++ cmake -S "$here" -B "$fz" -G Ninja \
       -DCMAKE_BUILD_TYPE=RelWithDebInfo -DRBC_FUZZ=ON
@@ -88,17 +83,21 @@ case "${1:-run}" in
     ;;
   format)
     # The committed .clang-format applied to every tracked C++ file (checked, not changed).
-    command -v clang-format >/dev/null 2>&1 || {
-      sudo_cmd=""; [ "$(id -u)" -eq 0 ] || sudo_cmd="sudo"
-      $sudo_cmd apt-get update -qq
-      DEBIAN_FRONTEND=noninteractive $sudo_cmd apt-get install -y -qq --no-install-recommends clang-format
-    }
+    ensure_packages clang-format
     cd "$here"
     git ls-files '*.cpp' '*.hpp' | xargs clang-format --dry-run --Werror
     echo "clang-format: every tracked C++ file is formatted"
     ;;
+  paraview)
+    # ParaView for the pictures (tools/paraview/render_run.py) and its CTest check;
+    # with a run folder, one picture per field snapshot into RUN_DIR/frames.
+    ensure_packages paraview python3-paraview xvfb xauth
+    if [ -n "${2:-}" ]; then
+      xvfb-run -a pvbatch "$here/tools/paraview/render_run.py" "${@:2}"
+    fi
+    ;;
   *)
-    echo "usage: tools/quickstart.sh [run [OUTDIR] | test | sanitize | fuzz [SECONDS] | format]" >&2
+    echo "usage: tools/quickstart.sh [run [OUTDIR] | test | sanitize | fuzz [SECONDS] | format | paraview [RUN_DIR [options]]]" >&2
     exit 2
     ;;
 esac

@@ -1,10 +1,12 @@
 #include <rbc/io/atomic_file.hpp>
 #include <rbc/io/hdf5_fields.hpp>
+#include <rbc/io/snapshots.hpp>
 
 #include <hdf5.h>
 
 #include <algorithm>
 #include <cstdio>
+#include <numeric>
 #include <sstream>
 #include <stdexcept>
 #include <type_traits>
@@ -46,27 +48,46 @@ std::vector<double> xyz(const Eigen::Matrix2Xd& m) {
 
 }  // namespace
 
-// The series' files: <stem>_NNNNN.h5 (five or more digits), in name order.
-std::vector<std::filesystem::path> ParticleFieldWriter::series_files() const {
+namespace {
+
+// The files <dir>/<prefix>NNNNN<suffix> (five or more digits), in name order.
+std::vector<std::filesystem::path> numbered_files(const std::filesystem::path& dir, const std::string& prefix,
+                                                  const std::string& suffix) {
   std::vector<std::filesystem::path> out;
-  if (!std::filesystem::is_directory(dir_)) return out;
-  const std::string prefix = stem_ + "_";
-  for (const auto& e : std::filesystem::directory_iterator(dir_)) {
+  if (!std::filesystem::is_directory(dir)) return out;
+  for (const auto& e : std::filesystem::directory_iterator(dir)) {
     const std::string name = e.path().filename().string();
-    if (name.size() < prefix.size() + 8 || name.compare(0, prefix.size(), prefix) != 0 ||
-        name.compare(name.size() - 3, 3, ".h5") != 0)
+    if (name.size() < prefix.size() + suffix.size() + 5 || name.compare(0, prefix.size(), prefix) != 0 ||
+        name.compare(name.size() - suffix.size(), suffix.size(), suffix) != 0)
       continue;
-    const std::string digits = name.substr(prefix.size(), name.size() - prefix.size() - 3);
+    const std::string digits = name.substr(prefix.size(), name.size() - prefix.size() - suffix.size());
     if (digits.find_first_not_of("0123456789") == std::string::npos) out.push_back(e.path());
   }
   std::sort(out.begin(), out.end());
   return out;
 }
 
+}  // namespace
+
+std::vector<std::filesystem::path> ParticleFieldWriter::series_files() const {
+  return numbered_files(dir_, stem_ + "_", ".h5");
+}
+
+std::vector<std::filesystem::path> ParticleFieldWriter::outline_files() const {
+  return numbered_files(dir_, stem_ + "_membrane_", ".vtp");
+}
+
+std::string ParticleFieldWriter::outline_name(const std::string& h5) const {
+  // <stem>_NNNNN.h5 -> <stem>_membrane_NNNNN.vtp
+  return stem_ + "_membrane_" + h5.substr(stem_.size() + 1, h5.size() - stem_.size() - 4) + ".vtp";
+}
+
 ParticleFieldWriter::ParticleFieldWriter(std::filesystem::path dir, std::string stem, bool keep)
     : dir_(std::move(dir)), stem_(std::move(stem)) {
   if (keep) return;
   for (const auto& f : series_files()) std::filesystem::remove(f);
+  for (const auto& f : outline_files()) std::filesystem::remove(f);
+  std::filesystem::remove(dir_ / (stem_ + "_membrane.pvd"));
   std::filesystem::remove(dir_ / (stem_ + ".h5"));  // the single-file layout of rbcflow 0.1
 }
 
@@ -79,7 +100,7 @@ void ParticleFieldWriter::resume(double t_max) {
   };
   for (const auto& file : series_files()) {
     double t = 0.0;
-    Entry e{0.0, file.filename().string(), 0, {}, {}, {}};
+    Entry e{0.0, file.filename().string(), 0, {}, {}, {}, {}};
     {
       H5Handle f{H5Fopen(file.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose};
       if (f.id < 0) throw std::runtime_error("HDF5: cannot reopen " + file.string());
@@ -98,6 +119,8 @@ void ParticleFieldWriter::resume(double t_max) {
         H5Handle type{H5Dget_type(d.id), H5Tclose};
         if (name == "position") {
           e.n = static_cast<long>(dims[0]);
+        } else if (name == "vertices") {
+          continue;
         } else if (H5Tget_class(type.id) == H5T_INTEGER) {
           e.integers.push_back(name);
         } else if (rank == 2) {
@@ -112,23 +135,35 @@ void ParticleFieldWriter::resume(double t_max) {
       continue;
     }
     e.time = t;
+    if (std::filesystem::exists(dir_ / outline_name(e.file))) e.outline = outline_name(e.file);
     entries_.push_back(std::move(e));
   }
-  write_xdmf(dir_ / (stem_ + ".xdmf"), entries_);
+  // Outlines whose snapshot is gone (later than t_max, or killed before its file was renamed).
+  for (const auto& f : outline_files()) {
+    const std::string name = f.filename().string();
+    if (std::none_of(entries_.begin(), entries_.end(), [&](const Entry& e) { return e.outline == name; }))
+      std::filesystem::remove(f);
+  }
+  write_lists();
 }
 
 ParticleFieldWriter::Entry ParticleFieldWriter::write_file(const std::filesystem::path& dir, const std::string& name,
-                                                           const ParticleSnapshot& s) {
+                                                           const std::string& outline, const ParticleSnapshot& s) {
   const auto file = dir / name;
+  // The outline first: a snapshot file under its final name always has its outline.
+  if (s.outline) write_ring_vtp(dir / outline, *s.outline, "velocity", *s.outline_velocity);
   // Write then rename: a process killed mid-write leaves no partial file under the final name.
   const auto tmp = dir / (name + ".tmp");
   H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);  // errors are reported by exceptions, not printed
   const auto n = static_cast<hsize_t>(s.positions->cols());
-  Entry e{s.time, name, static_cast<long>(n), {}, {}, {}};
+  Entry e{s.time, name, static_cast<long>(n), {}, {}, {}, s.outline ? outline : std::string()};
   {
     H5Handle f{H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), H5Fclose};
     if (f.id < 0) throw std::runtime_error("HDF5: cannot create " + tmp.string());
     write_dataset(f.id, "position", xyz(*s.positions).data(), n, 3, file);
+    std::vector<int> vertices(n);
+    std::iota(vertices.begin(), vertices.end(), 0);
+    write_dataset(f.id, "vertices", vertices.data(), n, 1, file);
     for (const auto& [label, v] : s.scalars) {
       write_dataset(f.id, label, v->data(), n, 1, file);
       e.scalars.push_back(label);
@@ -154,13 +189,23 @@ ParticleFieldWriter::Entry ParticleFieldWriter::write_file(const std::filesystem
 void ParticleFieldWriter::write(const ParticleSnapshot& s) {
   char name[64];
   std::snprintf(name, sizeof name, "_%05d.h5", count());
-  entries_.push_back(write_file(dir_, stem_ + name, s));
+  const std::string h5 = stem_ + name;
+  entries_.push_back(write_file(dir_, h5, outline_name(h5), s));
+  write_lists();
+}
+
+void ParticleFieldWriter::write_lists() const {
   write_xdmf(dir_ / (stem_ + ".xdmf"), entries_);
+  std::vector<std::pair<double, std::string>> outlines;
+  for (const Entry& e : entries_) {
+    if (!e.outline.empty()) outlines.emplace_back(e.time, e.outline);
+  }
+  if (!outlines.empty()) write_text_atomic(dir_ / (stem_ + "_membrane.pvd"), pvd_text(outlines));
 }
 
 void ParticleFieldWriter::write_single(const std::filesystem::path& dir, const std::string& stem,
                                        const ParticleSnapshot& s) {
-  write_xdmf(dir / (stem + ".xdmf"), {write_file(dir, stem + ".h5", s)});
+  write_xdmf(dir / (stem + ".xdmf"), {write_file(dir, stem + ".h5", stem + "_membrane.vtp", s)});
 }
 
 void ParticleFieldWriter::write_xdmf(const std::filesystem::path& path, const std::vector<Entry>& entries) {
@@ -172,7 +217,9 @@ void ParticleFieldWriter::write_xdmf(const std::filesystem::path& path, const st
     const std::string& h5 = e.file;
     x << "   <Grid Name=\"snapshot_" << k << "\" GridType=\"Uniform\">\n"
       << "    <Time Value=\"" << e.time << "\"/>\n"
-      << "    <Topology TopologyType=\"Polyvertex\" NumberOfElements=\"" << e.n << "\" NodesPerElement=\"1\"/>\n"
+      << "    <Topology TopologyType=\"Polyvertex\" NumberOfElements=\"" << e.n << "\" NodesPerElement=\"1\">\n"
+      << "     <DataItem Dimensions=\"" << e.n << "\" NumberType=\"Int\" Precision=\"4\" Format=\"HDF\">" << h5
+      << ":/vertices</DataItem>\n    </Topology>\n"
       << "    <Geometry GeometryType=\"XYZ\">\n"
       << "     <DataItem Dimensions=\"" << e.n << " 3\" NumberType=\"Float\" Precision=\"8\" Format=\"HDF\">" << h5
       << ":/position</DataItem>\n    </Geometry>\n";

@@ -59,23 +59,46 @@ void SnapshotSeries::write_lists() const {
   if (!vtp.empty()) write_text_atomic(dir_ / (name_ + "_membrane.pvd"), pvd_text(vtp));
 }
 
-void write_ring_vtp(const std::filesystem::path& file, const Eigen::Matrix2Xd& x, const std::string& field,
-                    const Eigen::Matrix2Xd& v) {
-  const auto n = x.cols();
+void write_polylines_vtp(const std::filesystem::path& file, const std::vector<Eigen::Matrix2Xd>& lines, bool closed,
+                         const std::string& field, const std::vector<Eigen::Matrix2Xd>& values) {
+  Eigen::Index n = 0;
+  for (const auto& l : lines) n += l.cols();
   std::ostringstream f;
   f << "<?xml version=\"1.0\"?>\n<VTKFile type=\"PolyData\" version=\"0.1\">\n<PolyData>\n"
-    << "<Piece NumberOfPoints=\"" << n << "\" NumberOfLines=\"1\">\n<Points>\n"
+    << "<Piece NumberOfPoints=\"" << n << "\" NumberOfLines=\"" << lines.size() << "\">\n<Points>\n"
     << "<DataArray type=\"Float64\" NumberOfComponents=\"3\" format=\"ascii\">\n";
   f.precision(10);
-  for (Eigen::Index k = 0; k < n; ++k) f << x(0, k) << ' ' << x(1, k) << " 0\n";
-  f << "</DataArray>\n</Points>\n<PointData Vectors=\"" << field << "\">\n"
-    << "<DataArray type=\"Float64\" Name=\"" << field << "\" NumberOfComponents=\"3\" format=\"ascii\">\n";
-  for (Eigen::Index k = 0; k < n; ++k) f << v(0, k) << ' ' << v(1, k) << " 0\n";
-  f << "</DataArray>\n</PointData>\n<Lines>\n<DataArray type=\"Int64\" Name=\"connectivity\" format=\"ascii\">\n";
-  for (Eigen::Index k = 0; k <= n; ++k) f << (k % n) << ' ';
-  f << "\n</DataArray>\n<DataArray type=\"Int64\" Name=\"offsets\" format=\"ascii\">" << n + 1
+  for (const auto& l : lines) {
+    for (Eigen::Index k = 0; k < l.cols(); ++k) f << l(0, k) << ' ' << l(1, k) << " 0\n";
+  }
+  f << "</DataArray>\n</Points>\n";
+  if (!field.empty()) {
+    f << "<PointData Vectors=\"" << field << "\">\n"
+      << "<DataArray type=\"Float64\" Name=\"" << field << "\" NumberOfComponents=\"3\" format=\"ascii\">\n";
+    for (const auto& v : values) {
+      for (Eigen::Index k = 0; k < v.cols(); ++k) f << v(0, k) << ' ' << v(1, k) << " 0\n";
+    }
+    f << "</DataArray>\n</PointData>\n";
+  }
+  f << "<Lines>\n<DataArray type=\"Int64\" Name=\"connectivity\" format=\"ascii\">\n";
+  Eigen::Index first = 0, offset = 0;
+  std::ostringstream offsets;
+  for (const auto& l : lines) {
+    const Eigen::Index m = l.cols();
+    for (Eigen::Index k = 0; k < m; ++k) f << first + k << ' ';
+    if (closed && m > 0) f << first << ' ';
+    offset += m + (closed && m > 0 ? 1 : 0);
+    offsets << (first > 0 ? " " : "") << offset;
+    first += m;
+  }
+  f << "\n</DataArray>\n<DataArray type=\"Int64\" Name=\"offsets\" format=\"ascii\">" << offsets.str()
     << "</DataArray>\n</Lines>\n</Piece>\n</PolyData>\n</VTKFile>\n";
   write_text_atomic(file, f.str());
+}
+
+void write_ring_vtp(const std::filesystem::path& file, const Eigen::Matrix2Xd& x, const std::string& field,
+                    const Eigen::Matrix2Xd& v) {
+  write_polylines_vtp(file, {x}, true, field, {v});
 }
 
 }  // namespace rbc::io

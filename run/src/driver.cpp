@@ -110,7 +110,10 @@ RunResult drive(Method& m, const cases::Scene& scene, const RunOptions& opt) {
       cell_out->throat_done = cursor.throat_done;
     }
   }
-  if (scene.output.fields) m.open_fields(opt.out, resumed ? &*resumed : nullptr);
+  if (scene.output.fields) {
+    m.open_fields(opt.out, resumed ? &*resumed : nullptr);
+    if (root) write_channel_walls(opt.out / "channel_walls.vtp", g);
+  }
   resumed.reset();
 
   auto metrics = [&] {

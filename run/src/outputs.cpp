@@ -1,6 +1,7 @@
 #include <rbc/cases/analytic.hpp>
 #include <rbc/cases/periodic.hpp>
 #include <rbc/io/csv.hpp>
+#include <rbc/io/snapshots.hpp>
 #include <rbc/run/contract.hpp>
 #include <rbc/run/outputs.hpp>
 
@@ -51,6 +52,16 @@ void CellOutputs::keep_throat_shape(double t, const Eigen::Matrix2Xd& x, double 
   io::CsvWriter th(out_ / "throat_shape.csv", {"t_s", "node", "x_m", "y_m"});
   for (Eigen::Index k = 0; k < x.cols(); ++k) th.row({t, static_cast<double>(k), x(0, k), x(1, k)});
   throat_done = true;
+}
+
+void write_channel_walls(const std::filesystem::path& file, const cases::ChannelGeometry& g) {
+  const auto upper = g.upper_outline(901);
+  Eigen::Matrix2Xd top(2, static_cast<Eigen::Index>(upper.size())), bottom(2, top.cols());
+  for (Eigen::Index k = 0; k < top.cols(); ++k) {
+    top.col(k) = upper[static_cast<std::size_t>(k)];
+    bottom.col(k) = Eigen::Vector2d(top(0, k), -top(1, k));
+  }
+  io::write_polylines_vtp(file, {bottom, top}, false);
 }
 
 void write_profile(const std::filesystem::path& file, const cases::Scene& scene, const cases::ChannelGeometry& g,

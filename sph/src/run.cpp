@@ -28,7 +28,9 @@ using Clock = std::chrono::steady_clock;
 // carry their prescribed velocity in `velocity` and, apart, the mirrored
 // no-slip velocity the fluid sees in `ghost_velocity` (zero for moving
 // particles); `kind` (0 plasma, 1 cytoplasm, 2 membrane, 3 wall) and `id` are
-// integers.
+// integers. The membrane also as a closed polyline (with its nodes'
+// velocity), drawn inside the periodic channel: shifted by the whole periods
+// of its leftmost node, as the IB reference draws it.
 template <class Write>
 void write_particles(const Simulation& sim, Write&& write) {
   const ParticleArrays& p = sim.particles();
@@ -53,11 +55,26 @@ void write_particles(const Simulation& sim, Write&& write) {
     kind(i) = static_cast<int>(p.kind[i]);
     id(i) = p.id[i];
   }
-  write(io::ParticleSnapshot{sim.time(),
-                             &pos,
-                             {{"pressure", &pressure}, {"density", &density}},
-                             {{"velocity", &vel}, {"ghost_velocity", &ghost}},
-                             {{"kind", &kind}, {"id", &id}}});
+  io::ParticleSnapshot snap{sim.time(),
+                            &pos,
+                            {{"pressure", &pressure}, {"density", &density}},
+                            {{"velocity", &vel}, {"ghost_velocity", &ghost}},
+                            {{"kind", &kind}, {"id", &id}}};
+  membrane::Nodes outline, outline_velocity;
+  if (const CellCoupling* cell = sim.cell()) {
+    outline = cell->positions();
+    const double length = sim.channel().length();
+    outline.row(0).array() -= length * std::floor(outline.row(0).minCoeff() / length);
+    outline_velocity.resize(2, outline.cols());
+    for (Eigen::Index k = 0; k < outline.cols(); ++k) {
+      const int i = cell->particle_index(static_cast<int>(k));
+      outline_velocity(0, k) = p.vx[i];
+      outline_velocity(1, k) = p.vy[i];
+    }
+    snap.outline = &outline;
+    snap.outline_velocity = &outline_velocity;
+  }
+  write(snap);
 }
 
 class SphMethod final : public run::Method {

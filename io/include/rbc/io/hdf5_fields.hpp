@@ -3,9 +3,14 @@
 /// \brief Particle fields in HDF5 with an XDMF sidecar (opens in ParaView).
 ///
 /// Each snapshot is its own file `<stem>_NNNNN.h5` with the datasets
-/// `position` (n×3, z = 0) and any number of per-particle scalars (n) and
-/// vectors (n×3) and integers (n, 32-bit), and an attribute `time`; `<stem>.xdmf` lists them as a
-/// temporal collection of polyvertex grids. A snapshot file is written under a
+/// `position` (n×3, z = 0), `vertices` (0 … n−1, 32-bit: the polyvertex
+/// connectivity, without which ParaView's Xdmf3 readers make no cells and draw
+/// nothing) and any number of per-particle scalars (n) and vectors (n×3) and
+/// integers (n, 32-bit), and an attribute `time`; `<stem>.xdmf` lists them as a
+/// temporal collection of polyvertex grids. A snapshot may carry an outline (a
+/// closed polyline, the membrane), written beside it as
+/// `<stem>_membrane_NNNNN.vtp` and listed in `<stem>_membrane.pvd`, as the IB
+/// reference does. A snapshot file is written under a
 /// temporary name and renamed, and the list is rewritten atomically after it,
 /// so a killed run leaves only complete files and a list that names only
 /// them; and a snapshot costs the same however many came before (the earlier
@@ -26,6 +31,8 @@ struct ParticleSnapshot {
   std::vector<std::pair<std::string, const Eigen::VectorXd*>> scalars;
   std::vector<std::pair<std::string, const Eigen::Matrix2Xd*>> vectors;
   std::vector<std::pair<std::string, const Eigen::VectorXi*>> integers;  ///< written as 32-bit integers
+  const Eigen::Matrix2Xd* outline = nullptr;                             ///< a closed polyline (the membrane), or none
+  const Eigen::Matrix2Xd* outline_velocity = nullptr;                    ///< its nodes' velocity (with outline)
 };
 
 /// \brief Writes snapshots to `<dir>/<stem>_NNNNN.h5`, listed in `<dir>/<stem>.xdmf`.
@@ -40,7 +47,8 @@ class ParticleFieldWriter {
   /// \brief For a resumed run: adopts the snapshot files already there up to
   /// time t_max, deletes any later ones, and continues after them.
   void resume(double t_max);
-  /// \brief One snapshot alone: `<dir>/<stem>.h5` and `<dir>/<stem>.xdmf`.
+  /// \brief One snapshot alone: `<dir>/<stem>.h5` and `<dir>/<stem>.xdmf`
+  /// (and `<dir>/<stem>_membrane.vtp` with an outline).
   static void write_single(const std::filesystem::path& dir, const std::string& stem, const ParticleSnapshot& s);
 
  private:
@@ -49,9 +57,15 @@ class ParticleFieldWriter {
     std::string file;  ///< the HDF5 file, relative to dir_
     long n;
     std::vector<std::string> scalars, vectors, integers;
+    std::string outline;  ///< the outline's VTP file, relative to dir_, or empty
   };
   [[nodiscard]] std::vector<std::filesystem::path> series_files() const;
-  static Entry write_file(const std::filesystem::path& dir, const std::string& file, const ParticleSnapshot& s);
+  [[nodiscard]] std::vector<std::filesystem::path> outline_files() const;
+  [[nodiscard]] std::string outline_name(const std::string& h5) const;
+  static Entry write_file(const std::filesystem::path& dir, const std::string& file, const std::string& outline,
+                          const ParticleSnapshot& s);
+  // The lists: <stem>.xdmf, and <stem>_membrane.pvd when a snapshot has an outline.
+  void write_lists() const;
   static void write_xdmf(const std::filesystem::path& path, const std::vector<Entry>& entries);
 
   std::filesystem::path dir_;

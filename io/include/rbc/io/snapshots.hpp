@@ -53,6 +53,12 @@ class SnapshotSeries {
 /// \brief A VTK collection (.pvd) text listing (time, file) pairs.
 [[nodiscard]] std::string pvd_text(const std::vector<std::pair<double, std::string>>& list);
 
+/// \brief Writes polylines (z = 0), each closed back to its first point if
+/// `closed`, as VTK PolyData (.vtp, ASCII), atomically; with a `field` name,
+/// `values` holds a vector per point of each line.
+void write_polylines_vtp(const std::filesystem::path& file, const std::vector<Eigen::Matrix2Xd>& lines, bool closed,
+                         const std::string& field = {}, const std::vector<Eigen::Matrix2Xd>& values = {});
+
 /// \brief Writes a closed polyline (a ring of points, z = 0) with one vector
 /// field per point as VTK PolyData (.vtp, ASCII), atomically.
 void write_ring_vtp(const std::filesystem::path& file, const Eigen::Matrix2Xd& x, const std::string& field,

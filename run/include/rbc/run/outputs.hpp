@@ -49,6 +49,10 @@ class CellOutputs {
 /// upstream of the stenosis and in its throat. `probe` gives the velocity at a point.
 /// An empty `file` probes every point without writing (the other MPI ranks of
 /// a collective probe).
+/// \brief The channel's two walls over one period as open polylines
+/// (channel_walls.vtp, VTK PolyData) for ParaView, beside the field snapshots.
+void write_channel_walls(const std::filesystem::path& file, const cases::ChannelGeometry& g);
+
 void write_profile(const std::filesystem::path& file, const cases::Scene& scene, const cases::ChannelGeometry& g,
                    std::optional<double> centroid_x, double t,
                    const std::function<Eigen::Vector2d(const Eigen::Vector2d&)>& probe);
