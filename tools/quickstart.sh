@@ -93,7 +93,7 @@ case "${1:-run}" in
     # with a run folder, one picture per field snapshot into RUN_DIR/frames.
     ensure_packages paraview python3-paraview xvfb xauth
     if [ -n "${2:-}" ]; then
-      xvfb-run -a pvbatch "$here/tools/paraview/render_run.py" "${@:2}"
+      xvfb-run -a -s "-screen 0 1280x1024x24" pvbatch "$here/tools/paraview/render_run.py" "${@:2}"
     fi
     ;;
   *)

@@ -28,4 +28,19 @@ if [ "$with_ib" = 1 ]; then
   "$rbcflow" run "$src/cases/compare_ci.toml" --method ib --out "$work/ib" "${short[@]}"
   runs+=("$work/ib")
 fi
-xvfb-run -a pvbatch "$src/tests/paraview/check_outputs.py" --render "$src/tools/paraview/render_run.py" "${runs[@]}"
+# The virtual X server is infrastructure, not what is tested: when pvbatch
+# cannot connect to it (seen once under a loaded CI machine: "bad X server
+# connection"), the check is run again, at most three times in all.
+log="$work/pvbatch.log"
+for attempt in 1 2 3; do
+  status=0
+  xvfb-run -a -s "-screen 0 1280x1024x24" pvbatch "$src/tests/paraview/check_outputs.py" \
+    --render "$src/tools/paraview/render_run.py" "${runs[@]}" > "$log" 2>&1 || status=$?
+  cat "$log"
+  if [ "$status" -eq 0 ] || ! grep -q "bad X server connection" "$log"; then
+    exit "$status"
+  fi
+  echo "run_check: attempt $attempt could not connect to the virtual X server; again"
+  sleep 2
+done
+exit "$status"
