@@ -13,6 +13,8 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
+#include <string>
 
 namespace {
 
@@ -103,18 +105,51 @@ TEST(Compare, SphAndIbAgreeOnTheReducedStenosisCase) {
   EXPECT_EQ(csv.columns, cols);
   EXPECT_EQ(csv.rows.size(), 51u);
   const auto j = read_json(out / "comparison.json");
-  // Measured on this case (docs/BENCHMARKS.md §7-8): DI(x) RMS difference 0.030,
-  // peak DI 4.1 % apart. The gap is not resolution: SPH at 0.3/0.25/0.2 um
-  // stays 2.9-3.5 % from the finest IB run, while one refinement moves SPH's
-  // peak by 0.5 % and IB's (refinement 2 -> 3) by 0.7 %. Tolerance = measured
-  // gap + both uncertainties: peak 4.1 + 1.2 = 5.5 %, DI(x) RMS 0.030 + 0.015.
-  EXPECT_LT(j["di_of_x_rms_difference"].get<double>(), 0.045);
-  EXPECT_LT(j["peak_di_relative_difference"].get<double>(), 0.055);
+  // Measured on this case (docs/BENCHMARKS.md §11, §17): DI(x) RMS difference
+  // 0.0265, peak DI 3.5 % apart since SPH's body-fitted fill near curved walls
+  // (0.030 and 4.1 % before). One refinement moves SPH's peak by 0.5 % and IB's
+  // (refinement 2 -> 3) by 0.7 %. Tolerance = measured gap + both
+  // uncertainties: peak 3.5 + 1.2 = 4.7 %, DI(x) RMS 0.0265 + 0.015.
+  EXPECT_LT(j["di_of_x_rms_difference"].get<double>(), 0.042);
+  EXPECT_LT(j["peak_di_relative_difference"].get<double>(), 0.047);
   EXPECT_LT(std::abs(j["sph"]["peak_di_centroid_x_m"].get<double>() - j["ib"]["peak_di_centroid_x_m"].get<double>()),
             0.5e-6)
       << "both peak at the same place in the throat";
   expect_own_checks(out / "sph", 1e-3);
   expect_own_checks(out / "ib", 1e-3);
+}
+
+// Plasma only through the CI case's stenosis: SPH's mean velocity against
+// the IB reference's, whose flux is converged to 5 digits (refinement 1..4:
+// 0.041768, 0.041784, 0.041783, 0.041784 m/s). Measured (BENCHMARKS §17): SPH
+// at dx = 0.3/0.25/0.2/0.15 um +1.05/+1.29/+0.23/-0.23 % (implicit, 0.15 ms),
+// explicit at 0.09 ms +0.09 %; before the body-fitted fill near curved walls
+// +3.5 % and drifting. Tolerance: the largest of those, 1.3 %, plus 0.2 %.
+TEST(Compare, PlasmaFluxThroughTheStenosisMatchesTheConvergedIbFlux) {
+  const auto out = std::filesystem::temp_directory_path() / "rbcflow_test_plasma_flux";
+  std::filesystem::remove_all(out);
+  std::filesystem::create_directories(out);
+  std::ifstream in(std::string(RBC_SOURCE_DIR) + "/cases/compare_ci.toml");
+  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  // The same case without its [membrane] table (fluid only) and without cell outputs.
+  const auto m = text.find("[membrane]");
+  ASSERT_NE(m, std::string::npos);
+  text.erase(m, text.find('[', m + 1) - m);
+  const auto st = text.find("shape_times");
+  ASSERT_NE(st, std::string::npos);
+  text.erase(st, text.find('\n', st) + 1 - st);
+  const auto case_file = out / "plasma.toml";
+  std::ofstream(case_file) << text;
+  const std::string opts = " --no-plots --quiet --set \"time.end=0.09 ms\" --set \"output.profile_time=0.09 ms\"";
+  std::string log;
+  ASSERT_EQ(run("run " + case_file.string() + " --method sph --out " + (out / "sph").string() + opts, log), 0) << log;
+  ASSERT_EQ(run("run " + case_file.string() + " --method ib --out " + (out / "ib").string() + opts, log), 0) << log;
+  const double u_sph = read_json(out / "sph" / "summary.json")["u_mean_mps"].get<double>();
+  const double u_ib = read_json(out / "ib" / "summary.json")["u_mean_mps"].get<double>();
+  std::printf("plasma mean velocity at 0.09 ms: SPH %.6g m/s, IB %.6g m/s (%+.2f %%)\n", u_sph, u_ib,
+              100.0 * (u_sph / u_ib - 1.0));
+  EXPECT_NEAR(u_ib, 0.041784, 0.0005 * 0.041784) << "the IB flux is converged";
+  EXPECT_NEAR(u_sph / u_ib, 1.0, 0.015);
 }
 
 // A [study] case compares value by value: OUT/<parameter>=<value>/ for each,

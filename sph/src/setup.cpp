@@ -10,7 +10,7 @@ namespace rbc::sph {
 namespace {
 
 // Points every ~`spacing` of arc length along the curve at distance `d` behind
-// the upper wall (outside the fluid), over one period.
+// the upper wall (outside the fluid; d < 0: in front of it), over one period.
 std::vector<Eigen::Vector2d> offset_layer(const cases::ChannelGeometry& g, double d, double spacing) {
   const double length = g.length();
   const int m = std::max(4000, static_cast<int>(100 * length / spacing));
@@ -58,9 +58,17 @@ ChannelLattice fill_channel(const cases::ChannelGeometry& g, double spacing, dou
   lat.dy = g.inlet_height() / ny;
   const int layers = static_cast<int>(std::ceil(wall_depth / lat.dy - 1e-9));
   const bool fitted = g.is_stenosed();
-  // With body-fitted walls, fluid keeps half a spacing from the wall, as the
-  // lattice does in the straight parts.
-  const double fluid_margin = fitted ? 0.5 * lat.dy * (1.0 - 1e-9) : 0.0;
+  // Curved walls: the fluid within the kernel support of a wall (as many
+  // layers as the wall has) lies on body-fitted layers at (k + 1/2) dy in
+  // front of it, the mirror of the wall layers, and the lattice fills the
+  // rest from `layers` dy on. A lattice cut at half a spacing from a curved
+  // wall leaves a staircase of gaps there (1.6 % of the area of the CI case
+  // at dx = 0.2 um): the particles' volumes then overstate the fluid next
+  // to the wall, its friction is underestimated and the flux through the
+  // stenosis came out 3.6 % above the converged IB flux, drifting down as
+  // the particles slowly filled the gaps (docs/BENCHMARKS.md 17). In the
+  // straight parts the layers take the places of the first lattice rows.
+  const double fluid_margin = fitted ? layers * lat.dy * (1.0 - 1e-9) : 0.0;
   // Rows beyond the wall layers hold nothing: j from -(layers + 1) to ny + layers.
   const int j0 = -(layers + 1), j1 = ny + layers;
   cases::Phase phase("filling the channel with " + std::to_string(nx) + " x " + std::to_string(ny) + " lattice points");
@@ -79,8 +87,15 @@ ChannelLattice fill_channel(const cases::ChannelGeometry& g, double spacing, dou
     }
   }
   if (fitted) {
-    // Body-fitted wall layers at (k + 1/2) dy behind each wall: a smooth wall,
-    // not a staircase of lattice points.
+    // Body-fitted wall layers at (k + 1/2) dy behind each wall (a smooth wall,
+    // not a staircase of lattice points), and the fluid's in front of it.
+    for (int k = 0; k < layers; ++k) {
+      for (const Eigen::Vector2d& q : offset_layer(g, -(k + 0.5) * lat.dy, lat.dx)) {
+        if (q.y() < 0.5 * lat.dy) continue;  // a throat narrower than the layers: they would cross
+        lat.fluid.push_back(q);
+        lat.fluid.emplace_back(q.x(), -q.y());
+      }
+    }
     for (int k = 0; k < layers; ++k) {
       for (const Eigen::Vector2d& q : offset_layer(g, (k + 0.5) * lat.dy, lat.dx)) {
         lat.wall.push_back(q);
@@ -108,20 +123,21 @@ LatticeCount count_channel(const cases::ChannelGeometry& g, double spacing, doub
     c.wall = 2.0 * layers * nx;
     return c;
   }
-  // Curved walls: fluid rows per column inside half a spacing of the wall,
-  // and body-fitted wall layers spaced dx along the wall's arc.
+  // Curved walls: the fluid fills the channel's area at one point per dx dy
+  // (body-fitted layers near the walls, the lattice beyond), and the
+  // body-fitted wall layers are spaced dx along the wall's arc.
   const double columns = std::min(nx, 2e4);
   const double step = length / columns;
-  double rows = 0.0, arc = 0.0;
+  double area = 0.0, arc = 0.0;
   double prev = g.half_height(0.0);
   for (double i = 0.0; i < columns; i += 1.0) {
     const double x = (i + 0.5) * step;
     const double hh = g.half_height(x);
-    if (hh > 0.5 * dy) rows += std::floor(2.0 * (hh - 0.5 * dy) / dy + 1e-6) + 1.0;
+    area += 2.0 * hh * step;
     arc += std::hypot(step, hh - prev);
     prev = hh;
   }
-  c.fluid = rows * nx / columns;
+  c.fluid = std::round(area / (dx * dy));
   c.wall = 2.0 * layers * std::round(arc / dx);
   return c;
 }
