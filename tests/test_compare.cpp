@@ -106,12 +106,13 @@ TEST(Compare, SphAndIbAgreeOnTheReducedStenosisCase) {
   EXPECT_EQ(csv.rows.size(), 51u);
   const auto j = read_json(out / "comparison.json");
   // Measured on this case (docs/BENCHMARKS.md §11, §17): DI(x) RMS difference
-  // 0.0265, peak DI 3.5 % apart since SPH's body-fitted fill near curved walls
-  // (0.030 and 4.1 % before). One refinement moves SPH's peak by 0.5 % and IB's
+  // 0.0078, peak DI 1.24 % apart since SPH's body-fitted fill near curved walls
+  // and its δ-SPH diffusion kept within each particle kind (0.030 and 4.1 %
+  // before both). One refinement moves SPH's peak by 0.5 % and IB's
   // (refinement 2 -> 3) by 0.7 %. Tolerance = measured gap + both
-  // uncertainties: peak 3.5 + 1.2 = 4.7 %, DI(x) RMS 0.0265 + 0.015.
-  EXPECT_LT(j["di_of_x_rms_difference"].get<double>(), 0.042);
-  EXPECT_LT(j["peak_di_relative_difference"].get<double>(), 0.047);
+  // uncertainties: peak 1.24 + 1.2 = 2.5 %, DI(x) RMS 0.0078 + 0.015.
+  EXPECT_LT(j["di_of_x_rms_difference"].get<double>(), 0.023);
+  EXPECT_LT(j["peak_di_relative_difference"].get<double>(), 0.025);
   EXPECT_LT(std::abs(j["sph"]["peak_di_centroid_x_m"].get<double>() - j["ib"]["peak_di_centroid_x_m"].get<double>()),
             0.5e-6)
       << "both peak at the same place in the throat";

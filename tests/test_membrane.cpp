@@ -296,6 +296,27 @@ TEST(Metrics, SquareHasKnownAreaPerimeterCentroidAndExtents) {
   EXPECT_DOUBLE_EQ(thickness_at(sq, 5.0), 0.0);
 }
 
+TEST(Metrics, SelfIntersectionFindsTheCrossingSegmentsAndNothingOnASimpleRing) {
+  EXPECT_FALSE(self_intersection(circle(88, 2.0, {0, 0})));
+  Nodes sq(2, 4);
+  sq << 1, 3, 3, 1,  //
+      2, 2, 4, 4;
+  EXPECT_FALSE(self_intersection(sq)) << "adjacent segments share a node, which is not a crossing";
+  // A bow tie: 0-1 and 2-3 cross at (2, 3).
+  Nodes bow(2, 4);
+  bow << 1, 3, 1, 3,  //
+      2, 4, 4, 2;
+  const auto cross = self_intersection(bow);
+  ASSERT_TRUE(cross);
+  EXPECT_EQ(*cross, (std::pair<int, int>{0, 2}));
+  // A ring folded over itself: one node pulled across the far side.
+  Nodes c = circle(88, 2.0, {0, 0});
+  c.col(10) = Eigen::Vector2d(-2.5, 0.1);
+  const auto fold = self_intersection(c);
+  ASSERT_TRUE(fold);
+  EXPECT_TRUE(fold->first == 9 || fold->first == 10) << fold->first << ", " << fold->second;
+}
+
 TEST(Metrics, RegularPolygonAreaAndEllipseDeformationIndex) {
   const Nodes c = circle(88, 2.0, {0, 0});
   EXPECT_NEAR(area(c), 0.5 * 88 * 4.0 * std::sin(2 * std::numbers::pi / 88), 1e-12);

@@ -311,7 +311,9 @@ const std::vector<KeySpec>& key_table() {
       k.type = ValueType::number;
       k.max = 10.0;
       t.push_back(k);
-      KeySpec d = RBC_Q("sph.density_diffusion", none, "", "delta of the delta-SPH density diffusion; 0 turns it off",
+      KeySpec d = RBC_Q("sph.density_diffusion", none, "",
+                        "delta of the delta-SPH density diffusion (between particles of one kind, never across the "
+                        "membrane); 0 turns it off",
                         sph.density_diffusion, 0.0, false);
       d.type = ValueType::number;
       d.max = 1.0;

@@ -701,6 +701,10 @@ std::optional<Failure> Solver::Impl::step() {
       return fail("the membrane folded at node " + std::to_string(ev.fold->node) + " (turning angle " +
                   std::to_string(ev.fold->angle) + " rad)");
     }
+    if (const auto cross = membrane::self_intersection(x)) {
+      return fail("the membrane intersects itself: segments at nodes " + std::to_string(cross->first) + " and " +
+                  std::to_string(cross->second) + " cross");
+    }
     if (coupling > 0.0) {
       const Eigen::MatrixXd h = force_jacobian(x);
       assemble_matrix(&st, &h);

@@ -87,4 +87,20 @@ CellMetrics measure_cell(const Nodes& x, double u_cell,
   return d;
 }
 
+std::optional<std::pair<int, int>> self_intersection(const Nodes& x) {
+  auto orient = [](const Eigen::Vector2d& p, const Eigen::Vector2d& q, const Eigen::Vector2d& r) {
+    return (q.x() - p.x()) * (r.y() - p.y()) - (q.y() - p.y()) * (r.x() - p.x());
+  };
+  const int n = static_cast<int>(x.cols());
+  for (int k = 0; k < n; ++k) {
+    const Eigen::Vector2d a = x.col(k), b = x.col((k + 1) % n);
+    for (int l = k + 2; l < n; ++l) {
+      if (k == 0 && l == n - 1) continue;  // neighbours through the closing segment
+      const Eigen::Vector2d c = x.col(l), d = x.col((l + 1) % n);
+      if (orient(a, b, c) * orient(a, b, d) < 0 && orient(c, d, a) * orient(c, d, b) < 0) return std::pair{k, l};
+    }
+  }
+  return std::nullopt;
+}
+
 }  // namespace rbc::membrane

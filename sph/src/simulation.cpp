@@ -293,7 +293,8 @@ void Simulation::interactions_impl() {
     const double vi = m / rhoi;
     const double vi2 = vi * vi;
     const double pi = pr[i];
-    const double etai = viscosity_of(p_.kind[i]);
+    const Kind ki = p_.kind[i];
+    const double etai = viscosity_of(ki);
     const double vxi = vx[i], vyi = vy[i];
     double axi = 0.0, ayi = 0.0, rep_x = 0.0, rep_y = 0.0, div = 0.0, diff = 0.0, gcx = 0.0, gcy = 0.0;
     for (int k = start[i]; k < start[i + 1]; ++k) {
@@ -331,7 +332,15 @@ void Simulation::interactions_impl() {
       gcx += weight * rx;
       gcy += weight * ry;
       if (j < n_moving) {
-        if constexpr (Viscous) diff += (rhoi - rhoj) * vj * f;  // δ-SPH density diffusion, fluid pairs only
+        // δ-SPH density diffusion, between moving particles of one kind only:
+        // across the membrane the pressure jumps (the membrane's tension
+        // carries it), and diffusing density across it smeared that jump and
+        // softened the cell (peak DI of the CI case 1.1216 -> 1.1482 without
+        // it, IB 1.1626; docs/BENCHMARKS.md 17), as multiphase δ-SPH keeps
+        // the diffusion within each phase.
+        if constexpr (Viscous) {
+          if (p_.kind[j] == ki) diff += (rhoi - rhoj) * vj * f;
+        }
       } else if constexpr (Repulsion) {
         if (r2 < r0 * r0) {
           const double mag = repulsion::acceleration(d_rep, r0 * r0, r2);
@@ -702,6 +711,12 @@ std::optional<cases::Failure> Simulation::check() const {
       std::snprintf(buf, sizeof buf, "membrane fold: turning angle %.1f deg at node %d",
                     f->angle * 180 / std::numbers::pi, f->node);
       return cases::Failure{buf, st_.time, st_.steps, cell_->first_id() + f->node, x.col(f->node)};
+    }
+    if (const auto cross = membrane::self_intersection(x)) {
+      char buf[128];
+      std::snprintf(buf, sizeof buf, "membrane intersects itself: segments at nodes %d and %d cross", cross->first,
+                    cross->second);
+      return cases::Failure{buf, st_.time, st_.steps, cell_->first_id() + cross->first, x.col(cross->first)};
     }
     // The cell's area is held by the incompressible cytoplasm and the area
     // term; a drift past 5 % means fluid leaks through the membrane. The

@@ -48,26 +48,6 @@ struct Variant {
   std::vector<std::string> overrides;
 };
 
-bool segments_cross(const Eigen::Vector2d& a, const Eigen::Vector2d& b, const Eigen::Vector2d& c,
-                    const Eigen::Vector2d& d) {
-  auto orient = [](const Eigen::Vector2d& p, const Eigen::Vector2d& q, const Eigen::Vector2d& r) {
-    return (q.x() - p.x()) * (r.y() - p.y()) - (q.y() - p.y()) * (r.x() - p.x());
-  };
-  const double o1 = orient(a, b, c), o2 = orient(a, b, d), o3 = orient(c, d, a), o4 = orient(c, d, b);
-  return o1 * o2 < 0 && o3 * o4 < 0;
-}
-
-bool self_intersects(const rbc::membrane::Nodes& x) {
-  const int n = static_cast<int>(x.cols());
-  for (int i = 0; i < n; ++i) {
-    for (int j = i + 2; j < n; ++j) {
-      if (i == 0 && j == n - 1) continue;  // neighbours through the closing spring
-      if (segments_cross(x.col(i), x.col((i + 1) % n), x.col(j), x.col((j + 1) % n))) return true;
-    }
-  }
-  return false;
-}
-
 // One method behind one interface: advance to a time, then either a failure
 // message (the solver's own detection) or the cell as it is.
 class Stepper {
@@ -264,7 +244,7 @@ int main(int argc, char** argv) {
       // The independent checks.
       if (!x.allFinite())
         problem = "non-finite membrane";
-      else if (self_intersects(x))
+      else if (rbc::membrane::self_intersection(x))
         problem = "membrane intersects itself";
       else if (std::abs(c.area / se - 1) > 0.05)
         problem = "area drift > 5 %";

@@ -6,6 +6,8 @@
 
 #include <algorithm>
 #include <functional>
+#include <optional>
+#include <utility>
 
 namespace rbc::membrane {
 
@@ -30,6 +32,11 @@ namespace rbc::membrane {
 /// \brief Total length of the polygon's interior along the horizontal line y = c
 /// (the cell's thickness along x at height c; 0 if the line misses it).
 [[nodiscard]] double thickness_at(const Nodes& x, double c);
+
+/// \brief The first pair of non-adjacent segments (k, k+1) and (l, l+1) of
+/// the closed ring that cross, as (k, l) with k < l, or none: a membrane that
+/// intersects itself. O(N²) (88 nodes: 3 700 pairs).
+[[nodiscard]] std::optional<std::pair<int, int>> self_intersection(const Nodes& x);
 
 /// \brief Where the perpendicular from r = (rx, ry) meets the segment from
 /// the origin to e = (ex, ey), as the segment's parameter, clamped to [0, 1].
