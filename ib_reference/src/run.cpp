@@ -3,6 +3,7 @@
 // every MPI rank; rank 0 writes.
 
 #include <rbc/cases/cell.hpp>
+#include <rbc/cases/periodic.hpp>
 #include <rbc/cases/phase.hpp>
 #include <rbc/ib/run.hpp>
 #include <rbc/ib/solver.hpp>
@@ -174,10 +175,8 @@ class IbMethod final : public run::Method {
       std::snprintf(vtp, sizeof vtp, "%s_membrane_%05u.vtp", series.name().c_str(), index);
       e.vtp = vtp;
       if (root_) {
-        const double length = solver_.channel().length();
-        membrane::Nodes drawn = *x;
-        drawn.row(0).array() -= length * std::floor(x->row(0).minCoeff() / length);
-        io::write_ring_vtp(series.dir() / vtp, drawn, "velocity", solver_.node_velocity());
+        io::write_ring_vtp(series.dir() / vtp, cases::drawn_in_period(*x, solver_.channel().length()), "velocity",
+                           solver_.node_velocity());
       }
     }
     series.add(std::move(e), root_);

@@ -1,7 +1,7 @@
 // The SPH method as the run driver sees it (rbc/run/method.hpp): the
 // simulation advances; the driver schedules and writes.
 
-#include <rbc/cases/cell.hpp>
+#include <rbc/cases/periodic.hpp>
 #include <rbc/io/hdf5_fields.hpp>
 #include <rbc/io/record.hpp>
 #include <rbc/run/contract.hpp>
@@ -9,9 +9,7 @@
 #include <rbc/sph/run.hpp>
 #include <rbc/sph/simulation.hpp>
 
-#include <algorithm>
 #include <chrono>
-#include <cmath>
 #include <cstdio>
 
 #ifdef _OPENMP
@@ -29,8 +27,7 @@ using Clock = std::chrono::steady_clock;
 // no-slip velocity the fluid sees in `ghost_velocity` (zero for moving
 // particles); `kind` (0 plasma, 1 cytoplasm, 2 membrane, 3 wall) and `id` are
 // integers. The membrane also as a closed polyline (with its nodes'
-// velocity), drawn inside the periodic channel: shifted by the whole periods
-// of its leftmost node, as the IB reference draws it.
+// velocity), drawn inside the periodic channel as the IB reference draws it.
 template <class Write>
 void write_particles(const Simulation& sim, Write&& write) {
   const ParticleArrays& p = sim.particles();
@@ -62,9 +59,7 @@ void write_particles(const Simulation& sim, Write&& write) {
                             {{"kind", &kind}, {"id", &id}}};
   membrane::Nodes outline, outline_velocity;
   if (const CellCoupling* cell = sim.cell()) {
-    outline = cell->positions();
-    const double length = sim.channel().length();
-    outline.row(0).array() -= length * std::floor(outline.row(0).minCoeff() / length);
+    outline = cases::drawn_in_period(cell->positions(), sim.channel().length());
     outline_velocity.resize(2, outline.cols());
     for (Eigen::Index k = 0; k < outline.cols(); ++k) {
       const int i = cell->particle_index(static_cast<int>(k));

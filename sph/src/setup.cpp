@@ -95,8 +95,6 @@ ChannelLattice fill_channel(const cases::ChannelGeometry& g, double spacing, dou
         lat.fluid.push_back(q);
         lat.fluid.emplace_back(q.x(), -q.y());
       }
-    }
-    for (int k = 0; k < layers; ++k) {
       for (const Eigen::Vector2d& q : offset_layer(g, (k + 0.5) * lat.dy, lat.dx)) {
         lat.wall.push_back(q);
         lat.wall_velocity_x.push_back(top_wall_velocity);

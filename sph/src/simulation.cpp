@@ -280,6 +280,7 @@ void Simulation::interactions_impl() {
   const double* pr = p_.p.data();
   const double* vx = p_.vx.data();
   const double* vy = p_.vy.data();
+  const Kind* kind = p_.kind.data();
   const int n_moving = n_moving_;
   // Repulsion (the source's penetration control): Lennard-Jones-like, acting
   // between a fluid particle and a wall particle closer than r0 = dx.
@@ -293,7 +294,7 @@ void Simulation::interactions_impl() {
     const double vi = m / rhoi;
     const double vi2 = vi * vi;
     const double pi = pr[i];
-    const Kind ki = p_.kind[i];
+    const Kind ki = kind[i];
     const double etai = viscosity_of(ki);
     const double vxi = vx[i], vyi = vy[i];
     double axi = 0.0, ayi = 0.0, rep_x = 0.0, rep_y = 0.0, div = 0.0, diff = 0.0, gcx = 0.0, gcy = 0.0;
@@ -314,7 +315,7 @@ void Simulation::interactions_impl() {
       const double pij = (rhoj * pi + rhoi * pr[j]) / (rhoi + rhoj);
       double eta = etai;
       if constexpr (!UniformViscosity) {
-        const double etaj = j >= n_moving ? etai : viscosity_of(p_.kind[j]);
+        const double etaj = j >= n_moving ? etai : viscosity_of(kind[j]);
         eta = 2.0 * etai * etaj / (etai + etaj);
       }
       const double c = (vi2 + vj * vj) * f;
@@ -339,7 +340,7 @@ void Simulation::interactions_impl() {
         // it, IB 1.1626; docs/BENCHMARKS.md 17), as multiphase δ-SPH keeps
         // the diffusion within each phase.
         if constexpr (Viscous) {
-          if (p_.kind[j] == ki) diff += (rhoi - rhoj) * vj * f;
+          if (kind[j] == ki) diff += (rhoi - rhoj) * vj * f;
         }
       } else if constexpr (Repulsion) {
         if (r2 < r0 * r0) {
