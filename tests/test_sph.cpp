@@ -2,6 +2,7 @@
 #include <rbc/cases/analytic.hpp>
 #include <rbc/cases/reader.hpp>
 #include <rbc/sph/kernel.hpp>
+#include <rbc/sph/linear_solver.hpp>
 #include <rbc/sph/setup.hpp>
 #include <rbc/sph/simulation.hpp>
 
@@ -19,6 +20,52 @@ using cases::analytic::couette_startup;
 using cases::analytic::poiseuille_startup;
 
 constexpr double kUmax = 0.12005;  // MODEL.md §2
+
+// ---- linear solvers -------------------------------------------------------------
+
+// The implicit step's pressure system in miniature: a wide-stencil Laplacian
+// (every point within 2.6 spacings, weights falling with distance, like the
+// SPH kernel's) on a long periodic strip with closed ends across it, plus the
+// small mass term that keeps it definite.
+SparseMatrix poisson_strip(int nx, int ny, double mass) {
+  std::vector<Eigen::Triplet<double>> t;
+  const int reach = 2;
+  for (int j = 0; j < ny; ++j) {
+    for (int i = 0; i < nx; ++i) {
+      const int r = j * nx + i;
+      double diag = mass;
+      for (int dj = -reach; dj <= reach; ++dj) {
+        for (int di = -reach; di <= reach; ++di) {
+          const double d2 = di * di + dj * dj;
+          if ((di == 0 && dj == 0) || d2 > 2.6 * 2.6 || j + dj < 0 || j + dj >= ny) continue;
+          const double w = 1.0 / d2;
+          t.emplace_back(r, (j + dj) * nx + (i + di + nx) % nx, -w);
+          diag += w;
+        }
+      }
+      t.emplace_back(r, r, diag);
+    }
+  }
+  SparseMatrix a(nx * ny, nx * ny);
+  a.setFromTriplets(t.begin(), t.end());
+  return a;
+}
+
+TEST(LinearSolver, TwoLevelCgAgreesWithJacobiCgInAFractionOfItsIterations) {
+  const SparseMatrix a = poisson_strip(240, 40, 1e-4);
+  Eigen::VectorXd b(a.rows());
+  for (Eigen::Index k = 0; k < b.size(); ++k) b[k] = std::sin(0.01 * static_cast<double>(k)) + 0.1 * ((k * 7919) % 13);
+  Eigen::VectorXd xj = Eigen::VectorXd::Zero(a.rows()), x2 = xj;
+  const SolveReport rj = make_solver(SolverKind::cg_jacobi, 1e-10, 20000)->solve(a, b, xj);
+  const SolveReport r2 = make_solver(SolverKind::cg_two_level, 1e-10, 20000)->solve(a, b, x2);
+  ASSERT_TRUE(rj.converged);
+  ASSERT_TRUE(r2.converged);
+  EXPECT_LT((a * x2 - b).norm(), 1e-9 * b.norm());
+  EXPECT_LT((x2 - xj).norm(), 1e-7 * xj.norm());
+  std::printf("9600 unknowns, 20 per row, tolerance 1e-10: Jacobi CG %d iterations, two-level CG %d\n", rj.iterations,
+              r2.iterations);
+  EXPECT_LT(4 * r2.iterations, rj.iterations);
+}
 
 // ---- kernel -------------------------------------------------------------------
 

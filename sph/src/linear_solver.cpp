@@ -2,8 +2,11 @@
 
 #include <Eigen/IterativeLinearSolvers>
 #include <Eigen/LU>
+#include <Eigen/SparseCholesky>
 
+#include <algorithm>
 #include <cmath>
+#include <limits>
 
 namespace rbc::sph {
 
@@ -98,6 +101,141 @@ class BlockJacobi {
   Eigen::PartialPivLU<Eigen::MatrixXd> lu_;
 };
 
+// Two-level preconditioner for a symmetric positive definite M-matrix-like
+// system (the implicit step's pressure: an SPH Laplacian plus a small mass
+// term). Jacobi CG needs O(√κ) iterations because the smooth, long modes
+// along the channel converge slowly; a coarse space of aggregates carries
+// them. Additive, so that one application costs no product with A and stays
+// symmetric positive definite (a sum of two such operators):
+//   z = D⁻¹ b + P A_c⁻¹ Pᵀ b,
+// P the piecewise-constant prolongation of the aggregates (plain aggregation,
+// Vaněk, Mandel & Brezina 1996: a root and its strong neighbours when all are
+// still free, then the rest joined to their strongest aggregated neighbour),
+// A_c = Pᵀ A P factorised by sparse LDLᵀ. Measured on study A's pressure
+// (docs/BENCHMARKS.md §14): 23 CG iterations instead of 81; the
+// multiplicative form (Jacobi before and after the coarse solve) took 13 but
+// two more products with A each, and was slower.
+class TwoLevel {
+ public:
+  using StorageIndex = int;
+  enum { ColsAtCompileTime = Eigen::Dynamic, MaxColsAtCompileTime = Eigen::Dynamic };
+  TwoLevel() = default;
+  template <class M>
+  TwoLevel& analyzePattern(const M&) {
+    return *this;
+  }
+  template <class M>
+  TwoLevel& factorize(const M& a) {
+    n_ = static_cast<int>(a.rows());
+    outer_ = a.outerIndexPtr();
+    inner_ = a.innerIndexPtr();
+    val_ = a.valuePtr();
+    const auto un = static_cast<std::size_t>(n_);
+    inv_diag_.assign(un, 1.0);
+    std::vector<double> strongest(un, 0.0);
+    for (int r = 0; r < n_; ++r) {
+      for (int k = outer_[r]; k < outer_[r + 1]; ++k) {
+        if (inner_[k] == r)
+          inv_diag_[static_cast<std::size_t>(r)] = val_[k] != 0.0 ? 1.0 / val_[k] : 1.0;
+        else
+          strongest[static_cast<std::size_t>(r)] = std::max(strongest[static_cast<std::size_t>(r)], -val_[k]);
+      }
+    }
+    auto strong = [&](int r, int k) { return -val_[k] >= kStrength * strongest[static_cast<std::size_t>(r)]; };
+    // Aggregation, pass 1: roots whose strong neighbours are all free take them.
+    agg_.assign(un, -1);
+    int nc = 0;
+    for (int r = 0; r < n_; ++r) {
+      if (agg_[static_cast<std::size_t>(r)] >= 0) continue;
+      bool free = true;
+      for (int k = outer_[r]; k < outer_[r + 1] && free; ++k)
+        if (inner_[k] != r && strong(r, k) && agg_[static_cast<std::size_t>(inner_[k])] >= 0) free = false;
+      if (!free) continue;
+      agg_[static_cast<std::size_t>(r)] = nc;
+      for (int k = outer_[r]; k < outer_[r + 1]; ++k)
+        if (inner_[k] != r && strong(r, k)) agg_[static_cast<std::size_t>(inner_[k])] = nc;
+      ++nc;
+    }
+    // Pass 2: the rest join the aggregate of their strongest aggregated
+    // neighbour (decided on pass 1's aggregates only), or start their own.
+    std::vector<int> joined = agg_;
+    for (int r = 0; r < n_; ++r) {
+      if (agg_[static_cast<std::size_t>(r)] >= 0) continue;
+      double best = -1.0;
+      for (int k = outer_[r]; k < outer_[r + 1]; ++k) {
+        const int c = agg_[static_cast<std::size_t>(inner_[k])];
+        if (inner_[k] != r && c >= 0 && -val_[k] > best) {
+          best = -val_[k];
+          joined[static_cast<std::size_t>(r)] = c;
+        }
+      }
+      if (joined[static_cast<std::size_t>(r)] < 0) joined[static_cast<std::size_t>(r)] = nc++;
+    }
+    agg_.swap(joined);
+    nc_ = nc;
+    // A_c = Pᵀ A P: A's entries summed by (aggregate of row, aggregate of column).
+    std::vector<Eigen::Triplet<double>> t;
+    t.reserve(static_cast<std::size_t>(outer_[n_]) / 4);
+    std::vector<int> first(static_cast<std::size_t>(nc) + 1, 0), members(un);
+    for (int r = 0; r < n_; ++r) ++first[static_cast<std::size_t>(agg_[static_cast<std::size_t>(r)]) + 1];
+    for (int c = 0; c < nc; ++c) first[static_cast<std::size_t>(c) + 1] += first[static_cast<std::size_t>(c)];
+    {
+      std::vector<int> fill(first.begin(), first.end() - 1);
+      for (int r = 0; r < n_; ++r) members[static_cast<std::size_t>(fill[static_cast<std::size_t>(agg_[r])]++)] = r;
+    }
+    std::vector<double> row(static_cast<std::size_t>(nc), 0.0);
+    std::vector<int> touched;
+    for (int c = 0; c < nc; ++c) {
+      for (int m = first[static_cast<std::size_t>(c)]; m < first[static_cast<std::size_t>(c) + 1]; ++m) {
+        const int r = members[static_cast<std::size_t>(m)];
+        for (int k = outer_[r]; k < outer_[r + 1]; ++k) {
+          const auto cc = static_cast<std::size_t>(agg_[static_cast<std::size_t>(inner_[k])]);
+          if (row[cc] == 0.0) touched.push_back(static_cast<int>(cc));
+          row[cc] += val_[k];
+          if (row[cc] == 0.0) row[cc] = std::numeric_limits<double>::min();  // stays marked as touched
+        }
+      }
+      for (const int cc : touched) {
+        t.emplace_back(c, cc, row[static_cast<std::size_t>(cc)]);
+        row[static_cast<std::size_t>(cc)] = 0.0;
+      }
+      touched.clear();
+    }
+    Eigen::SparseMatrix<double> ac(nc, nc);
+    ac.setFromTriplets(t.begin(), t.end());
+    coarse_.compute(ac);
+    ok_ = coarse_.info() == Eigen::Success;
+    return *this;
+  }
+  template <class M>
+  TwoLevel& compute(const M& a) {
+    return factorize(a);
+  }
+  template <class Rhs>
+  Eigen::VectorXd solve(const Rhs& b) const {
+    Eigen::VectorXd z(n_), rc = Eigen::VectorXd::Zero(nc_);
+    for (int i = 0; i < n_; ++i) rc[agg_[static_cast<std::size_t>(i)]] += b[i];
+    const Eigen::VectorXd ec = coarse_.solve(rc);
+#pragma omp parallel for schedule(static)
+    for (int i = 0; i < n_; ++i)
+      z[i] = inv_diag_[static_cast<std::size_t>(i)] * b[i] + ec[agg_[static_cast<std::size_t>(i)]];
+    return z;
+  }
+  [[nodiscard]] Eigen::ComputationInfo info() const { return ok_ ? Eigen::Success : Eigen::NumericalIssue; }
+  [[nodiscard]] int coarse_size() const { return nc_; }
+
+ private:
+  static constexpr double kStrength = 0.08;  ///< |a_ij| ≥ this × the row's largest off-diagonal: strong
+  int n_ = 0, nc_ = 0;
+  const int* outer_ = nullptr;  ///< the matrix being solved (it outlives the solve)
+  const int* inner_ = nullptr;
+  const double* val_ = nullptr;
+  std::vector<double> inv_diag_;
+  std::vector<int> agg_;  ///< aggregate of each unknown
+  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> coarse_;
+  bool ok_ = false;
+};
+
 template <class S>
 void prepare(S&, const CoupledBlock&) {}
 void prepare(Eigen::BiCGSTAB<SparseMatrix, BlockJacobi>& s, const CoupledBlock& b) { s.preconditioner().set_block(b); }
@@ -139,6 +277,10 @@ std::shared_ptr<const LinearSolver> make_solver(SolverKind kind, double toleranc
       return std::make_shared<EigenSolver<
           Eigen::ConjugateGradient<SparseMatrix, Eigen::Lower | Eigen::Upper, Eigen::IncompleteCholesky<double>>>>(
           "cg+ichol", tolerance, max_iterations);
+    case SolverKind::cg_two_level:
+      return std::make_shared<
+          EigenSolver<Eigen::ConjugateGradient<SparseMatrix, Eigen::Lower | Eigen::Upper, TwoLevel>>>(
+          "cg+two-level", tolerance, max_iterations);
     case SolverKind::bicgstab_block:
       return std::make_shared<EigenSolver<Eigen::BiCGSTAB<SparseMatrix, BlockJacobi>>>("bicgstab+block-jacobi",
                                                                                        tolerance, max_iterations);

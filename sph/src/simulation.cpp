@@ -129,7 +129,7 @@ Simulation::Simulation(const cases::Scene& scene)
     for (int i = 0; i < n_moving_; ++i) p_.p[i] = num_.background_pressure;
     const double tol = par_.sph.solver_tolerance;
     velocity_solver_ = make_solver(SolverKind::bicgstab_block, tol, 2000);
-    pressure_solver_ = make_solver(SolverKind::cg_jacobi, tol, 5000);
+    pressure_solver_ = make_solver(SolverKind::cg_two_level, tol, 5000);
   }
   grad_cx_.assign(static_cast<std::size_t>(n_moving_), 0.0);
   grad_cy_.assign(static_cast<std::size_t>(n_moving_), 0.0);

@@ -32,6 +32,7 @@ enum class SolverKind {
   bicgstab_jacobi,         ///< BiCGSTAB, diagonal preconditioner (any non-singular system)
   cg_jacobi,               ///< conjugate gradients, diagonal preconditioner (symmetric positive definite)
   cg_incomplete_cholesky,  ///< conjugate gradients, incomplete Cholesky (symmetric positive definite)
+  cg_two_level,            ///< conjugate gradients, Jacobi smoothing + an aggregation coarse space (SPD M-matrices)
   bicgstab_ilut,           ///< BiCGSTAB, incomplete LU with threshold
   bicgstab_block,          ///< BiCGSTAB, 2 × 2 block-diagonal preconditioner with a dense block solved exactly (below)
 };

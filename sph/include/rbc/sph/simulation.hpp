@@ -204,6 +204,16 @@ class Simulation {
   // storage) and what the solves cost.
   std::shared_ptr<const LinearSolver> velocity_solver_, pressure_solver_;
   SparseMatrix a_vel_, a_pre_;
+  /// Row storage the assemblies write into before compressing (kept between
+  /// steps: allocating and zeroing it each step cost more than filling it).
+  struct RowBuffer {
+    struct Entry {
+      int col;
+      double val;
+    };
+    std::vector<Entry> entries;
+    std::vector<int> off, len;
+  } rows_vel_, rows_pre_;
   /// Wall a's moving neighbours inside the support: (index, W) at
   /// wall_start[a] + k, k < count[a], and their sum Σ W (derived each step).
   struct WallWeights {
