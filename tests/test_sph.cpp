@@ -54,7 +54,8 @@ SparseMatrix poisson_strip(int nx, int ny, double mass) {
 TEST(LinearSolver, TwoLevelCgAgreesWithJacobiCgInAFractionOfItsIterations) {
   const SparseMatrix a = poisson_strip(240, 40, 1e-4);
   Eigen::VectorXd b(a.rows());
-  for (Eigen::Index k = 0; k < b.size(); ++k) b[k] = std::sin(0.01 * static_cast<double>(k)) + 0.1 * ((k * 7919) % 13);
+  for (Eigen::Index k = 0; k < b.size(); ++k)
+    b[k] = std::sin(0.01 * static_cast<double>(k)) + 0.1 * static_cast<double>((k * 7919) % 13);
   Eigen::VectorXd xj = Eigen::VectorXd::Zero(a.rows()), x2 = xj;
   const SolveReport rj = make_solver(SolverKind::cg_jacobi, 1e-10, 20000)->solve(a, b, xj);
   const SolveReport r2 = make_solver(SolverKind::cg_two_level, 1e-10, 20000)->solve(a, b, x2);

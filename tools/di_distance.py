@@ -9,11 +9,10 @@ interpolated linearly in time), the largest area drift |A/A(0) - 1|, steps
 and wall time from summary.json.
 """
 import json
-import math
 import sys
 from pathlib import Path
 
-from rbc_plotlib import interp, read_csv
+from rbc_plotlib import di_error, read_csv
 
 
 def main(ref_dir: Path, runs: list) -> None:
@@ -23,12 +22,11 @@ def main(ref_dir: Path, runs: list) -> None:
     for d in runs:
         ts = read_csv(d / "timeseries.csv")
         s = json.loads((d / "summary.json").read_text())
-        diffs = [di - interp(t, ref["t_s"], ref["di"]) for t, di in zip(ts["t_s"], ts["di"])]
-        rms = math.sqrt(sum(x * x for x in diffs) / len(diffs))
+        rms, err_max = di_error(ts, ref)
         drift = 100.0 * max(abs(a / ts["area_m2"][0] - 1.0) for a in ts["area_m2"])
         peak = max(ts["di"])
         print(f"{d.name:32s} peak {peak:.4f} ({100.0 * (peak / ref_peak - 1.0):+.2f} %)  DI(t) RMS {rms:.4f} "
-              f"max {max(abs(x) for x in diffs):.4f}  area drift {drift:.4f} %  steps {s.get('steps')}  "
+              f"max {err_max:.4f}  area drift {drift:.4f} %  steps {s.get('steps')}  "
               f"wall {s.get('wall_time_s', 0.0):.1f} s")
 
 

@@ -2,7 +2,6 @@
 """Table and plot of a resolution study: DI(t) of each spacing against the finest."""
 import csv
 import json
-import math
 import sys
 from pathlib import Path
 
@@ -10,7 +9,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
-from rbc_plotlib import interp, plot_di, read_csv  # noqa: E402
+from rbc_plotlib import di_error, plot_di, read_csv  # noqa: E402
 
 
 def main(folder: Path, spacings: list) -> None:
@@ -25,11 +24,10 @@ def main(folder: Path, spacings: list) -> None:
     rows = []
     for dx, ts, sm in runs:
         i_peak = max(range(len(ts["di"])), key=lambda i: ts["di"][i])
-        err = [ts["di"][i] - interp(t, ref["t_s"], ref["di"]) for i, t in enumerate(ts["t_s"])]
-        rms = math.sqrt(sum(e * e for e in err) / len(err))
+        rms, err_max = di_error(ts, ref)
         rows.append({"dx_um": dx, "particles": sm["particles"], "steps": sm["steps"], "wall_time_s": sm["wall_time_s"],
                      "peak_di": ts["di"][i_peak], "t_peak_ms": ts["t_s"][i_peak] * 1e3,
-                     "di_end": ts["di"][-1], "rms_di_vs_finest": rms, "max_di_vs_finest": max(abs(e) for e in err),
+                     "di_end": ts["di"][-1], "rms_di_vs_finest": rms, "max_di_vs_finest": err_max,
                      "status": sm["status"]})
     hdr = ["dx_um", "particles", "steps", "wall_time_s", "peak_di", "t_peak_ms", "di_end", "rms_di_vs_finest",
            "max_di_vs_finest", "status"]

@@ -1,5 +1,6 @@
 """Helpers shared by the plotting scripts of rbcflow run folders."""
 import csv
+import math
 from pathlib import Path
 
 
@@ -19,6 +20,12 @@ def interp(t, ts, ys):
             a = (t - ts[i - 1]) / (ts[i] - ts[i - 1])
             return ys[i - 1] + a * (ys[i] - ys[i - 1])
     return ys[-1]
+
+
+def di_error(ts: dict, ref: dict):
+    """(RMS, max |.|) of DI(t) - DI_ref(t) over ts's samples, the reference interpolated linearly in time."""
+    err = [di - interp(t, ref["t_s"], ref["di"]) for t, di in zip(ts["t_s"], ts["di"])]
+    return math.sqrt(sum(e * e for e in err) / len(err)), max(abs(e) for e in err)
 
 
 def plot_di(ax_t, ax_x, ts: dict, label_t: str, label_x: str = None, **style) -> None:

@@ -24,7 +24,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from rbc_plotlib import interp, read_csv
+from rbc_plotlib import di_error, read_csv
 
 HERE = Path(__file__).resolve().parent.parent
 SCHEMES = ("explicit", "implicit")
@@ -115,8 +115,7 @@ def main(rbcflow, outdir, quick):
             if d == refs[ref]:
                 continue
             r = ref_ts[ref]
-            diffs = [di - interp(t, r["t_s"], r["di"]) for t, di in zip(ts["t_s"], ts["di"])]
-            rms = math.sqrt(sum(x * x for x in diffs) / len(diffs))
+            rms, _ = di_error(ts, r)
             head = ["cell", method, setting, s["wall_time_s"], s["steps"], size]
             rows.append(head + [f"rms_di_vs_{kind}_ref", rms])
             rows.append(head + [f"peak_di_vs_{kind}_ref", abs(max(ts["di"]) - max(r["di"]))])

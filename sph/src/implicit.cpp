@@ -46,20 +46,6 @@ namespace {
 using Clock = std::chrono::steady_clock;
 double seconds_since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
 
-// Sizes a RowBuffer's row bounds for n rows (their offsets are then filled in).
-template <class Buffer>
-void reserve_rows(Buffer& r, int n) {
-  r.off.resize(static_cast<std::size_t>(n + 1));
-  r.len.resize(static_cast<std::size_t>(n));
-  r.off[0] = 0;
-}
-// Grows the entries to the offsets' total; never shrinks or clears them (each is written before it is read).
-template <class Buffer>
-void reserve_entries(Buffer& r, int n) {
-  const auto total = static_cast<std::size_t>(r.off[static_cast<std::size_t>(n)]);
-  if (r.entries.size() < total) r.entries.resize(total);
-}
-
 // Compresses rows of unsorted (col, val) entries (row r in buf[off[r] .. off[r] + len[r]))
 // into `a`, summing duplicate columns.
 template <class Entry>
@@ -214,7 +200,7 @@ void Simulation::assemble_velocity(double dt, double alpha2, Eigen::VectorXd& rh
   // columns of its wall neighbours and the diagonal; rows 2i + c copy it;
   // a membrane row adds 2 × 2N_nodes columns, the wall repulsion 2 and each
   // membrane contact 6.
-  reserve_rows(rows_vel_, 2 * n);
+  rows_vel_.size_rows(2 * n);
   std::vector<int>& off = rows_vel_.off;
   std::vector<int>& len = rows_vel_.len;
 #pragma omp parallel for schedule(static)
@@ -231,7 +217,7 @@ void Simulation::assemble_velocity(double dt, double alpha2, Eigen::VectorXd& rh
     off[2 * i + 1] = off[2 * i] + len[static_cast<std::size_t>(2 * i)];
     off[2 * i + 2] = off[2 * i + 1] + len[static_cast<std::size_t>(2 * i)];
   }
-  reserve_entries(rows_vel_, 2 * n);
+  rows_vel_.fit_entries();
   auto& buf = rows_vel_.entries;
   using Entry = RowBuffer::Entry;
   rhs.resize(2 * n);
@@ -340,11 +326,11 @@ void Simulation::assemble_pressure(double dt, double dte, const Eigen::VectorXd&
   const double inv_c2dt2 = 1.0 / (num_.c0 * num_.c0 * dt * dte);
   std::vector<double> gx, gy;
   ghost_velocities(v, gx, gy);
-  reserve_rows(rows_pre_, n);
+  rows_pre_.size_rows(n);
   std::vector<int>& off = rows_pre_.off;
   std::vector<int>& len = rows_pre_.len;
   for (int i = 0; i < n; ++i) off[i + 1] = off[i] + (lists_.start[i + 1] - lists_.start[i]) + 1;
-  reserve_entries(rows_pre_, n);
+  rows_pre_.fit_entries();
   auto& buf = rows_pre_.entries;
   using Entry = RowBuffer::Entry;
   rhs.resize(n);

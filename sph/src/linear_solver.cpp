@@ -222,7 +222,6 @@ class TwoLevel {
     return z;
   }
   [[nodiscard]] Eigen::ComputationInfo info() const { return ok_ ? Eigen::Success : Eigen::NumericalIssue; }
-  [[nodiscard]] int coarse_size() const { return nc_; }
 
  private:
   static constexpr double kStrength = 0.08;  ///< |a_ij| ≥ this × the row's largest off-diagonal: strong

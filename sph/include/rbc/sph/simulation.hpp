@@ -213,6 +213,17 @@ class Simulation {
     };
     std::vector<Entry> entries;
     std::vector<int> off, len;
+    /// Sizes the row bounds for n rows (off[0] = 0; the assembly fills in the rest).
+    void size_rows(int n) {
+      off.resize(static_cast<std::size_t>(n) + 1);
+      len.resize(static_cast<std::size_t>(n));
+      off[0] = 0;
+    }
+    /// Grows the entries to the offsets' total; never shrinks or clears them
+    /// (each is written before it is read).
+    void fit_entries() {
+      if (entries.size() < static_cast<std::size_t>(off.back())) entries.resize(static_cast<std::size_t>(off.back()));
+    }
   } rows_vel_, rows_pre_;
   /// Wall a's moving neighbours inside the support: (index, W) at
   /// wall_start[a] + k, k < count[a], and their sum Σ W (derived each step).
