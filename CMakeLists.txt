@@ -1,11 +1,16 @@
 cmake_minimum_required(VERSION 3.22)
-project(rbcflow VERSION 0.1.0 LANGUAGES C CXX
+project(rbcflow VERSION 0.2.0 LANGUAGES C CXX
         DESCRIPTION "A red blood cell through a stenosed capillary: SPH product, deal.II IB reference")
 
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_CXX_EXTENSIONS OFF)
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+# The libraries are linked into the Python module (python/) as well as the
+# programs, so they are position independent; without semantic interposition
+# -fPIC keeps the same inlining as the executables' default -fPIE.
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+add_compile_options(-fno-semantic-interposition)
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
 endif()
@@ -72,6 +77,7 @@ if(RBC_HAVE_IB)
 endif()
 
 add_subdirectory(apps/rbcflow)
+add_subdirectory(python)            # the Python package rbcflow (+ rbcflow._core with pybind11)
 
 if(RBC_BUILD_TESTS)
   enable_testing()
@@ -80,4 +86,6 @@ endif()
 if(RBC_BUILD_BENCHMARKS)
   add_subdirectory(tools/bench)
 endif()
+
+include(cmake/Install.cmake)   # install rules, find_package(rbcflow) export, the .deb (CPack)
 

@@ -5,5 +5,5 @@ add_library(rbc_membrane
   src/metrics.cpp
   src/jacobian.cpp)
 add_library(rbc::membrane ALIAS rbc_membrane)
-target_include_directories(rbc_membrane PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(rbc_membrane PUBLIC Eigen3::Eigen PRIVATE rbc_warnings)
+target_include_directories(rbc_membrane PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
+target_link_libraries(rbc_membrane PUBLIC Eigen3::Eigen PRIVATE $<BUILD_INTERFACE:rbc_warnings>)

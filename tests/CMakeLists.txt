@@ -84,3 +84,37 @@ add_test(NAME ParaView.DefaultReadersShowParticlesMeshMembraneAndWalls
                  ${CMAKE_CURRENT_BINARY_DIR}/paraview_check ${rbc_pv_ib})
 set_tests_properties(ParaView.DefaultReadersShowParticlesMeshMembraneAndWalls PROPERTIES
                      SKIP_RETURN_CODE 77 ENVIRONMENT "${RBC_TEST_ENV}")
+
+# rbcflow installed (issue #14): the install tree moved to another place runs,
+# finds its scripts, draws plots and serves find_package(rbcflow) to a consumer
+# project; the Debian package holds what it should, depends on what it links,
+# and runs unpacked into a scratch root.
+add_test(NAME Install.MovedPrefixRunsDrawsPlotsAndServesAConsumerProject
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/install/install_check.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR}
+                 ${CMAKE_CURRENT_BINARY_DIR}/install_check ${PROJECT_VERSION})
+add_test(NAME Package.DebHoldsTheInstallDependsOnItsLibrariesAndRunsUnpacked
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/install/deb_check.sh ${PROJECT_BINARY_DIR}
+                 ${CMAKE_CURRENT_BINARY_DIR}/deb_check ${PROJECT_VERSION})
+set_tests_properties(Install.MovedPrefixRunsDrawsPlotsAndServesAConsumerProject PROPERTIES ENVIRONMENT "${RBC_TEST_ENV}")
+set(_rbc_deb_env "")
+if(TARGET rbc_ib)
+  list(APPEND _rbc_deb_env "RBC_DEB_EXPECT_IB=1")
+endif()
+if(RBC_HAVE_PYTHON_CORE)
+  list(APPEND _rbc_deb_env "RBC_DEB_EXPECT_PYTHON_CORE=1")
+endif()
+set_tests_properties(Package.DebHoldsTheInstallDependsOnItsLibrariesAndRunsUnpacked PROPERTIES
+                     ENVIRONMENT "${_rbc_deb_env}")
+
+# The Python package (issue #14): pytest on the build tree's copy of it.
+if(RBC_PYTHON)
+  execute_process(COMMAND ${RBC_PYTHON} -c "import pytest, h5py" RESULT_VARIABLE _rbc_pytest OUTPUT_QUIET ERROR_QUIET)
+  if(_rbc_pytest EQUAL 0 AND RBC_HAVE_PYTHON_CORE)
+    add_test(NAME Python.PackageReadsRunsChecksCasesStepsSphAndTheMembrane
+             COMMAND ${RBC_PYTHON} -m pytest -q -p no:cacheprovider ${PROJECT_SOURCE_DIR}/python/tests)
+    set_tests_properties(Python.PackageReadsRunsChecksCasesStepsSphAndTheMembrane PROPERTIES
+                         ENVIRONMENT "PYTHONPATH=${PROJECT_BINARY_DIR}/python;RBCFLOW_CASES_DIR=${PROJECT_SOURCE_DIR}/cases;OMP_NUM_THREADS=1")
+  else()
+    message(STATUS "rbcflow: the Python package's tests need python3-pytest, python3-h5py and pybind11-dev")
+  endif()
+endif()

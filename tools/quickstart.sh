@@ -3,6 +3,7 @@
 #   tools/quickstart.sh run    runs the main job on the default case
 #   tools/quickstart.sh test   runs the test suite
 #   tools/quickstart.sh paraview [RUN_DIR]   installs ParaView; renders a run's snapshots
+#   tools/quickstart.sh package   builds the .deb and installs it on this machine (apt-get)
 # Idempotent: with everything installed and built it only re-checks and runs.
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -10,11 +11,11 @@ build="${RBC_BUILD_DIR:-$here/build}"
 jobs="$(nproc 2>/dev/null || echo 2)"
 
 # ---- 1. packages -------------------------------------------------------------
-packages=(cmake ninja-build g++ pkg-config
+packages=(cmake ninja-build g++ pkg-config dpkg-dev file
           libeigen3-dev libtomlplusplus-dev libcli11-dev nlohmann-json3-dev
           libhdf5-openmpi-dev libopenmpi-dev openmpi-bin
           libgtest-dev libgmock-dev libbenchmark-dev
-          python3 python3-matplotlib python3-numpy python3-h5py
+          python3 python3-matplotlib python3-numpy python3-h5py python3-pytest python3-dev pybind11-dev
           libdeal.ii-dev)
 # Installs those of the named Debian packages that are missing.
 ensure_packages() {
@@ -96,8 +97,21 @@ case "${1:-run}" in
       xvfb-run -a -s "-screen 0 1280x1024x24" pvbatch "$here/tools/paraview/render_run.py" "${@:2}"
     fi
     ;;
+  package)
+    # The Debian package (CPack), installed on this machine with apt-get (its
+    # dependencies resolved by apt), then the installed rbcflow's version.
+    pkg="$build/package"
+    rm -rf "$pkg" && mkdir -p "$pkg"
+    (cd "$pkg" && cpack --config "$build/CPackConfig.cmake" -B "$pkg" >cpack.log 2>&1) || { cat "$pkg/cpack.log"; exit 1; }
+    deb="$(ls "$pkg"/rbcflow_*.deb)"
+    sudo_cmd=""
+    [ "$(id -u)" -eq 0 ] || sudo_cmd="sudo"
+    DEBIAN_FRONTEND=noninteractive $sudo_cmd apt-get install -y -qq --no-install-recommends "$deb"
+    echo "installed $(basename "$deb"): $(command -v rbcflow): $(rbcflow --version)"
+    /usr/bin/python3 -c "import rbcflow; print('python3: import rbcflow', rbcflow.version(), 'from', rbcflow.__file__)"
+    ;;
   *)
-    echo "usage: tools/quickstart.sh [run [OUTDIR] | test | sanitize | fuzz [SECONDS] | format | paraview [RUN_DIR [options]]]" >&2
+    echo "usage: tools/quickstart.sh [run [OUTDIR] | test | sanitize | fuzz [SECONDS] | format | paraview [RUN_DIR [options]] | package]" >&2
     exit 2
     ;;
 esac

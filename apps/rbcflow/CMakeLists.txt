@@ -17,11 +17,14 @@ if(NOT RBC_PYTHON)
 endif()
 message(STATUS "rbcflow: plotting with: ${RBC_PYTHON}")
 
-add_executable(rbcflow main.cpp commands.cpp plots.cpp)
-target_compile_definitions(rbcflow PRIVATE RBC_PYTHON="${RBC_PYTHON}"
-                           RBC_TOOLS_DIR="${PROJECT_SOURCE_DIR}/tools" RBC_VERSION="${PROJECT_VERSION}"
-                           RBC_BENCH_DIR="${PROJECT_BINARY_DIR}/tools/bench")
-target_link_libraries(rbcflow PRIVATE rbc_cases rbc_io rbc_run rbc_membrane rbc_comparison CLI11::CLI11 rbc_warnings)
+add_executable(rbcflow main.cpp commands.cpp plots.cpp probe.cpp)
+target_compile_definitions(rbcflow PRIVATE RBC_PYTHON="${RBC_PYTHON}")
+# In the build tree rbcflow finds its scripts, benchmarks and cases through this
+# file beside it; an installed rbcflow finds them relative to itself (cmake/Install.cmake).
+file(GENERATE OUTPUT $<TARGET_FILE_DIR:rbcflow>/rbcflow-build-tree.txt
+     CONTENT "tools=${PROJECT_SOURCE_DIR}/tools\nbench=${PROJECT_BINARY_DIR}/tools/bench\ncases=${PROJECT_SOURCE_DIR}/cases\n")
+target_link_libraries(rbcflow PRIVATE rbc_cases rbc_io rbc_run rbc_membrane rbc_comparison CLI11::CLI11 MPI::MPI_C
+                      rbc_warnings)
 if(TARGET rbc_sph)
   target_link_libraries(rbcflow PRIVATE rbc_sph)
   target_compile_definitions(rbcflow PRIVATE RBC_HAVE_SPH=1)

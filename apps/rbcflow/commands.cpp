@@ -11,9 +11,12 @@
 #include <rbc/membrane/metrics.hpp>
 #include <rbc/run/checkpoint.hpp>
 #include <rbc/run/driver.hpp>
+#include <rbc/run/outputs.hpp>
 #include <rbc/run/progress.hpp>
 
 #include <nlohmann/json.hpp>
+
+#include <mpi.h>
 
 #ifdef RBC_HAVE_SPH
 #include <rbc/sph/numbers.hpp>
@@ -29,7 +32,9 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <exception>
+#include <fstream>
 #include <new>
 #include <optional>
 
@@ -50,8 +55,16 @@ std::optional<cases::Scene> load(const CaseArgs& a) {
   }
 }
 
-// A method's estimate as `check` prints it, under the method's block.
-void print_estimate(const cases::Estimate& e) {
+// A method's estimate as `check` prints it, under the method's block, and as its JSON.
+void print_estimate(const cases::Estimate& e, nlohmann::json& out) {
+  out["estimate"] = {{"counts", e.counts},
+                     {"unknown", e.unknown},
+                     {"unknowns", e.unknowns},
+                     {"memory_bytes", e.bytes},
+                     {"steps", e.steps},
+                     {"step_seconds", e.step_seconds},
+                     {"setup_seconds", e.setup_seconds},
+                     {"throughput", e.throughput}};
   std::printf("  estimate                 %s; memory %s\n", e.counts.c_str(), cases::format_bytes(e.bytes).c_str());
   std::printf("                           %.3g steps, %.3g %s-steps: ~%s", e.steps, e.steps * e.unknowns,
               e.unknown.c_str(), run::format_duration(e.step_seconds + e.setup_seconds).c_str());
@@ -61,11 +74,14 @@ void print_estimate(const cases::Estimate& e) {
 
 // Prints a method's estimate under its block and holds it to the budget: false
 // (with the refusal on stderr) when it is beyond.
-bool estimate_within_budget(const cases::Scene& s, const cases::Estimate& e, const cases::Budget& budget) {
-  print_estimate(e);
+bool estimate_within_budget(const cases::Scene& s, const cases::Estimate& e, const cases::Budget& budget,
+                            nlohmann::json& out) {
+  print_estimate(e, out);
+  out["within_budget"] = true;
   try {
     cases::require_within_budget(s, e, budget);
   } catch (const cases::CaseError& err) {
+    out["within_budget"] = false;
     std::printf("  refused                  beyond the memory budget (%s)\n",
                 cases::format_bytes(budget.bytes).c_str());
     std::fprintf(stderr, "error: %s\n", err.what());
@@ -77,13 +93,22 @@ bool estimate_within_budget(const cases::Scene& s, const cases::Estimate& e, con
 #ifdef RBC_HAVE_SPH
 // `check` for SPH: the lattice, the sound speed and the step bounds, counted
 // from the geometry (nothing is built), and what the run needs.
-bool check_sph(const cases::Scene& s, const cases::Budget& budget) {
+bool check_sph(const cases::Scene& s, const cases::Budget& budget, nlohmann::json& out) {
   try {
     const sph::SphNumbers n = sph::sph_numbers(s);
+    const bool implicit = s.sph.integration == cases::SphIntegration::implicit;
+    out = {{"spacing_m", n.spacing},
+           {"smoothing_length_m", n.h},
+           {"support_m", n.support},
+           {"sound_speed_mps", n.c0},
+           {"time_integration", implicit ? "implicit" : "explicit"},
+           {"dt_viscous_s", n.dt_viscous},
+           {"dt_acoustic_s", n.dt_acoustic0}};
+    if (implicit) out["dt_advective_s"] = n.dt_advective0;
     std::printf("sph\n");
     std::printf("  spacing dx, h, support   %.4g um, %.4g um, %.4g um\n", n.spacing * 1e6, n.h * 1e6, n.support * 1e6);
     std::printf("  sound speed c0           %.4g m/s\n", n.c0);
-    if (s.sph.integration == cases::SphIntegration::implicit) {
+    if (implicit) {
       std::printf("  time integration         implicit (viscosity, pressure and membrane solved for)\n");
       std::printf("  dt limits                advective %.4g s (at u_ref = %.4g m/s; also the net acceleration)\n",
                   n.dt_advective0, n.reference_speed);
@@ -94,7 +119,7 @@ bool check_sph(const cases::Scene& s, const cases::Budget& budget) {
       std::printf("  dt limits                viscous %.4g s, acoustic %.4g s (at rest)\n", n.dt_viscous,
                   n.dt_acoustic0);
     }
-    return estimate_within_budget(s, sph::estimate(s), budget);
+    return estimate_within_budget(s, sph::estimate(s), budget, out);
   } catch (const cases::CaseError& e) {
     std::fprintf(stderr, "error: %s\n", e.what());
     return false;
@@ -105,21 +130,24 @@ bool check_sph(const cases::Scene& s, const cases::Budget& budget) {
 #ifdef RBC_HAVE_IB
 // `check` for the IB: the mesh and what the run needs, from formulas. A scene
 // only SPH can run is still a valid case: say why, and go on.
-bool check_ib(const cases::Scene& s, const cases::Budget& budget) {
+bool check_ib(const cases::Scene& s, const cases::Budget& budget, nlohmann::json& out) {
   std::printf("ib\n");
   std::optional<cases::Estimate> e;
   try {
     e = ib::estimate(s);
   } catch (const cases::CaseError& err) {
     std::printf("  not for this scene: %s\n", err.what());
+    out = {{"not_for_this_scene", err.what()}};
     return true;
   }
+  out = {{"time_step_s", s.ib.time_step}};
+  if (s.membrane) out["coupling"] = s.ib.coupling == cases::IbCoupling::semi_implicit ? "semi-implicit" : "explicit";
   std::printf("  time step                %.4g s", s.ib.time_step);
   if (s.membrane) {
     std::printf(" (%s coupling)", s.ib.coupling == cases::IbCoupling::semi_implicit ? "semi-implicit" : "explicit");
   }
   std::printf("\n");
-  return estimate_within_budget(s, *e, budget);
+  return estimate_within_budget(s, *e, budget, out);
 }
 #endif
 
@@ -128,27 +156,30 @@ bool check_ib(const cases::Scene& s, const cases::Budget& budget) {
 struct MethodEntry {
   const char* name;
   run::RunResult (*run)(const cases::Scene&, const run::RunOptions&);
-  const char* unknown;                                       // what its unknowns are: "particle", "dof"
-  const char* last_good;                                     // the fields file of the last good state
-  bool (*prints)();                                          // false on the other MPI ranks
-  bool (*check)(const cases::Scene&, const cases::Budget&);  // prints its numbers for `check`; false for bad input
-  cases::Estimate (*estimate)(const cases::Scene&);          // what a run needs, from formulas
+  run::RunResult (*run_alone)(const cases::Scene&, const run::RunOptions&);  // on this MPI rank only
+  const char* unknown;                                                       // what its unknowns are: "particle", "dof"
+  const char* last_good;                                                     // the fields file of the last good state
+  bool (*prints)();                                                          // false on the other MPI ranks
+  // `check`: prints the method's numbers and fills its JSON block; false for bad input.
+  bool (*check)(const cases::Scene&, const cases::Budget&, nlohmann::json&);
+  cases::Estimate (*estimate)(const cases::Scene&);  // what a run needs, from formulas
 };
 
 constexpr MethodEntry kMethods[] = {
 #ifdef RBC_HAVE_SPH
-    {"sph", &sph::run, "particle", "last_good.xdmf", [] { return true; }, &check_sph, &sph::estimate},
+    {"sph", &sph::run, &sph::run, "particle", "last_good.xdmf", [] { return true; }, &check_sph, &sph::estimate},
 #endif
 #ifdef RBC_HAVE_IB
-    {"ib", &ib::run, "dof", "last_good.pvd", &ib::is_root, &check_ib, &ib::estimate},
+    {"ib", &ib::run, &ib::run_alone, "dof", "last_good.pvd", &ib::is_root, &check_ib, &ib::estimate},
 #endif
 };
 
 // Where the relaxed cell sits (when relaxing is quick): the gap to the
 // nearest wall, and whether it fits with half an SPH spacing to spare.
-bool check_placement(const cases::Scene& s, const cases::ChannelGeometry& g) {
+bool check_placement(const cases::Scene& s, const cases::ChannelGeometry& g, nlohmann::json& cell) {
   const cases::RestShapeCost cost = cases::rest_shape_cost(*s.membrane);
   if (cost.seconds > 0.5) {
+    cell["rest_shape_relaxed_by_check"] = false;
     std::printf("  rest shape               not relaxed by check: ~%.3g FIRE iterations, ~%s\n", cost.iterations,
                 run::format_duration(cost.seconds).c_str());
     return true;
@@ -157,6 +188,10 @@ bool check_placement(const cases::Scene& s, const cases::ChannelGeometry& g) {
     membrane::RestShapeResult rest;
     const membrane::Nodes x = cases::placed_cell(s, g, 0.5 * s.sph.spacing, &rest);
     const double gap = membrane::min_wall_distance(x, [&](const Eigen::Vector2d& p) { return g.signed_distance(p); });
+    cell["rest_shape_relaxed_by_check"] = true;
+    cell["rest_di"] = membrane::deformation_index(rest.nodes);
+    cell["rest_iterations"] = rest.iterations;
+    cell["wall_gap_m"] = gap;
     std::printf("  rest shape               DI %.4f after %d FIRE iterations; %.4g um from the nearest wall\n",
                 membrane::deformation_index(rest.nodes), rest.iterations, gap * 1e6);
   } catch (const cases::CaseError& e) {
@@ -168,18 +203,26 @@ bool check_placement(const cases::Scene& s, const cases::ChannelGeometry& g) {
 
 }  // namespace
 
-int cmd_check(const CaseArgs& a) {
+int cmd_check(const CaseArgs& a, const std::filesystem::path& json_out) {
   const auto scene = load(a);
   if (!scene) return bad_input;
   const auto& s = *scene;
   const cases::ChannelGeometry g(s.channel);
   const double umax = cases::poiseuille_u_max(s.driving.pressure_gradient, g.inlet_height(), s.fluid.viscosity);
   const double re = s.fluid.density * umax * g.inlet_height() / s.fluid.viscosity;
+  // What check prints, as numbers (SI units, key suffixes name them), for --json.
+  nlohmann::json j{{"case", s.name}, {"description", s.description}, {"file", s.source_file}};
+  j["geometry"] = {{"length_m", g.length()}, {"inlet_height_m", g.inlet_height()}, {"stenosed", g.is_stenosed()}};
   std::printf("case %s: %s (%s)\n", s.name.c_str(), s.description.c_str(), s.source_file.c_str());
   std::printf("geometry\n");
   std::printf("  length L                 %10.4f um (periodic in x)\n", g.length() * 1e6);
   std::printf("  inlet height h1          %10.4f um\n", g.inlet_height() * 1e6);
   if (g.is_stenosed()) {
+    j["geometry"].update({{"throat_height_m", g.throat_height()},
+                          {"transition_length_m", g.transition_length()},
+                          {"entry_arc_angle_rad", g.entry_arc_angle()},
+                          {"stenosis_m", {g.stenosis_start(), g.stenosis_end()}},
+                          {"throat_m", {g.throat_start(), g.throat_end()}}});
     std::printf("  throat height h3         %10.4f um\n", g.throat_height() * 1e6);
     std::printf("  wall drop delta          %10.4f um per wall\n", 0.5 * (g.inlet_height() - g.throat_height()) * 1e6);
     std::printf("  transition length L_t    %10.4f um, arc angle %.2f deg\n", g.transition_length() * 1e6,
@@ -187,17 +230,27 @@ int cmd_check(const CaseArgs& a) {
     std::printf("  stenosis                 %10.4f .. %.4f um\n", g.stenosis_start() * 1e6, g.stenosis_end() * 1e6);
     std::printf("  throat                   %10.4f .. %.4f um\n", g.throat_start() * 1e6, g.throat_end() * 1e6);
   }
+  j["flow"] = {{"u_max_poiseuille_mps", umax}, {"reynolds", re}};
   std::printf("flow (plane Poiseuille at the inlet height)\n");
   std::printf("  u_max = G h1^2/(8 mu)    %10.5f m/s\n", umax);
   std::printf("  Re = rho u_max h1 / mu   %10.5f\n", re);
   if (s.membrane) {
     const auto& m = *s.membrane;
+    j["cell"] = {{"area_target_m2", m.area_target()},
+                 {"perimeter_rest_m", m.nodes * m.l0},
+                 {"radius_m", m.radius},
+                 {"x0_m", m.x0},
+                 {"y0_m", m.y0},
+                 {"kl_J_per_m", m.kl},
+                 {"kb_J_per_m", m.kb},
+                 {"ks_J_per_m", m.ks}};
     std::printf("cell\n");
     std::printf("  target area s_e          %10.4f um^2 (%.4g m^2)\n", m.area_target() * 1e12, m.area_target());
     std::printf("  rest perimeter N l0      %10.4f um\n", m.nodes * m.l0 * 1e6);
     std::printf("  initial circle R0        %10.4f um at (%.3f, %.3f) um\n", m.radius * 1e6, m.x0 * 1e6, m.y0 * 1e6);
     std::printf("  K_l, K_b, K_s            %.3g, %.3g, %.3g J/m\n", m.kl, m.kb, m.ks);
   }
+  j["time"] = {{"end_s", s.time.end}, {"sample_interval_s", s.time.sample_interval}};
   std::printf("time: end %.4g ms, samples every %.4g ms\n", s.time.end * 1e3, s.time.sample_interval * 1e3);
   try {
     cases::require_relaxable(s);
@@ -205,16 +258,23 @@ int cmd_check(const CaseArgs& a) {
     std::fprintf(stderr, "error: %s\n", e.what());
     return bad_input;
   }
-  if (s.membrane && !check_placement(s, g)) return bad_input;
+  if (s.membrane && !check_placement(s, g, j["cell"])) return bad_input;
   const cases::Budget budget = cases::memory_budget(s, a.memory_gib);
+  j["memory_budget_bytes"] = budget.bytes;
+  j["memory_budget_source"] = budget.source;
   std::printf("memory budget              %s (%s)\n", cases::format_bytes(budget.bytes).c_str(), budget.source.c_str());
   bool within = true;
-  for (const MethodEntry& m : kMethods) within = m.check(s, budget) && within;
+  for (const MethodEntry& m : kMethods) within = m.check(s, budget, j[m.name]) && within;
   if (!within) return bad_input;
   if (s.study) {
+    j["study"] = {{"parameter", s.study->parameter}, {"values", s.study->values}};
     std::printf("study: %s over", s.study->parameter.c_str());
     for (const auto& v : s.study->values) std::printf(" %s", v.c_str());
     std::printf("\n");
+  }
+  if (!json_out.empty()) {
+    run::stamp_version(j);
+    io::write_json_atomic(json_out, j);
   }
   std::printf("ok\n");
   return ok;
@@ -272,8 +332,9 @@ int cmd_membrane_rest(const CaseArgs& a, const std::filesystem::path& out, bool 
                      {"iterations", r.iterations},
                      {"wall_time_s", wall},
                      {"nodes", m.nodes}};
+    run::stamp_version(j);
     io::write_json_atomic(out / "summary.json", j);
-    io::write_text_atomic(out / "case.used.toml", cases::to_case_toml(*scene));
+    run::write_case_used(out / "case.used.toml", cases::to_case_toml(*scene));
     std::printf("rest shape %s after %d FIRE iterations (%.3f s), max |F| = %.3g N/m\n",
                 r.converged ? "converged" : "did NOT converge", r.iterations, wall, r.max_force);
     std::printf("  area      %.6g um^2  (s_e %.6g, %+.4f %%)\n", area * 1e12, m.area_target() * 1e12,
@@ -382,7 +443,7 @@ int run_one(const cases::Scene& scene, const RunArgs& a, const std::filesystem::
     return bad_input;
   }
   const cases::Estimate need = require_runnable(scene, *m, a);
-  if (a.progress && m->prints()) {
+  if (a.progress && (a.alone || m->prints())) {
     std::fprintf(stderr, "[%s] %s: %s, ~%s, %.3g steps, ~%s\n", m->name, scene.name.c_str(), need.counts.c_str(),
                  cases::format_bytes(need.bytes).c_str(), need.steps,
                  run::format_duration(need.step_seconds + need.setup_seconds).c_str());
@@ -393,8 +454,8 @@ int run_one(const cases::Scene& scene, const RunArgs& a, const std::filesystem::
   opt.progress = a.progress;
   opt.resume = a.resume;
   if (a.plots) opt.plot = [](const std::filesystem::path& d) { run_plot_script("plot_run.py", {d.string()}); };
-  const run::RunResult r = m->run(scene, opt);
-  if (!m->prints()) {
+  const run::RunResult r = a.alone ? m->run_alone(scene, opt) : m->run(scene, opt);
+  if (!a.alone && !m->prints()) {
     return r.status == run::Status::completed ? ok : r.status == run::Status::interrupted ? 128 + r.signal : unstable;
   }
   std::printf("[%s] %s: %s in %.2f s, %ld steps, %lld %ss, %.3g %s-steps/s -> %s\n", m->name, scene.name.c_str(),
@@ -409,7 +470,7 @@ int run_one(const cases::Scene& scene, const RunArgs& a, const std::filesystem::
 int cmd_bench(const std::string& name, const std::vector<std::string>& args, const std::string& self) {
   struct Bench {
     const char* name;
-    const char* program;  // in the benchmark build folder, or a tools/ script (*.py)
+    const char* program;  // a benchmark program (resources().bench), or a script (*.py, resources().tools)
     const char* usage;
     const char* what;
   };
@@ -423,38 +484,109 @@ int cmd_bench(const std::string& name, const std::vector<std::string>& args, con
       {"ib-stability", "ib_stability.py", "OUTDIR [STEPS]",
        "time-step limits of the explicit and semi-implicit IB coupling (BENCHMARKS 7)"},
   };
+  const Resources& res = resources();
+  auto path_of = [&](const Bench& k) {
+    const std::string program = k.program;
+    const std::filesystem::path& dir = program.ends_with(".py") ? res.tools : res.bench;
+    return dir.empty() ? std::filesystem::path() : dir / program;
+  };
+  auto available = [&](const Bench& k) {
+    const std::filesystem::path p = path_of(k);
+    return !p.empty() && std::filesystem::exists(p) &&
+           (!p.string().ends_with(".py") || !std::string(RBC_PYTHON).empty());
+  };
   const Bench* b = nullptr;
   for (const Bench& k : kBenches) {
     if (name == k.name) b = &k;
   }
   if (b == nullptr) {
     if (!name.empty()) std::fprintf(stderr, "error: no benchmark '%s'\n", name.c_str());
-    std::fprintf(name.empty() ? stdout : stderr, "benchmarks (rbcflow bench NAME [ARGS]):\n");
+    std::FILE* to = name.empty() ? stdout : stderr;
+    std::fprintf(to, "benchmarks (rbcflow bench NAME [ARGS]) of this %s rbcflow:\n",
+                 res.installed ? "installed" : "build tree's");
     for (const Bench& k : kBenches) {
-      std::fprintf(name.empty() ? stdout : stderr, "  %-15s %s\n  %-15s   %s\n", k.name, k.usage, "", k.what);
+      std::fprintf(to, "  %-15s %s%s\n  %-15s   %s\n", k.name, k.usage, available(k) ? "" : "   [not available here]",
+                   "", k.what);
     }
     return name.empty() ? ok : bad_input;
   }
-  std::vector<std::string> argv;
-  const std::string program = b->program;
-  if (program.ends_with(".py")) {
-    if (std::string(RBC_PYTHON).empty()) {
-      std::fprintf(stderr,
-                   "error: no Python with matplotlib was found at configure time (apt-get install "
-                   "python3-matplotlib and reconfigure)\n");
-      return failure;
-    }
-    argv = {RBC_PYTHON, std::string(RBC_TOOLS_DIR) + "/" + program, self};
-  } else {
-    const std::filesystem::path exe = std::filesystem::path(RBC_BENCH_DIR) / program;
-    if (!std::filesystem::exists(exe)) {
-      std::fprintf(stderr, "error: %s is not built (configure with -DRBC_BUILD_BENCHMARKS=ON)\n", exe.c_str());
-      return failure;
-    }
-    argv = {exe.string()};
+  if (!available(*b)) {
+    const std::string program = b->program;
+    std::fprintf(stderr, "error: benchmark '%s' is not available here: %s\n", b->name,
+                 program.ends_with(".py")
+                     ? "its script or a Python with matplotlib is missing (apt-get install python3-matplotlib)"
+                     : "its program was not built or installed (configure with -DRBC_BUILD_BENCHMARKS=ON)");
+    return failure;
   }
+  // The benchmark programs read the example cases from where this rbcflow found them.
+  if (!res.cases.empty()) setenv("RBCFLOW_CASES_DIR", res.cases.c_str(), 1);
+  std::vector<std::string> argv;
+  if (std::string(b->program).ends_with(".py"))
+    argv = {RBC_PYTHON, path_of(*b).string(), self};
+  else
+    argv = {path_of(*b).string()};
   argv.insert(argv.end(), args.begin(), args.end());
   return run_program(argv);
+}
+
+namespace {
+// Redraws the plots of one folder; false when one failed. Folders are told apart by
+// the file that marks them (study.json, comparison.json, comparison_study.csv,
+// rest_shape.csv, summary.json).
+bool redraw(const std::filesystem::path& dir, int depth) {
+  namespace fs = std::filesystem;
+  auto json_of = [](const fs::path& f) { return nlohmann::json::parse(std::ifstream(f)); };
+  bool ok = true;
+  if (fs::exists(dir / "study.json")) {
+    for (const auto& run : json_of(dir / "study.json").at("runs")) {
+      ok = redraw(dir / fs::path(run.get<std::string>()).filename(), depth + 1) && ok;
+    }
+    return run_plot_script("plot_study.py", {dir.string()}) && ok;
+  }
+  if (fs::exists(dir / "comparison.json")) {
+    const nlohmann::json j = json_of(dir / "comparison.json");
+    std::printf("plot: %s (comparison)\n", dir.c_str());
+    return run_plot_script("plot_compare.py",
+                           {dir.string(), j.at("sph_run").get<std::string>(), j.at("ib_run").get<std::string>()});
+  }
+  if (fs::exists(dir / "comparison_study.csv")) {  // a comparison per study value, in its subfolders
+    for (const auto& e : fs::directory_iterator(dir)) {
+      if (e.is_directory() && fs::exists(e.path() / "comparison.json")) ok = redraw(e.path(), depth + 1) && ok;
+    }
+    return ok;
+  }
+  if (fs::exists(dir / "rest_shape.csv")) {
+    std::printf("plot: %s (rest shape)\n", dir.c_str());
+    return run_plot_script("plot_rest_shape.py", {dir.string()});
+  }
+  if (fs::exists(dir / "summary.json") && fs::exists(dir / "case.used.toml")) {
+    std::printf("plot: %s (run)\n", dir.c_str());
+    return run_plot_script("plot_run.py", {dir.string()});
+  }
+  std::fprintf(stderr, "error: %s: %s\n", dir.c_str(),
+               depth == 0 && fs::exists(dir / "case.used.toml")
+                   ? "the run has not finished (no summary.json): nothing to plot yet"
+                   : "not a finished run, study, comparison or rest-shape folder (no summary.json, study.json, "
+                     "comparison.json or rest_shape.csv)");
+  return false;
+}
+}  // namespace
+
+int cmd_plot(const std::filesystem::path& dir) {
+  namespace fs = std::filesystem;
+  const bool known = fs::exists(dir / "study.json") || fs::exists(dir / "comparison.json") ||
+                     fs::exists(dir / "comparison_study.csv") || fs::exists(dir / "rest_shape.csv") ||
+                     fs::exists(dir / "summary.json");
+  if (!known) {
+    redraw(dir, 0);  // says why
+    return bad_input;
+  }
+  try {
+    return redraw(dir, 0) ? ok : failure;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "error: %s: %s\n", dir.c_str(), e.what());
+    return bad_input;
+  }
 }
 
 std::string method_of_checkpoint(const std::filesystem::path& file) {
@@ -465,24 +597,146 @@ std::string method_of_checkpoint(const std::filesystem::path& file) {
   }
 }
 
+namespace {
+
+// The MPI ranks this process was started among by mpirun (1 when not).
+int launched_ranks() {
+  for (const char* var : {"OMPI_COMM_WORLD_SIZE", "PMI_SIZE", "PMIX_SIZE"}) {
+    if (const char* v = std::getenv(var); v != nullptr && std::atoi(v) > 0) return std::atoi(v);
+  }
+  return 1;
+}
+
+// MPI for a study spread over ranks: through the IB reference when it is built (deal.II
+// initialises PETSc with it), else directly; finalised at exit.
+void initialise_mpi() {
+#ifdef RBC_HAVE_IB
+  ib::initialise_mpi();
+#else
+  int done = 0;
+  MPI_Initialized(&done);
+  if (done == 0) {
+    MPI_Init(nullptr, nullptr);
+    std::atexit([] { MPI_Finalize(); });
+  }
+#endif
+}
+
+// The study's index of --value K: K itself (from 0), or the value whose text is K.
+std::size_t value_index(const cases::StudyParams& st, const std::string& k, const std::string& file) {
+  for (std::size_t i = 0; i < st.values.size(); ++i) {
+    if (st.values[i] == k) return i;
+  }
+  std::string list;
+  for (std::size_t i = 0; i < st.values.size(); ++i) list += (i ? ", " : "") + std::to_string(i) + ": " + st.values[i];
+  std::size_t used = 0;
+  long i = -1;
+  try {
+    i = std::stol(k, &used);
+  } catch (const std::exception&) {
+  }
+  if (used != k.size() || i < 0 || static_cast<std::size_t>(i) >= st.values.size()) {
+    throw cases::CaseError(file, 0, "study.values", "--value " + k + ": not one of the study's values (" + list + ")");
+  }
+  return static_cast<std::size_t>(i);
+}
+
+}  // namespace
+
 int cmd_run(const RunArgs& a) {
   auto scene = load(a.input);
   if (!scene) return bad_input;
   return guarded([&]() -> int {
+    if (!a.value.empty() && !scene->study) {
+      std::fprintf(stderr, "error: %s: --value runs one value of a [study], and this case has none\n",
+                   scene->source_file.c_str());
+      return bad_input;
+    }
+    const bool spread = scene->study && !a.resume && a.value.empty();
+    if (launched_ranks() > 1 && !spread && a.method == "sph") {
+      std::fprintf(stderr,
+                   "error: an SPH run uses one process (OpenMP threads: OMP_NUM_THREADS); under mpirun every rank "
+                   "would run it into the same folder. mpirun spreads the values of a [study] over the ranks; "
+                   "run this case without mpirun\n");
+      return bad_input;
+    }
     if (!scene->study || a.resume) return run_one(*scene, a, a.out);
     // A one-parameter study: one subfolder per value, then the combined plots.
     const auto& st = *scene->study;
+    const std::vector<StudyPoint> points = study_points(a.input, st);
+    if (!a.value.empty()) {  // one value alone (a job array's task); `rbcflow collect` combines them
+      const StudyPoint& p = points[value_index(st, a.value, scene->source_file)];
+      return run_one(p.scene, a, a.out / p.folder);
+    }
+    // Under mpirun the values are spread over the ranks, each run on its rank alone.
+    const int ranks = launched_ranks();
+    int rank = 0;
+    if (ranks > 1) {
+      initialise_mpi();
+      MPI_Comm_rank(MPI_COMM_WORLD, &rank);
+    }
+    RunArgs mine = a;
+    mine.alone = ranks > 1;
     std::vector<std::string> dirs;
     int worst = ok;
-    for (const StudyPoint& p : study_points(a.input, st)) {
-      const auto dir = a.out / p.folder;
+    for (std::size_t k = 0; k < points.size(); ++k) {
+      const auto dir = a.out / points[k].folder;
       dirs.push_back(dir.string());
-      worst = std::max(worst, run_one(p.scene, a, dir));
+      if (static_cast<int>(k % static_cast<std::size_t>(ranks)) != rank) continue;
+      if (ranks > 1)
+        std::printf("[rank %d of %d] %s = %s\n", rank, ranks, st.parameter.c_str(), points[k].value.c_str());
+      worst = std::max(worst, run_one(points[k].scene, mine, dir));
+    }
+    if (ranks > 1) {
+      MPI_Allreduce(MPI_IN_PLACE, &worst, 1, MPI_INT, MPI_MAX, MPI_COMM_WORLD);  // waits for every rank's runs
+      if (rank != 0) return worst;
     }
     nlohmann::json j{{"parameter", st.parameter}, {"values", st.values}, {"runs", dirs}};
+    run::stamp_version(j);
     io::write_json_atomic(a.out / "study.json", j);
     if (a.plots) run_plot_script("plot_study.py", {a.out.string()});
     return worst;
+  });
+}
+
+int cmd_collect(const std::filesystem::path& dir, bool plots) {
+  namespace fs = std::filesystem;
+  return guarded([&]() -> int {
+    // The study, from the parameters any of its runs used (each case.used.toml keeps [study]).
+    std::optional<cases::Scene> first;
+    if (fs::is_directory(dir)) {
+      for (const auto& e : fs::directory_iterator(dir)) {
+        if (e.is_directory() && fs::exists(e.path() / "case.used.toml")) {
+          first = cases::read_case(e.path() / "case.used.toml");
+          if (first->study) break;
+          first.reset();
+        }
+      }
+    }
+    if (!first) {
+      std::fprintf(stderr, "error: %s: no run of a study in its subfolders (none has a case.used.toml with [study])\n",
+                   dir.c_str());
+      return bad_input;
+    }
+    const cases::StudyParams& st = *first->study;
+    std::vector<std::string> dirs, missing;
+    for (const auto& v : st.values) {
+      const fs::path d = dir / (sanitize(st.parameter) + "=" + sanitize(v));
+      dirs.push_back(d.string());
+      if (!fs::exists(d / "summary.json")) missing.push_back(v + " (" + d.string() + ")");
+    }
+    if (!missing.empty()) {
+      std::fprintf(stderr, "error: %s: the study over %s is not complete; no finished run for:\n", dir.c_str(),
+                   st.parameter.c_str());
+      for (const auto& m : missing) std::fprintf(stderr, "  %s\n", m.c_str());
+      return failure;
+    }
+    nlohmann::json j{{"parameter", st.parameter}, {"values", st.values}, {"runs", dirs}};
+    run::stamp_version(j);
+    io::write_json_atomic(dir / "study.json", j);
+    std::printf("collect: %zu runs of %s -> %s\n", dirs.size(), st.parameter.c_str(), (dir / "study.json").c_str());
+    if (plots) run_plot_script("plot_study.py", {dir.string()});
+    return ok;
   });
 }
 
@@ -517,6 +771,7 @@ std::optional<nlohmann::json> compare_one(const cases::Scene& scene, const Compa
 #endif
   const cases::ChannelGeometry g(scene.channel);
   nlohmann::json j = comparison::compare_runs(dirs[0], dirs[1], g, out);
+  run::stamp_version(j);
   io::write_json_atomic(out / "comparison.json", j);
   auto num = [](const nlohmann::json& v, double scale) { return v.is_null() ? std::nan("") : v.get<double>() * scale; };
   std::printf("\n%-28s %14s %14s\n", scene.name.c_str(), "SPH", "IB");

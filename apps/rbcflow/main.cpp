@@ -2,6 +2,8 @@
 // The driver is thin: parse the command line, hand over to a subcommand.
 #include "commands.hpp"
 
+#include <rbc/version.hpp>
+
 #include <CLI/CLI.hpp>
 
 #include <cstdio>
@@ -9,10 +11,10 @@
 
 int main(int argc, char** argv) {
   using namespace rbc::app;
-  CLI::App app{"rbcflow " RBC_VERSION
+  CLI::App app{rbc::version_line() +
                ": a red blood cell through a stenosed capillary (SPH, with a deal.II IB reference)"};
   app.require_subcommand(1);
-  app.set_version_flag("--version", RBC_VERSION);
+  app.set_version_flag("--version", rbc::version_line());
 
   CaseArgs check_args;
   auto* check = app.add_subcommand("check", "validate a case file and print the derived numbers");
@@ -20,6 +22,8 @@ int main(int argc, char** argv) {
   check->add_option("--set", check_args.overrides, "override a key: --set section.key=value (repeatable)");
   const char* budget_help = "memory budget in GiB (default: resources.memory_gib, else half the physical memory)";
   check->add_option("--memory-gib", check_args.memory_gib, budget_help)->check(CLI::PositiveNumber);
+  std::string check_json;
+  check->add_option("--json", check_json, "also write the numbers, in SI units, to this JSON file");
 
   CaseArgs rest_args;
   std::string rest_out = "rest_shape";
@@ -43,6 +47,9 @@ int main(int argc, char** argv) {
   run->add_option("--out", run_args.out, "output folder (required unless --resume)");
   run->add_flag("--no-plots", run_no_plots, "skip the PNG plots");
   run->add_flag("--quiet", run_quiet, "no progress line");
+  run->add_option("--value", run_args.value,
+                  "of a [study], run only this value (its index from 0, or its text) into OUT/<value folder>; "
+                  "`rbcflow collect OUT` combines them");
 
   CompareArgs cmp_args;
   bool cmp_no_plots = false, cmp_quiet = false;
@@ -59,6 +66,25 @@ int main(int argc, char** argv) {
 
   app.add_subcommand("keys", "print the case-file reference (Markdown) generated from the key table");
 
+  ProbeArgs probe_args;
+  auto* probe = app.add_subcommand("probe", "velocity and pressure at points from a run's saved fields, into a CSV");
+  probe->add_option("dir", probe_args.dir, "the run folder")->required();
+  probe->add_option("--line", probe_args.line, "x0,y0,x1,y1,n: n points on a segment, in um");
+  probe->add_option("--points", probe_args.points, "a CSV of points (header x_m,y_m or x_um,y_um)");
+  probe->add_option("--times", probe_args.times, "snapshot times in ms (the nearest is used), comma-separated, or all")
+      ->capture_default_str();
+  probe->add_option("--out", probe_args.out, "the CSV to write (default: RUN_DIR/probe.csv)");
+
+  std::string collect_dir;
+  bool collect_no_plots = false;
+  auto* collect = app.add_subcommand("collect", "study.json and the study plots from per-value runs (--value)");
+  collect->add_option("dir", collect_dir, "the study folder holding the value folders")->required();
+  collect->add_flag("--no-plots", collect_no_plots, "skip the PNG plots");
+
+  std::string plot_dir;
+  auto* plot = app.add_subcommand("plot", "redraw every plot of a finished run, study, comparison or rest shape");
+  plot->add_option("dir", plot_dir, "the folder")->required();
+
   std::string bench_name;
   auto* bench = app.add_subcommand("bench", "run a benchmark program (no NAME: list them)");
   bench->add_option("name", bench_name, "poiseuille, stress, work-precision or ib-stability");
@@ -70,9 +96,12 @@ int main(int argc, char** argv) {
     const int rc = app.exit(e);
     return rc == 0 ? 0 : bad_input;
   }
-  if (check->parsed()) return cmd_check(check_args);
+  if (check->parsed()) return cmd_check(check_args, check_json);
   if (rest->parsed()) return cmd_membrane_rest(rest_args, rest_out, !rest_no_plots);
   if (app.got_subcommand("keys")) return cmd_keys();
+  if (plot->parsed()) return cmd_plot(plot_dir);
+  if (collect->parsed()) return cmd_collect(collect_dir, !collect_no_plots);
+  if (probe->parsed()) return cmd_probe(probe_args);
   if (bench->parsed()) {
     std::error_code ec;
     const auto self = std::filesystem::read_symlink("/proc/self/exe", ec);

@@ -203,6 +203,14 @@ bool is_root() {
   return rank == 0;
 }
 
+void initialise_mpi() { ensure_mpi(); }
+
+run::RunResult run_alone(const cases::Scene& scene, const run::RunOptions& opt) {
+  ensure_mpi();
+  IbMethod method(scene, MPI_COMM_SELF);
+  return run::drive(method, scene, opt);
+}
+
 run::RunResult run(const cases::Scene& scene, const run::RunOptions& opt) {
   ensure_mpi();
   if (!is_root()) cases::Phase::set_reporting(false);

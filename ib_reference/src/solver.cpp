@@ -4,6 +4,7 @@
 #include <rbc/cases/reader.hpp>
 #include <rbc/ib/mesh.hpp>
 #include <rbc/ib/solver.hpp>
+#include <rbc/io/hdf5_fields.hpp>
 #include <rbc/membrane/jacobian.hpp>
 #include <rbc/membrane/metrics.hpp>
 
@@ -883,6 +884,10 @@ FieldFiles Solver::write_fields(const std::string& directory, const std::string&
   char h5[64];
   std::snprintf(h5, sizeof h5, "%s_%05u.h5", name.c_str(), index);
   out.write_hdf5_parallel(filter, directory + "/" + h5, m.comm);
+  if (Utilities::MPI::this_mpi_process(m.comm) == 0) {
+    io::annotate_hdf5(directory + "/" + h5, {{"method", "ib"}, {"case", cases::to_case_toml(m.scene)}},
+                      {{"nodes", "m"}, {"cells", "1"}, {"velocity", "m/s"}, {"pressure", "Pa"}});
+  }
   files.xdmf_entry = out.create_xdmf_entry(filter, h5, m.t, m.comm).get_xdmf_content(3, ReferenceCells::Quadrilateral);
   return files;
 }

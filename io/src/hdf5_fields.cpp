@@ -2,6 +2,8 @@
 #include <rbc/io/hdf5_fields.hpp>
 #include <rbc/io/snapshots.hpp>
 
+#include "hdf5_attributes.hpp"
+
 #include <hdf5.h>
 
 #include <algorithm>
@@ -26,12 +28,13 @@ struct H5Handle {
 
 template <class T>
 void write_dataset(hid_t group, const std::string& name, const T* data, hsize_t rows, hsize_t cols,
-                   const std::filesystem::path& file) {
+                   const std::string& units, const std::filesystem::path& file) {
   const hsize_t dims[2] = {rows, cols};
   const hid_t type = std::is_same_v<T, int> ? H5T_NATIVE_INT : H5T_NATIVE_DOUBLE;
   H5Handle space{H5Screate_simple(cols == 1 ? 1 : 2, dims, nullptr), H5Sclose};
   H5Handle set{H5Dcreate2(group, name.c_str(), type, space.id, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Dclose};
-  if (set.id < 0 || H5Dwrite(set.id, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data) < 0) {
+  if (set.id < 0 || H5Dwrite(set.id, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data) < 0 ||
+      !detail::write_text_attribute(set.id, "units", units)) {
     throw std::runtime_error("HDF5: cannot write dataset " + name + " in " + file.string());
   }
 }
@@ -160,27 +163,34 @@ ParticleFieldWriter::Entry ParticleFieldWriter::write_file(const std::filesystem
   {
     H5Handle f{H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), H5Fclose};
     if (f.id < 0) throw std::runtime_error("HDF5: cannot create " + tmp.string());
-    write_dataset(f.id, "position", xyz(*s.positions).data(), n, 3, file);
+    auto unit_of = [&](const std::string& label) {
+      for (const auto& [field, unit] : s.units) {
+        if (field == label) return unit;
+      }
+      throw std::logic_error("particle fields: no unit given for '" + label + "'");
+    };
+    write_dataset(f.id, "position", xyz(*s.positions).data(), n, 3, "m", file);
     std::vector<int> vertices(n);
     std::iota(vertices.begin(), vertices.end(), 0);
-    write_dataset(f.id, "vertices", vertices.data(), n, 1, file);
+    write_dataset(f.id, "vertices", vertices.data(), n, 1, "1", file);
     for (const auto& [label, v] : s.scalars) {
-      write_dataset(f.id, label, v->data(), n, 1, file);
+      write_dataset(f.id, label, v->data(), n, 1, unit_of(label), file);
       e.scalars.push_back(label);
     }
     for (const auto& [label, v] : s.vectors) {
-      write_dataset(f.id, label, xyz(*v).data(), n, 3, file);
+      write_dataset(f.id, label, xyz(*v).data(), n, 3, unit_of(label), file);
       e.vectors.push_back(label);
     }
     for (const auto& [label, v] : s.integers) {
-      write_dataset(f.id, label, v->data(), n, 1, file);
+      write_dataset(f.id, label, v->data(), n, 1, unit_of(label), file);
       e.integers.push_back(label);
     }
     const hsize_t one = 1;
     H5Handle sp{H5Screate_simple(1, &one, nullptr), H5Sclose};
     H5Handle a{H5Acreate2(f.id, "time", H5T_NATIVE_DOUBLE, sp.id, H5P_DEFAULT, H5P_DEFAULT), H5Aclose};
-    if (a.id < 0 || H5Awrite(a.id, H5T_NATIVE_DOUBLE, &s.time) < 0 || H5Fflush(f.id, H5F_SCOPE_GLOBAL) < 0)
-      throw std::runtime_error("HDF5: cannot write " + tmp.string());
+    bool ok = a.id >= 0 && H5Awrite(a.id, H5T_NATIVE_DOUBLE, &s.time) >= 0 && detail::stamp_version(f.id);
+    for (const auto& [k, v] : s.attributes) ok = ok && detail::write_text_attribute(f.id, k, v);
+    if (!ok || H5Fflush(f.id, H5F_SCOPE_GLOBAL) < 0) throw std::runtime_error("HDF5: cannot write " + tmp.string());
   }
   std::filesystem::rename(tmp, file);
   return e;

@@ -1,5 +1,7 @@
 #include <rbc/io/record.hpp>
 
+#include "hdf5_attributes.hpp"
+
 #include <hdf5.h>
 
 #include <cstdint>
@@ -35,11 +37,12 @@ const T& find(const std::map<std::string, T>& m, const std::string& name, const 
   return it->second;
 }
 
-void write_array(hid_t g, const std::string& name, hid_t type, const void* data, hsize_t n) {
+void write_array(hid_t g, const std::string& name, hid_t type, const void* data, hsize_t n, const char* units) {
   const hsize_t dims = n;
   Handle space(H5Screate_simple(1, &dims, nullptr), H5Sclose);
   Handle set(H5Dcreate2(g, name.c_str(), type, space.id, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Dclose);
-  if (set.id < 0 || (n > 0 && H5Dwrite(set.id, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data) < 0)) {
+  if (set.id < 0 || (n > 0 && H5Dwrite(set.id, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data) < 0) ||
+      !detail::write_text_attribute(set.id, "units", units)) {
     throw std::runtime_error("HDF5: cannot write " + name);
   }
 }
@@ -93,16 +96,19 @@ void write_record_atomic(const std::filesystem::path& path, const Record& r) {
   {
     Handle f(H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), H5Fclose);
     if (f.id < 0) throw std::runtime_error("cannot create " + tmp.string());
+    bool stamped = detail::stamp_version(f.id);
+    for (const auto& [k, v] : r.attributes) stamped = stamped && detail::write_text_attribute(f.id, k, v);
+    if (!stamped) throw std::runtime_error("cannot write the root attributes of " + tmp.string());
     for (const auto& [group, kind] : {std::pair{"reals", 0}, {"integers", 1}, {"scalars", 2}, {"texts", 3}}) {
       Handle g(H5Gcreate2(f.id, group, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Gclose);
       if (kind == 0) {
-        for (const auto& [k, v] : r.reals) write_array(g.id, k, H5T_NATIVE_DOUBLE, v.data(), v.size());
+        for (const auto& [k, v] : r.reals) write_array(g.id, k, H5T_NATIVE_DOUBLE, v.data(), v.size(), "SI");
       } else if (kind == 1) {
-        for (const auto& [k, v] : r.integers) write_array(g.id, k, H5T_NATIVE_LLONG, v.data(), v.size());
+        for (const auto& [k, v] : r.integers) write_array(g.id, k, H5T_NATIVE_LLONG, v.data(), v.size(), "1");
       } else if (kind == 2) {
-        for (const auto& [k, v] : r.scalars) write_array(g.id, k, H5T_NATIVE_DOUBLE, &v, 1);
+        for (const auto& [k, v] : r.scalars) write_array(g.id, k, H5T_NATIVE_DOUBLE, &v, 1, "SI");
       } else {
-        for (const auto& [k, v] : r.texts) write_array(g.id, k, H5T_NATIVE_CHAR, v.data(), v.size());
+        for (const auto& [k, v] : r.texts) write_array(g.id, k, H5T_NATIVE_CHAR, v.data(), v.size(), "text");
       }
     }
     if (H5Fflush(f.id, H5F_SCOPE_GLOBAL) < 0) throw std::runtime_error("cannot flush " + tmp.string());

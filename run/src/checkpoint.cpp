@@ -1,4 +1,5 @@
 #include <rbc/run/checkpoint.hpp>
+#include <rbc/version.hpp>
 
 #include <stdexcept>
 
@@ -6,7 +7,8 @@ namespace rbc::run {
 
 void stamp(io::Record& r, const std::string& format, double version, const std::string& case_text) {
   r.texts["format"] = format;
-  r.texts["rbcflow_version"] = RBC_VERSION_STRING;
+  r.texts["rbcflow_version"] = std::string(rbc::version());
+  r.texts["rbcflow_commit"] = std::string(rbc::git_commit());
   r.texts["case_fingerprint"] = io::fingerprint(case_text);
   r.scalars["format_version"] = version;
 }

@@ -83,7 +83,7 @@ RunResult drive(Method& m, const cases::Scene& scene, const RunOptions& opt) {
       throw std::runtime_error(checkpoint_file.string() + ": " + e.what());
     }
   } else if (root) {
-    io::write_text_atomic(opt.out / c::case_used, case_text);
+    write_case_used(opt.out / c::case_used, case_text);
   }
   const double setup_s = m.setup_seconds() + std::chrono::duration<double>(Clock::now() - t_start).count();
   const double t_end = scene.time.end;
@@ -141,6 +141,7 @@ RunResult drive(Method& m, const cases::Scene& scene, const RunOptions& opt) {
   auto checkpoint = [&](const std::filesystem::path& file) {
     io::Record r;
     stamp(r, std::string(m.checkpoint_format()), m.checkpoint_version(), case_text);
+    r.attributes = {{"method", std::string(m.name())}, {"case", case_text}};  // for readers of the file
     put(r, cursor);
     m.save(r);  // collective
     if (root) io::write_record_atomic(file, r);
@@ -239,6 +240,7 @@ RunResult drive(Method& m, const cases::Scene& scene, const RunOptions& opt) {
                      {c::key::t_end, m.time()},
                      {"resumed", opt.resume},
                      {"profile_time_s", scene.output.profile_time}};
+    stamp_version(j);
     m.summarise(j, last, {loop_s, steps_at_start, res.unknown_steps_per_s});
     if (has_cell)
       j["cell"] = cell_json(metrics(), scene.membrane->area_target(), scene.membrane->nodes * scene.membrane->l0);

@@ -1,13 +1,24 @@
 #include <rbc/cases/analytic.hpp>
 #include <rbc/cases/periodic.hpp>
+#include <rbc/io/atomic_file.hpp>
 #include <rbc/io/csv.hpp>
 #include <rbc/io/snapshots.hpp>
 #include <rbc/run/contract.hpp>
 #include <rbc/run/outputs.hpp>
+#include <rbc/version.hpp>
 
 #include <cmath>
 
 namespace rbc::run {
+
+void write_case_used(const std::filesystem::path& file, const std::string& case_text) {
+  io::write_text_atomic(file, "# Written by " + version_line() + ".\n" + case_text);
+}
+
+void stamp_version(nlohmann::json& summary) {
+  summary["rbcflow_version"] = std::string(version());
+  summary["rbcflow_commit"] = std::string(git_commit());
+}
 
 std::vector<double> cell_row(const membrane::CellMetrics& m) {
   return {m.centroid.x(), m.centroid.y(), m.di, m.length, m.height, m.u_cell, m.area, m.perimeter, m.gap};

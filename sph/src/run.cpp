@@ -2,6 +2,7 @@
 // simulation advances; the driver schedules and writes.
 
 #include <rbc/cases/periodic.hpp>
+#include <rbc/cases/reader.hpp>
 #include <rbc/io/hdf5_fields.hpp>
 #include <rbc/io/record.hpp>
 #include <rbc/run/contract.hpp>
@@ -29,7 +30,7 @@ using Clock = std::chrono::steady_clock;
 // integers. The membrane also as a closed polyline (with its nodes'
 // velocity), drawn inside the periodic channel as the IB reference draws it.
 template <class Write>
-void write_particles(const Simulation& sim, Write&& write) {
+void write_particles(const Simulation& sim, const std::string& case_text, Write&& write) {
   const ParticleArrays& p = sim.particles();
   const int n = p.size(), n_moving = sim.moving_count();
   Eigen::Matrix2Xd pos(2, n), vel(2, n), ghost = Eigen::Matrix2Xd::Zero(2, n);
@@ -52,11 +53,15 @@ void write_particles(const Simulation& sim, Write&& write) {
     kind(i) = static_cast<int>(p.kind[i]);
     id(i) = p.id[i];
   }
-  io::ParticleSnapshot snap{sim.time(),
-                            &pos,
-                            {{"pressure", &pressure}, {"density", &density}},
-                            {{"velocity", &vel}, {"ghost_velocity", &ghost}},
-                            {{"kind", &kind}, {"id", &id}}};
+  io::ParticleSnapshot snap;
+  snap.time = sim.time();
+  snap.positions = &pos;
+  snap.scalars = {{"pressure", &pressure}, {"density", &density}};
+  snap.vectors = {{"velocity", &vel}, {"ghost_velocity", &ghost}};
+  snap.integers = {{"kind", &kind}, {"id", &id}};
+  snap.units = {{"pressure", "Pa"},        {"density", "kg/m^3"}, {"velocity", "m/s"},
+                {"ghost_velocity", "m/s"}, {"kind", "1"},         {"id", "1"}};
+  snap.attributes = {{"method", "sph"}, {"case", case_text}};
   membrane::Nodes outline, outline_velocity;
   if (const CellCoupling* cell = sim.cell()) {
     outline = cases::drawn_in_period(cell->positions(), sim.channel().length());
@@ -74,7 +79,8 @@ void write_particles(const Simulation& sim, Write&& write) {
 
 class SphMethod final : public run::Method {
  public:
-  explicit SphMethod(const cases::Scene& scene) : sim_(std::in_place, scene), setup_s_(seconds_since(t0_)) {}
+  explicit SphMethod(const cases::Scene& scene)
+      : sim_(std::in_place, scene), setup_s_(seconds_since(t0_)), case_text_(cases::to_case_toml(scene)) {}
 
   std::string_view name() const override { return "sph"; }
   std::string_view checkpoint_format() const override { return "rbcflow-sph-checkpoint"; }
@@ -109,10 +115,11 @@ class SphMethod final : public run::Method {
     if (resumed) fields_->resume(sim_->time() * (1 + 1e-12));
   }
   void write_fields() override {
-    write_particles(*sim_, [&](const io::ParticleSnapshot& s) { fields_->write(s); });
+    write_particles(*sim_, case_text_, [&](const io::ParticleSnapshot& s) { fields_->write(s); });
   }
   void write_fields_once(const std::filesystem::path& dir, const std::string& name) override {
-    write_particles(*sim_, [&](const io::ParticleSnapshot& s) { io::ParticleFieldWriter::write_single(dir, name, s); });
+    write_particles(*sim_, case_text_,
+                    [&](const io::ParticleSnapshot& s) { io::ParticleFieldWriter::write_single(dir, name, s); });
   }
 
   void save(io::Record& r) const override { sim_->state().save(r); }
@@ -182,6 +189,7 @@ class SphMethod final : public run::Method {
   long steps_at_start_ = 0;
   std::optional<Simulation> good_;  // the state at the last sample that passed every check
   std::optional<io::ParticleFieldWriter> fields_;
+  std::string case_text_;  // the parameters used, as case.used.toml has them: a root attribute of every field file
 };
 
 }  // namespace

@@ -36,12 +36,27 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <filesystem>
 #include <memory>
 #include <optional>
 #include <string>
 #include <vector>
 
 namespace {
+
+// The example cases: where `rbcflow bench` found them (RBCFLOW_CASES_DIR), else
+// beside an installed program (<prefix>/libexec/rbcflow -> <prefix>/share/rbcflow/cases),
+// else the source tree this program was built from.
+std::filesystem::path cases_dir(const char* argv0) {
+  namespace fs = std::filesystem;
+  if (const char* env = std::getenv("RBCFLOW_CASES_DIR"); env != nullptr && *env != '\0') return env;
+  std::error_code ec;
+  fs::path exe = fs::read_symlink("/proc/self/exe", ec);
+  if (ec) exe = argv0;
+  const fs::path installed = exe.parent_path().parent_path().parent_path() / "share" / "rbcflow" / "cases";
+  if (fs::is_directory(installed, ec)) return installed;
+  return fs::path(RBC_SOURCE_DIR) / "cases";
+}
 
 struct Variant {
   std::string parameter, value;
@@ -136,7 +151,7 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "bench_stress: --scheme explicit or implicit, and only with --method sph\n");
     return 2;
   }
-  const std::string base_case = std::string(RBC_SOURCE_DIR) + "/cases/stenosis_35um.toml";
+  const std::string base_case = (cases_dir(argv[0]) / "stenosis_35um.toml").string();
   std::vector<std::string> base{"membrane.x0=14 um", "time.end=" + std::to_string(end_ms) + " ms",
                                 "output.shape_times=[]", "study.values=[\"5e-10 J/m\"]"};
   std::vector<Variant> variants;

@@ -19,7 +19,12 @@ namespace rbc::ib {
 /// Throws cases::CaseError for a scene this method cannot run.
 [[nodiscard]] run::RunResult run(const cases::Scene& scene, const run::RunOptions& options);
 
+/// \brief The same run on this process alone (MPI_COMM_SELF): for a study whose values
+/// are spread over MPI ranks, one value per rank.
+[[nodiscard]] run::RunResult run_alone(const cases::Scene& scene, const run::RunOptions& options);
 /// \brief True on the rank that prints and writes (rank 0, or no MPI yet).
 [[nodiscard]] bool is_root();
+/// \brief Initialises MPI (and PETSc) once per process, if the caller has not; finalised at exit.
+void initialise_mpi();
 
 }  // namespace rbc::ib

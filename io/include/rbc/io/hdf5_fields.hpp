@@ -6,7 +6,8 @@
 /// `position` (n×3, z = 0), `vertices` (0 … n−1, 32-bit: the polyvertex
 /// connectivity, without which ParaView's Xdmf3 readers make no cells and draw
 /// nothing) and any number of per-particle scalars (n) and vectors (n×3) and
-/// integers (n, 32-bit), and an attribute `time`; `<stem>.xdmf` lists them as a
+/// integers (n, 32-bit), each with a `units` attribute, and root attributes `time` (s),
+/// `rbcflow_version`, `rbcflow_commit` and the snapshot's own (method, case); `<stem>.xdmf` lists them as a
 /// temporal collection of polyvertex grids. A snapshot may carry an outline (a
 /// closed polyline, the membrane), written beside it as
 /// `<stem>_membrane_NNNNN.vtp` and listed in `<stem>_membrane.pvd`, as the IB
@@ -19,6 +20,7 @@
 #include <Eigen/Core>
 
 #include <filesystem>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -33,6 +35,12 @@ struct ParticleSnapshot {
   std::vector<std::pair<std::string, const Eigen::VectorXi*>> integers;  ///< written as 32-bit integers
   const Eigen::Matrix2Xd* outline = nullptr;                             ///< a closed polyline (the membrane), or none
   const Eigen::Matrix2Xd* outline_velocity = nullptr;                    ///< its nodes' velocity (with outline)
+  /// The unit of every scalar, vector and integer field by name ("Pa", "m/s", "1"), written
+  /// as the dataset's `units` attribute (position: "m"); a field without one is an error.
+  std::vector<std::pair<std::string, std::string>> units;
+  /// Text attributes of the file's root (the method, the case text); the version and
+  /// commit are always added.
+  std::vector<std::pair<std::string, std::string>> attributes;
 };
 
 /// \brief Writes snapshots to `<dir>/<stem>_NNNNN.h5`, listed in `<dir>/<stem>.xdmf`.
@@ -72,5 +80,31 @@ class ParticleFieldWriter {
   std::string stem_;
   std::vector<Entry> entries_;
 };
+
+/// \brief A dataset read back as doubles: rows × cols, row-major (cols = 1 for one value per row).
+struct Dataset {
+  std::size_t rows = 0, cols = 0;
+  std::vector<double> data;
+  std::string units;  ///< its `units` attribute, or empty
+  [[nodiscard]] double at(std::size_t r, std::size_t c = 0) const { return data[r * cols + c]; }
+};
+
+/// \brief Reads root datasets of an HDF5 file (any numeric type, converted to double);
+/// throws std::runtime_error naming the file and a dataset that is missing or not 1D/2D.
+[[nodiscard]] std::map<std::string, Dataset> read_datasets(const std::filesystem::path& file,
+                                                           const std::vector<std::string>& names);
+
+/// \brief The snapshots an XDMF temporal collection lists (rbcflow's SPH fields or
+/// deal.II's): (time, HDF5 file as written, relative to the XDMF file), in time order;
+/// throws naming the file when it cannot be read.
+[[nodiscard]] std::vector<std::pair<double, std::string>> xdmf_snapshots(const std::filesystem::path& xdmf);
+
+/// \brief Annotates an existing HDF5 file (one written by another library, such as
+/// deal.II's field files): root attributes `rbcflow_version`, `rbcflow_commit` and
+/// `attributes`, and a `units` attribute on each named root dataset; throws naming the
+/// file (and a dataset that is not there).
+void annotate_hdf5(const std::filesystem::path& file,
+                   const std::vector<std::pair<std::string, std::string>>& attributes,
+                   const std::vector<std::pair<std::string, std::string>>& units);
 
 }  // namespace rbc::io

@@ -19,6 +19,9 @@ struct Record {
   std::map<std::string, std::vector<long long>> integers;
   std::map<std::string, double> scalars;
   std::map<std::string, std::string> texts;
+  /// Text attributes of the file's root (what wrote it: method, case text), for
+  /// readers of the file; written, not read back. The version and commit are always added.
+  std::map<std::string, std::string> attributes;
 
   /// Accessors that throw std::runtime_error naming the missing entry.
   [[nodiscard]] const std::vector<double>& real(const std::string& name) const;
@@ -27,7 +30,9 @@ struct Record {
   [[nodiscard]] const std::string& text(const std::string& name) const;
 };
 
-/// \brief Writes the record to `path` (via `path`.tmp and a rename).
+/// \brief Writes the record to `path` (via `path`.tmp and a rename). Every dataset carries
+/// a `units` attribute: "SI" for reals and scalars (a state is stored in SI units), "1" for
+/// integers, "text" for texts.
 void write_record_atomic(const std::filesystem::path& path, const Record& r);
 /// \brief Reads a record; throws std::runtime_error naming the file if it is
 /// missing, not HDF5, or not a record.

@@ -25,6 +25,13 @@ namespace rbc::run {
 /// \brief The metrics in contract::col order (centroid_x … gap).
 [[nodiscard]] std::vector<double> cell_row(const membrane::CellMetrics& m);
 
+/// \brief Writes case.used.toml: a header naming the rbcflow version and commit, then
+/// `case_text` (cases::to_case_toml: the parameters actually used).
+void write_case_used(const std::filesystem::path& file, const std::string& case_text);
+
+/// \brief Adds `rbcflow_version` and `rbcflow_commit` to a summary.json object.
+void stamp_version(nlohmann::json& summary);
+
 /// \brief The "cell" block of summary.json.
 [[nodiscard]] nlohmann::json cell_json(const membrane::CellMetrics& m, double area_target, double perimeter_rest);
 
