@@ -38,8 +38,10 @@ include(cmake/Hdf5OpenMpi.cmake)   # the Open MPI HDF5 that deal.II links, for e
 
 # ---- warnings ---------------------------------------------------------------
 add_library(rbc_warnings INTERFACE)
+# -Wno-restrict (GCC): GCC 12 reports `"literal" + std::string` as an overlapping memcpy,
+# a known false positive (GCC bug 105329).
 target_compile_options(rbc_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow -Wconversion
-                       -Wno-sign-conversion)
+                       -Wno-sign-conversion $<$<CXX_COMPILER_ID:GNU>:-Wno-restrict>)
 
 # The fuzz build is the case reader alone (clang + libFuzzer).
 if(RBC_FUZZ)

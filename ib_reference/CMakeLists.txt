@@ -17,6 +17,4 @@ target_include_directories(rbc_ib PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURC
 target_include_directories(rbc_ib SYSTEM PUBLIC ${DEAL_II_INCLUDE_DIRS})
 target_link_libraries(rbc_ib PUBLIC rbc_cases rbc_io rbc_run rbc_membrane Eigen3::Eigen ${DEAL_II_TARGET_RELEASE} MPI::MPI_C
                       PRIVATE nlohmann_json::nlohmann_json $<BUILD_INTERFACE:rbc_warnings>)
-# -Wno-restrict: GCC 12 reports std::string concatenation in the solver as overlapping
-# memcpy (a known false positive, GCC bug 105329).
-target_compile_options(rbc_ib PRIVATE -g -Wno-shadow -Wno-conversion -Wno-restrict)
+target_compile_options(rbc_ib PRIVATE -g -Wno-shadow -Wno-conversion)

@@ -6,11 +6,14 @@ include(GoogleTest)
 # every barrier for the thread that lost the core).
 set(RBC_TEST_ENV "OMP_NUM_THREADS=1")
 
+file(MAKE_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/tmp)
 function(rbc_test name)
   add_executable(${name} ${ARGN})
   target_link_libraries(${name} PRIVATE GTest::gtest_main rbc_warnings)
+  # RBC_TEST_TMP: the tests' scratch folders, inside this build tree, so that two builds
+  # (or a CI clone beside a working copy) testing at once never share one.
   target_compile_definitions(${name} PRIVATE RBC_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
-                             RBC_BINARY="$<TARGET_FILE:rbcflow>")
+                             RBC_BINARY="$<TARGET_FILE:rbcflow>" RBC_TEST_TMP="${CMAKE_CURRENT_BINARY_DIR}/tmp")
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "${RBC_TEST_ENV}")
 endfunction()
 
@@ -116,5 +119,14 @@ if(RBC_PYTHON)
                          ENVIRONMENT "PYTHONPATH=${PROJECT_BINARY_DIR}/python;RBCFLOW_CASES_DIR=${PROJECT_SOURCE_DIR}/cases;OMP_NUM_THREADS=1")
   else()
     message(STATUS "rbcflow: the Python package's tests need python3-pytest, python3-h5py and pybind11-dev")
+  endif()
+  # Real faults (issue #16): a full disk, SIGKILL mid-checkpoint, a read-only folder, the
+  # file-size limit, signals. The mounts need root; RBC_REQUIRE_FAULTS=1 (CI) makes a
+  # skip for want of root a failure.
+  if(_rbc_pytest EQUAL 0)
+    add_test(NAME Faults.EachLeavesAFolderThatResumesOrSaysWhyItCannot
+             COMMAND ${RBC_PYTHON} -m pytest -q -p no:cacheprovider -rs ${CMAKE_CURRENT_SOURCE_DIR}/faults)
+    set_tests_properties(Faults.EachLeavesAFolderThatResumesOrSaysWhyItCannot PROPERTIES
+                         ENVIRONMENT "RBCFLOW=$<TARGET_FILE:rbcflow>;RBCFLOW_CASES_DIR=${PROJECT_SOURCE_DIR}/cases")
   endif()
 endif()

@@ -36,7 +36,7 @@ Result run(const std::string& args) { return run_shell(std::string(RBC_BINARY) +
 std::string source(const std::string& rel) { return std::string(RBC_SOURCE_DIR) + "/" + rel; }
 
 std::filesystem::path temp_dir(const std::string& name) {
-  auto d = std::filesystem::temp_directory_path() / ("rbcflow_test_" + name);
+  auto d = std::filesystem::path(RBC_TEST_TMP) / ("rbcflow_test_" + name);
   std::filesystem::remove_all(d);
   std::filesystem::create_directories(d);
   return d;

@@ -53,7 +53,7 @@ void expect_own_checks(const std::filesystem::path& dir, double area_tol) {
 }
 
 TEST(IbRun, WritesTheSameContractAsSphAndRefusesWhatItCannotRun) {
-  const auto out = std::filesystem::temp_directory_path() / "rbcflow_test_ib_run";
+  const auto out = std::filesystem::path(RBC_TEST_TMP) / "rbcflow_test_ib_run";
   std::filesystem::remove_all(out);
   const std::string c = std::string(RBC_SOURCE_DIR) + "/cases/compare_ci.toml";
   const std::string shorten =
@@ -91,7 +91,7 @@ TEST(IbRun, WritesTheSameContractAsSphAndRefusesWhatItCannotRun) {
 }
 
 TEST(Compare, SphAndIbAgreeOnTheReducedStenosisCase) {
-  const auto out = std::filesystem::temp_directory_path() / "rbcflow_test_compare";
+  const auto out = std::filesystem::path(RBC_TEST_TMP) / "rbcflow_test_compare";
   std::filesystem::remove_all(out);
   std::string log;
   const int code = run(
@@ -127,7 +127,7 @@ TEST(Compare, SphAndIbAgreeOnTheReducedStenosisCase) {
 // explicit at 0.09 ms +0.09 %; before the body-fitted fill near curved walls
 // +3.5 % and drifting. Tolerance: the largest of those, 1.3 %, plus 0.2 %.
 TEST(Compare, PlasmaFluxThroughTheStenosisMatchesTheConvergedIbFlux) {
-  const auto out = std::filesystem::temp_directory_path() / "rbcflow_test_plasma_flux";
+  const auto out = std::filesystem::path(RBC_TEST_TMP) / "rbcflow_test_plasma_flux";
   std::filesystem::remove_all(out);
   std::filesystem::create_directories(out);
   std::ifstream in(std::string(RBC_SOURCE_DIR) + "/cases/compare_ci.toml");
@@ -157,7 +157,7 @@ TEST(Compare, PlasmaFluxThroughTheStenosisMatchesTheConvergedIbFlux) {
 // reusing the per-value folders of an `rbcflow run` study, and one summary row
 // per value. The stiffer cell deforms less in both methods.
 TEST(Compare, StudyComparesEachValueAndReusesTheStudyFolders) {
-  const auto dir = std::filesystem::temp_directory_path() / "rbcflow_test_compare_study";
+  const auto dir = std::filesystem::path(RBC_TEST_TMP) / "rbcflow_test_compare_study";
   std::filesystem::remove_all(dir);
   const std::string c = std::string(RBC_SOURCE_DIR) + "/cases/compare_ci.toml";
   const std::string study =

@@ -37,7 +37,7 @@ checkpoint_interval = "0.005 ms"
 )";
 
 fs::path fresh(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() / ("rbcflow_resume_" + name);
+  const fs::path d = fs::path(RBC_TEST_TMP) / ("rbcflow_resume_" + name);
   fs::remove_all(d);
   fs::create_directories(d);
   return d;

@@ -17,6 +17,7 @@
 #include <nlohmann/json.hpp>
 
 #include <mpi.h>
+#include <unistd.h>
 
 #ifdef RBC_HAVE_SPH
 #include <rbc/sph/numbers.hpp>
@@ -29,12 +30,15 @@
 #endif
 
 #include <cctype>
+#include <cerrno>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <exception>
 #include <fstream>
+#include <iterator>
 #include <new>
 #include <optional>
 
@@ -432,6 +436,42 @@ const MethodEntry* find_method(const std::string& name) {
   return nullptr;
 }
 
+// The output folder, before anything is computed: it can be written, and it does not
+// hold the run of another case (unless --force). A folder holding a run of this same
+// case is run again (the parameters read back exactly, so the rerun repeats the run);
+// --resume continues it instead. Throws CaseError (exit 2) naming the folder.
+void check_output_folder(const cases::Scene& scene, const RunArgs& a, const std::filesystem::path& out) {
+  namespace fs = std::filesystem;
+  const std::string where = "--out " + out.string();
+  // Nothing is created here (a refused run writes nothing): the folder, or the nearest
+  // folder above it that exists, must be writable (access() sees a read-only mount even
+  // for root).
+  fs::path probe = out;
+  std::error_code ec;
+  while (!probe.empty() && !fs::exists(probe, ec)) probe = probe.parent_path();
+  if (probe.empty()) probe = ".";
+  if (!fs::is_directory(probe, ec))
+    throw cases::CaseError(where, 0, "", probe.string() + " is not a folder; nothing was run");
+  if (::access(probe.c_str(), W_OK | X_OK) != 0) {
+    const std::string why = std::strerror(errno);
+    throw cases::CaseError(where, 0, "",
+                           (probe == out ? std::string("the output folder cannot be written (")
+                                         : "the output folder cannot be created in " + probe.string() + " (") +
+                               why + "); nothing was run");
+  }
+  const fs::path used = out / "case.used.toml";
+  if (a.resume || a.force || !fs::exists(used)) return;
+  std::ifstream in(used);
+  std::string old((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  if (old.starts_with("# Written by ")) old.erase(0, old.find('\n') + 1);  // the version line
+  if (old != cases::to_case_toml(scene)) {
+    throw cases::CaseError(where, 0, "",
+                           "the folder holds a run of another case (its case.used.toml differs from this case's "
+                           "parameters); nothing was run or overwritten. Choose another --out, or give --force to "
+                           "replace that run");
+  }
+}
+
 // One method on one scene; the exit code of the run.
 int run_one(const cases::Scene& scene, const RunArgs& a, const std::filesystem::path& out) {
   const MethodEntry* m = find_method(a.method);
@@ -442,6 +482,7 @@ int run_one(const cases::Scene& scene, const RunArgs& a, const std::filesystem::
                  known.c_str());
     return bad_input;
   }
+  check_output_folder(scene, a, out);  // every rank: none starts a collective run that another refused
   const cases::Estimate need = require_runnable(scene, *m, a);
   if (a.progress && (a.alone || m->prints())) {
     std::fprintf(stderr, "[%s] %s: %s, ~%s, %.3g steps, ~%s\n", m->name, scene.name.c_str(), need.counts.c_str(),
@@ -454,7 +495,24 @@ int run_one(const cases::Scene& scene, const RunArgs& a, const std::filesystem::
   opt.progress = a.progress;
   opt.resume = a.resume;
   if (a.plots) opt.plot = [](const std::filesystem::path& d) { run_plot_script("plot_run.py", {d.string()}); };
-  const run::RunResult r = a.alone ? m->run_alone(scene, opt) : m->run(scene, opt);
+  run::RunResult r;
+  try {
+    r = a.alone ? m->run_alone(scene, opt) : m->run(scene, opt);
+  } catch (const cases::CaseError&) {
+    throw;
+  } catch (const std::bad_alloc&) {
+    throw;  // guarded() names the phase
+  } catch (const std::exception& e) {
+    // A run that cannot go on (a full disk, the file-size limit, a file it cannot read):
+    // what happened, and where it can continue from.
+    std::fprintf(stderr, "error: %s\n", e.what());
+    const auto cp = out / "checkpoint.h5";
+    if (!a.resume && std::filesystem::exists(cp)) {
+      std::fprintf(stderr, "  the files written so far are complete; continue from %s with: rbcflow run --resume %s\n",
+                   cp.c_str(), out.c_str());
+    }
+    return failure;
+  }
   if (!a.alone && !m->prints()) {
     return r.status == run::Status::completed ? ok : r.status == run::Status::interrupted ? 128 + r.signal : unstable;
   }

@@ -32,6 +32,7 @@ struct RunArgs {
   bool resume = false;
   std::string value;   // --value: of a study, run only this one (its index from 0, or its text)
   bool alone = false;  // run on this MPI rank only (a study spread over ranks)
+  bool force = false;  // --force: replace the run of another case in the output folder
 };
 /// `run`: one run, or a study (one subfolder per value, then study.json and its plots).
 /// A study under mpirun spreads its values over the ranks (value k on rank k mod N, each

@@ -6,11 +6,51 @@
 
 #include <CLI/CLI.hpp>
 
+#include <csignal>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
+
+#include <unistd.h>
+
+namespace {
+
+// A fatal signal (a bug) still ends with a message: what happened and that the files
+// already written are complete (every file is written then renamed).
+extern "C" void on_fatal_signal(int sig) {
+  const char* name = sig == SIGSEGV  ? "SIGSEGV"
+                     : sig == SIGBUS ? "SIGBUS"
+                     : sig == SIGFPE ? "SIGFPE"
+                     : sig == SIGILL ? "SIGILL"
+                                     : "SIGABRT";
+  const char* a = "\nrbcflow: stopped by ";
+  const char* b =
+      " (an internal error: please report it with the case file). The files already written are complete; "
+      "a run continues from its last checkpoint with: rbcflow run --resume DIR\n";
+  (void)!write(2, a, std::strlen(a));
+  (void)!write(2, name, std::strlen(name));
+  (void)!write(2, b, std::strlen(b));
+  std::signal(sig, SIG_DFL);
+  std::raise(sig);
+}
+
+void install_signal_handling() {
+  // Past the file-size limit (ulimit -f) a write fails with EFBIG and the run says so,
+  // instead of being killed without a word by SIGXFSZ; a closed stdout pipe does not kill
+  // a long run (SIGPIPE): its files are what matters. SIGINT, SIGTERM, SIGHUP, SIGXCPU,
+  // SIGUSR1/2 stop a run cleanly (the run driver catches them while it runs).
+  std::signal(SIGXFSZ, SIG_IGN);
+  std::signal(SIGPIPE, SIG_IGN);
+#if !defined(__SANITIZE_ADDRESS__)  // the sanitizers report these themselves
+  for (const int sig : {SIGSEGV, SIGBUS, SIGFPE, SIGILL, SIGABRT}) std::signal(sig, on_fatal_signal);
+#endif
+}
+
+}  // namespace
 
 int main(int argc, char** argv) {
   using namespace rbc::app;
+  install_signal_handling();
   CLI::App app{rbc::version_line() +
                ": a red blood cell through a stenosed capillary (SPH, with a deal.II IB reference)"};
   app.require_subcommand(1);
@@ -47,6 +87,7 @@ int main(int argc, char** argv) {
   run->add_option("--out", run_args.out, "output folder (required unless --resume)");
   run->add_flag("--no-plots", run_no_plots, "skip the PNG plots");
   run->add_flag("--quiet", run_quiet, "no progress line");
+  run->add_flag("--force", run_args.force, "replace the run of another case already in the output folder");
   run->add_option("--value", run_args.value,
                   "of a [study], run only this value (its index from 0, or its text) into OUT/<value folder>; "
                   "`rbcflow collect OUT` combines them");
@@ -63,6 +104,7 @@ int main(int argc, char** argv) {
   cmp->add_option("--ib", cmp_ib, "reuse this IB run folder instead of running");
   cmp->add_flag("--no-plots", cmp_no_plots, "skip the PNG plots");
   cmp->add_flag("--quiet", cmp_quiet, "no progress line");
+  cmp->add_flag("--force", cmp_args.run.force, "replace runs of another case already in the output folders");
 
   app.add_subcommand("keys", "print the case-file reference (Markdown) generated from the key table");
 

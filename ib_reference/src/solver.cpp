@@ -4,6 +4,7 @@
 #include <rbc/cases/reader.hpp>
 #include <rbc/ib/mesh.hpp>
 #include <rbc/ib/solver.hpp>
+#include <rbc/io/atomic_file.hpp>
 #include <rbc/io/hdf5_fields.hpp>
 #include <rbc/membrane/jacobian.hpp>
 #include <rbc/membrane/metrics.hpp>
@@ -34,6 +35,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <limits>
 #include <map>
@@ -867,6 +869,29 @@ double Solver::velocity_error_l2(const std::function<Eigen::Vector2d(const Eigen
 
 FieldFiles Solver::write_fields(const std::string& directory, const std::string& name, unsigned index) {
   Impl& m = *impl_;
+  // deal.II writes these files itself: a full disk is caught before it starts (with room
+  // for twice the previous snapshot's files), since HDF5 cannot recover from it mid-write.
+  // The check is rank 0's, the decision every rank's (the writes below are collective).
+  std::string refusal;
+  if (index > 0 && Utilities::MPI::this_mpi_process(m.comm) == 0) {
+    char prev[64];
+    std::uintmax_t bytes = 0;
+    std::error_code ec;
+    for (const char* ext : {".h5", ".0.vtu", ".pvtu"}) {
+      std::snprintf(prev, sizeof prev, "%s_%05u%s", name.c_str(), index - 1, ext);
+      const auto size = std::filesystem::file_size(directory + "/" + prev, ec);
+      if (!ec) bytes += size;
+    }
+    char h5_name[64];
+    std::snprintf(h5_name, sizeof h5_name, "%s_%05u.h5", name.c_str(), index);
+    try {
+      io::require_space(directory, 2 * bytes, directory + "/" + h5_name);
+    } catch (const std::exception& e) {
+      refusal = e.what();
+    }
+  }
+  if (Utilities::MPI::max(refusal.empty() ? 0 : 1, m.comm) != 0)
+    throw std::runtime_error(refusal.empty() ? "cannot write the fields: no space left (rank 0 says why)" : refusal);
   DataOut<2> out;
   out.attach_dof_handler(m.dof);
   std::vector<std::string> names{"velocity", "velocity", "pressure"};

@@ -1,6 +1,8 @@
 #include <rbc/io/atomic_file.hpp>
 #include <rbc/io/csv.hpp>
 
+#include <algorithm>
+#include <cerrno>
 #include <fstream>
 #include <sstream>
 #include <stdexcept>
@@ -9,12 +11,18 @@ namespace rbc::io {
 
 CsvWriter::CsvWriter(const std::filesystem::path& path, std::vector<std::string> columns, bool append)
     : columns_(std::move(columns)), path_(path) {
+  errno = 0;
   file_ = std::fopen(path.c_str(), append ? "a" : "w");
-  if (file_ == nullptr) throw std::runtime_error("cannot write " + path.string());
+  if (file_ == nullptr) throw std::runtime_error("cannot write " + path.string() + ": " + write_failure_reason(path));
   if (append) return;
   for (std::size_t i = 0; i < columns_.size(); ++i) std::fprintf(file_, "%s%s", i ? "," : "", columns_[i].c_str());
   std::fputc('\n', file_);
-  std::fflush(file_);
+  flush();
+}
+
+void CsvWriter::flush() {
+  if (std::fflush(file_) != 0 || std::ferror(file_) != 0)
+    throw std::runtime_error("cannot write " + path_.string() + ": " + write_failure_reason(path_));
 }
 
 CsvWriter::~CsvWriter() {
@@ -26,9 +34,10 @@ void CsvWriter::row(const std::vector<double>& values) {
     throw std::logic_error("CSV row of " + std::to_string(values.size()) + " values for " +
                            std::to_string(columns_.size()) + " columns in " + path_.string());
   }
+  errno = 0;
   for (std::size_t i = 0; i < values.size(); ++i) std::fprintf(file_, "%s%.10g", i ? "," : "", values[i]);
   std::fputc('\n', file_);
-  std::fflush(file_);  // a killed run keeps every finished row
+  flush();  // a killed run keeps every finished row; a full disk is an error, not a lost row
 }
 
 void truncate_csv_after(const std::filesystem::path& path, double t_max) {
@@ -37,9 +46,16 @@ void truncate_csv_after(const std::filesystem::path& path, double t_max) {
   std::string line, out;
   std::getline(in, line);
   out = line + "\n";
+  const auto fields = std::count(line.begin(), line.end(), ',');
   while (std::getline(in, line)) {
-    if (line.empty()) continue;
-    const double t = std::stod(line.substr(0, line.find(',')));
+    // A row cut short (the disk filled, or the process was killed, mid-row) is dropped.
+    if (line.empty() || std::count(line.begin(), line.end(), ',') != fields) continue;
+    double t = 0.0;
+    try {
+      t = std::stod(line.substr(0, line.find(',')));
+    } catch (const std::exception&) {
+      continue;
+    }
     if (t <= t_max) out += line + "\n";
   }
   in.close();

@@ -1,5 +1,6 @@
 #include "hdf5_attributes.hpp"
 
+#include <rbc/io/atomic_file.hpp>
 #include <rbc/io/hdf5_fields.hpp>
 #include <rbc/version.hpp>
 
@@ -8,6 +9,7 @@
 #include <fstream>
 #include <sstream>
 #include <stdexcept>
+#include <vector>
 
 namespace rbc::io::detail {
 
@@ -23,6 +25,33 @@ bool write_text_attribute(hid_t object, const std::string& name, const std::stri
   if (space >= 0) H5Sclose(space);
   H5Tclose(type);
   return ok;
+}
+
+void write_hdf5_atomic(const std::filesystem::path& path, const std::function<void(hid_t file)>& fill) {
+  H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+  const hid_t fapl = H5Pcreate(H5P_FILE_ACCESS);
+  if (fapl < 0 || H5Pset_fapl_core(fapl, std::size_t{1} << 20, 0) < 0) {
+    if (fapl >= 0) H5Pclose(fapl);
+    throw std::runtime_error("HDF5: cannot set up an in-memory file for " + path.string());
+  }
+  const hid_t f = H5Fcreate(path.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, fapl);
+  H5Pclose(fapl);
+  if (f < 0) throw std::runtime_error("HDF5: cannot create " + path.string() + " (in memory)");
+  std::vector<char> image;
+  try {
+    fill(f);
+    if (H5Fflush(f, H5F_SCOPE_GLOBAL) < 0) throw std::runtime_error("HDF5: cannot flush " + path.string());
+    const ssize_t n = H5Fget_file_image(f, nullptr, 0);
+    if (n <= 0) throw std::runtime_error("HDF5: no file image of " + path.string());
+    image.resize(static_cast<std::size_t>(n));
+    if (H5Fget_file_image(f, image.data(), image.size()) != n)
+      throw std::runtime_error("HDF5: cannot read the file image of " + path.string());
+  } catch (...) {
+    H5Fclose(f);
+    throw;
+  }
+  if (H5Fclose(f) < 0) throw std::runtime_error("HDF5: cannot close " + path.string() + " (in memory)");
+  write_text_atomic(path, std::string_view(image.data(), image.size()));
 }
 
 bool stamp_version(hid_t file) {

@@ -155,44 +155,40 @@ ParticleFieldWriter::Entry ParticleFieldWriter::write_file(const std::filesystem
   const auto file = dir / name;
   // The outline first: a snapshot file under its final name always has its outline.
   if (s.outline) write_ring_vtp(dir / outline, *s.outline, "velocity", *s.outline_velocity);
-  // Write then rename: a process killed mid-write leaves no partial file under the final name.
-  const auto tmp = dir / (name + ".tmp");
-  H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);  // errors are reported by exceptions, not printed
+  // Written in memory, then as one file through a rename: a process killed mid-write
+  // leaves no partial file under the final name, a full disk no crash inside HDF5.
   const auto n = static_cast<hsize_t>(s.positions->cols());
   Entry e{s.time, name, static_cast<long>(n), {}, {}, {}, s.outline ? outline : std::string()};
-  {
-    H5Handle f{H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), H5Fclose};
-    if (f.id < 0) throw std::runtime_error("HDF5: cannot create " + tmp.string());
+  detail::write_hdf5_atomic(file, [&](hid_t f) {
     auto unit_of = [&](const std::string& label) {
       for (const auto& [field, unit] : s.units) {
         if (field == label) return unit;
       }
       throw std::logic_error("particle fields: no unit given for '" + label + "'");
     };
-    write_dataset(f.id, "position", xyz(*s.positions).data(), n, 3, "m", file);
+    write_dataset(f, "position", xyz(*s.positions).data(), n, 3, "m", file);
     std::vector<int> vertices(n);
     std::iota(vertices.begin(), vertices.end(), 0);
-    write_dataset(f.id, "vertices", vertices.data(), n, 1, "1", file);
+    write_dataset(f, "vertices", vertices.data(), n, 1, "1", file);
     for (const auto& [label, v] : s.scalars) {
-      write_dataset(f.id, label, v->data(), n, 1, unit_of(label), file);
+      write_dataset(f, label, v->data(), n, 1, unit_of(label), file);
       e.scalars.push_back(label);
     }
     for (const auto& [label, v] : s.vectors) {
-      write_dataset(f.id, label, xyz(*v).data(), n, 3, unit_of(label), file);
+      write_dataset(f, label, xyz(*v).data(), n, 3, unit_of(label), file);
       e.vectors.push_back(label);
     }
     for (const auto& [label, v] : s.integers) {
-      write_dataset(f.id, label, v->data(), n, 1, unit_of(label), file);
+      write_dataset(f, label, v->data(), n, 1, unit_of(label), file);
       e.integers.push_back(label);
     }
     const hsize_t one = 1;
     H5Handle sp{H5Screate_simple(1, &one, nullptr), H5Sclose};
-    H5Handle a{H5Acreate2(f.id, "time", H5T_NATIVE_DOUBLE, sp.id, H5P_DEFAULT, H5P_DEFAULT), H5Aclose};
-    bool ok = a.id >= 0 && H5Awrite(a.id, H5T_NATIVE_DOUBLE, &s.time) >= 0 && detail::stamp_version(f.id);
-    for (const auto& [k, v] : s.attributes) ok = ok && detail::write_text_attribute(f.id, k, v);
-    if (!ok || H5Fflush(f.id, H5F_SCOPE_GLOBAL) < 0) throw std::runtime_error("HDF5: cannot write " + tmp.string());
-  }
-  std::filesystem::rename(tmp, file);
+    H5Handle a{H5Acreate2(f, "time", H5T_NATIVE_DOUBLE, sp.id, H5P_DEFAULT, H5P_DEFAULT), H5Aclose};
+    bool ok = a.id >= 0 && H5Awrite(a.id, H5T_NATIVE_DOUBLE, &s.time) >= 0 && detail::stamp_version(f);
+    for (const auto& [k, v] : s.attributes) ok = ok && detail::write_text_attribute(f, k, v);
+    if (!ok) throw std::runtime_error("HDF5: cannot write the attributes of " + file.string());
+  });
   return e;
 }
 

@@ -91,16 +91,12 @@ double Record::scalar(const std::string& name) const { return find(scalars, name
 const std::string& Record::text(const std::string& name) const { return find(texts, name, "text"); }
 
 void write_record_atomic(const std::filesystem::path& path, const Record& r) {
-  H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
-  const std::filesystem::path tmp = path.string() + ".tmp";
-  {
-    Handle f(H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), H5Fclose);
-    if (f.id < 0) throw std::runtime_error("cannot create " + tmp.string());
-    bool stamped = detail::stamp_version(f.id);
-    for (const auto& [k, v] : r.attributes) stamped = stamped && detail::write_text_attribute(f.id, k, v);
-    if (!stamped) throw std::runtime_error("cannot write the root attributes of " + tmp.string());
+  detail::write_hdf5_atomic(path, [&](hid_t f) {
+    bool stamped = detail::stamp_version(f);
+    for (const auto& [k, v] : r.attributes) stamped = stamped && detail::write_text_attribute(f, k, v);
+    if (!stamped) throw std::runtime_error("cannot write the root attributes of " + path.string());
     for (const auto& [group, kind] : {std::pair{"reals", 0}, {"integers", 1}, {"scalars", 2}, {"texts", 3}}) {
-      Handle g(H5Gcreate2(f.id, group, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Gclose);
+      Handle g(H5Gcreate2(f, group, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Gclose);
       if (kind == 0) {
         for (const auto& [k, v] : r.reals) write_array(g.id, k, H5T_NATIVE_DOUBLE, v.data(), v.size(), "SI");
       } else if (kind == 1) {
@@ -111,11 +107,7 @@ void write_record_atomic(const std::filesystem::path& path, const Record& r) {
         for (const auto& [k, v] : r.texts) write_array(g.id, k, H5T_NATIVE_CHAR, v.data(), v.size(), "text");
       }
     }
-    if (H5Fflush(f.id, H5F_SCOPE_GLOBAL) < 0) throw std::runtime_error("cannot flush " + tmp.string());
-  }
-  std::error_code ec;
-  std::filesystem::rename(tmp, path, ec);
-  if (ec) throw std::runtime_error("cannot rename " + tmp.string() + ": " + ec.message());
+  });
 }
 
 Record read_record(const std::filesystem::path& path) {

@@ -13,7 +13,9 @@
 #include <chrono>
 #include <cmath>
 #include <csignal>
+#include <iterator>
 #include <limits>
+#include <string>
 
 namespace rbc::run {
 
@@ -37,23 +39,47 @@ using Clock = std::chrono::steady_clock;
 volatile std::sig_atomic_t g_signal = 0;
 extern "C" void on_stop_signal(int sig) { g_signal = sig; }
 
-// SIGINT and SIGTERM set g_signal while the loop runs; the old handlers come back after it.
+// The signals that stop a run cleanly (a checkpoint first, then status "interrupted"):
+// SIGINT (Ctrl-C), SIGTERM (kill, schedulers), SIGHUP (the terminal went away), SIGXCPU
+// (the CPU-time limit, which schedulers send before SIGKILL), SIGUSR1/SIGUSR2 (sent by
+// schedulers ahead of a time limit). They set g_signal while the loop runs; the old
+// handlers come back after it.
+constexpr int kStopSignals[] = {SIGINT, SIGTERM, SIGHUP, SIGXCPU, SIGUSR1, SIGUSR2};
+
 class StopSignals {
  public:
-  StopSignals() : int_(std::signal(SIGINT, on_stop_signal)), term_(std::signal(SIGTERM, on_stop_signal)) {
+  StopSignals() {
     g_signal = 0;
+    for (std::size_t k = 0; k < std::size(kStopSignals); ++k) old_[k] = std::signal(kStopSignals[k], on_stop_signal);
   }
   ~StopSignals() {
-    std::signal(SIGINT, int_);
-    std::signal(SIGTERM, term_);
+    for (std::size_t k = 0; k < std::size(kStopSignals); ++k) std::signal(kStopSignals[k], old_[k]);
   }
   StopSignals(const StopSignals&) = delete;
   StopSignals& operator=(const StopSignals&) = delete;
 
  private:
-  void (*int_)(int);
-  void (*term_)(int);
+  void (*old_[std::size(kStopSignals)])(int) = {};
 };
+
+std::string signal_name(int sig) {
+  switch (sig) {
+    case SIGINT:
+      return "SIGINT";
+    case SIGTERM:
+      return "SIGTERM";
+    case SIGHUP:
+      return "SIGHUP";
+    case SIGXCPU:
+      return "SIGXCPU";
+    case SIGUSR1:
+      return "SIGUSR1";
+    case SIGUSR2:
+      return "SIGUSR2";
+    default:
+      return "signal " + std::to_string(sig);
+  }
+}
 
 // An output time is due once the method has reached it to round-off.
 bool due(double t, double t_event) { return t >= t_event - 1e-9 * std::abs(t_event); }
@@ -210,7 +236,7 @@ RunResult drive(Method& m, const cases::Scene& scene, const RunOptions& opt) {
         checkpoint(checkpoint_file);
         res.status = Status::interrupted;
         res.signal = sig;
-        res.message = std::string(sig == SIGINT ? "SIGINT" : "SIGTERM") + " at t = " + std::to_string(t * 1e3) +
+        res.message = signal_name(sig) + " at t = " + std::to_string(t * 1e3) +
                       " ms; resume with: rbcflow run --resume " + opt.out.string() + m.resume_note();
         break;
       }

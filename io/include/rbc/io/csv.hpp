@@ -20,11 +20,14 @@ class CsvWriter {
   CsvWriter(const CsvWriter&) = delete;
   CsvWriter& operator=(const CsvWriter&) = delete;
 
-  /// \brief One row; its size must equal the number of columns.
+  /// \brief One row; its size must equal the number of columns. Throws std::runtime_error
+  /// naming the file and why (a full disk, the file-size limit) when it cannot be written.
   void row(const std::vector<double>& values);
   [[nodiscard]] const std::vector<std::string>& columns() const { return columns_; }
 
  private:
+  void flush();  // throws, naming the file and why, when the rows did not reach it
+
   std::FILE* file_ = nullptr;
   std::vector<std::string> columns_;
   std::filesystem::path path_;
