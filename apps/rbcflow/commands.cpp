@@ -29,6 +29,7 @@
 #include <rbc/ib/run.hpp>
 #endif
 
+#include <algorithm>
 #include <cctype>
 #include <cerrno>
 #include <chrono>
@@ -38,7 +39,6 @@
 #include <cstring>
 #include <exception>
 #include <fstream>
-#include <iterator>
 #include <new>
 #include <optional>
 
@@ -144,12 +144,11 @@ bool check_ib(const cases::Scene& s, const cases::Budget& budget, nlohmann::json
     out = {{"not_for_this_scene", err.what()}};
     return true;
   }
+  const char* coupling = s.ib.coupling == cases::IbCoupling::semi_implicit ? "semi-implicit" : "explicit";
   out = {{"time_step_s", s.ib.time_step}};
-  if (s.membrane) out["coupling"] = s.ib.coupling == cases::IbCoupling::semi_implicit ? "semi-implicit" : "explicit";
+  if (s.membrane) out["coupling"] = coupling;
   std::printf("  time step                %.4g s", s.ib.time_step);
-  if (s.membrane) {
-    std::printf(" (%s coupling)", s.ib.coupling == cases::IbCoupling::semi_implicit ? "semi-implicit" : "explicit");
-  }
+  if (s.membrane) std::printf(" (%s coupling)", coupling);
   std::printf("\n");
   return estimate_within_budget(s, *e, budget, out);
 }
@@ -367,6 +366,11 @@ std::string sanitize(const std::string& v) {
   return out;
 }
 
+// The subfolder of one value of a study (run by `run`, looked for by `collect`).
+std::string study_folder(const std::string& parameter, const std::string& value) {
+  return sanitize(parameter) + "=" + sanitize(value);
+}
+
 // One value of a [study]: its scene (the case with parameter=value) and the
 // subfolder its run goes to.
 struct StudyPoint {
@@ -380,7 +384,7 @@ std::vector<StudyPoint> study_points(const CaseArgs& input, const cases::StudyPa
   for (const auto& v : st.values) {
     auto overrides = input.overrides;
     overrides.push_back(st.parameter + "=" + v);
-    points.push_back({v, cases::read_case(input.file, overrides), sanitize(st.parameter) + "=" + sanitize(v)});
+    points.push_back({v, cases::read_case(input.file, overrides), study_folder(st.parameter, v)});
   }
   return points;
 }
@@ -461,10 +465,7 @@ void check_output_folder(const cases::Scene& scene, const RunArgs& a, const std:
   }
   const fs::path used = out / "case.used.toml";
   if (a.resume || a.force || !fs::exists(used)) return;
-  std::ifstream in(used);
-  std::string old((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  if (old.starts_with("# Written by ")) old.erase(0, old.find('\n') + 1);  // the version line
-  if (old != cases::to_case_toml(scene)) {
+  if (run::read_case_used(used) != cases::to_case_toml(scene)) {
     throw cases::CaseError(where, 0, "",
                            "the folder holds a run of another case (its case.used.toml differs from this case's "
                            "parameters); nothing was run or overwritten. Choose another --out, or give --force to "
@@ -588,59 +589,53 @@ int cmd_bench(const std::string& name, const std::vector<std::string>& args, con
 }
 
 namespace {
-// Redraws the plots of one folder; false when one failed. Folders are told apart by
-// the file that marks them (study.json, comparison.json, comparison_study.csv,
+// Redraws the plots of one folder: ok, failure (a plot failed, or a folder inside it is
+// not one to plot), or bad_input (the folder itself is not one). Folders are told apart
+// by the file that marks them (study.json, comparison.json, comparison_study.csv,
 // rest_shape.csv, summary.json).
-bool redraw(const std::filesystem::path& dir, int depth) {
+int redraw(const std::filesystem::path& dir, bool top) {
   namespace fs = std::filesystem;
   auto json_of = [](const fs::path& f) { return nlohmann::json::parse(std::ifstream(f)); };
-  bool ok = true;
+  auto plot = [](bool drawn) -> int { return drawn ? ok : failure; };
+  auto inside = [&](const fs::path& sub) -> int { return redraw(sub, false) == ok ? ok : failure; };
+  int worst = ok;
   if (fs::exists(dir / "study.json")) {
-    for (const auto& run : json_of(dir / "study.json").at("runs")) {
-      ok = redraw(dir / fs::path(run.get<std::string>()).filename(), depth + 1) && ok;
-    }
-    return run_plot_script("plot_study.py", {dir.string()}) && ok;
+    for (const auto& run : json_of(dir / "study.json").at("runs"))
+      worst = std::max(worst, inside(dir / fs::path(run.get<std::string>()).filename()));
+    return std::max(worst, plot(run_plot_script("plot_study.py", {dir.string()})));
   }
   if (fs::exists(dir / "comparison.json")) {
     const nlohmann::json j = json_of(dir / "comparison.json");
     std::printf("plot: %s (comparison)\n", dir.c_str());
-    return run_plot_script("plot_compare.py",
-                           {dir.string(), j.at("sph_run").get<std::string>(), j.at("ib_run").get<std::string>()});
+    return plot(run_plot_script("plot_compare.py",
+                                {dir.string(), j.at("sph_run").get<std::string>(), j.at("ib_run").get<std::string>()}));
   }
   if (fs::exists(dir / "comparison_study.csv")) {  // a comparison per study value, in its subfolders
     for (const auto& e : fs::directory_iterator(dir)) {
-      if (e.is_directory() && fs::exists(e.path() / "comparison.json")) ok = redraw(e.path(), depth + 1) && ok;
+      if (e.is_directory() && fs::exists(e.path() / "comparison.json")) worst = std::max(worst, inside(e.path()));
     }
-    return ok;
+    return worst;
   }
   if (fs::exists(dir / "rest_shape.csv")) {
     std::printf("plot: %s (rest shape)\n", dir.c_str());
-    return run_plot_script("plot_rest_shape.py", {dir.string()});
+    return plot(run_plot_script("plot_rest_shape.py", {dir.string()}));
   }
   if (fs::exists(dir / "summary.json") && fs::exists(dir / "case.used.toml")) {
     std::printf("plot: %s (run)\n", dir.c_str());
-    return run_plot_script("plot_run.py", {dir.string()});
+    return plot(run_plot_script("plot_run.py", {dir.string()}));
   }
   std::fprintf(stderr, "error: %s: %s\n", dir.c_str(),
-               depth == 0 && fs::exists(dir / "case.used.toml")
+               top && fs::exists(dir / "case.used.toml")
                    ? "the run has not finished (no summary.json): nothing to plot yet"
                    : "not a finished run, study, comparison or rest-shape folder (no summary.json, study.json, "
                      "comparison.json or rest_shape.csv)");
-  return false;
+  return bad_input;
 }
 }  // namespace
 
 int cmd_plot(const std::filesystem::path& dir) {
-  namespace fs = std::filesystem;
-  const bool known = fs::exists(dir / "study.json") || fs::exists(dir / "comparison.json") ||
-                     fs::exists(dir / "comparison_study.csv") || fs::exists(dir / "rest_shape.csv") ||
-                     fs::exists(dir / "summary.json");
-  if (!known) {
-    redraw(dir, 0);  // says why
-    return bad_input;
-  }
   try {
-    return redraw(dir, 0) ? ok : failure;
+    return redraw(dir, true);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "error: %s: %s\n", dir.c_str(), e.what());
     return bad_input;
@@ -710,8 +705,9 @@ int cmd_run(const RunArgs& a) {
                    scene->source_file.c_str());
       return bad_input;
     }
+    const int ranks = launched_ranks();
     const bool spread = scene->study && !a.resume && a.value.empty();
-    if (launched_ranks() > 1 && !spread && a.method == "sph") {
+    if (ranks > 1 && !spread && a.method == "sph") {
       std::fprintf(stderr,
                    "error: an SPH run uses one process (OpenMP threads: OMP_NUM_THREADS); under mpirun every rank "
                    "would run it into the same folder. mpirun spreads the values of a [study] over the ranks; "
@@ -727,7 +723,6 @@ int cmd_run(const RunArgs& a) {
       return run_one(p.scene, a, a.out / p.folder);
     }
     // Under mpirun the values are spread over the ranks, each run on its rank alone.
-    const int ranks = launched_ranks();
     int rank = 0;
     if (ranks > 1) {
       initialise_mpi();
@@ -779,7 +774,7 @@ int cmd_collect(const std::filesystem::path& dir, bool plots) {
     const cases::StudyParams& st = *first->study;
     std::vector<std::string> dirs, missing;
     for (const auto& v : st.values) {
-      const fs::path d = dir / (sanitize(st.parameter) + "=" + sanitize(v));
+      const fs::path d = dir / study_folder(st.parameter, v);
       dirs.push_back(d.string());
       if (!fs::exists(d / "summary.json")) missing.push_back(v + " (" + d.string() + ")");
     }

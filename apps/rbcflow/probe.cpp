@@ -11,6 +11,9 @@
 #include <rbc/cases/reader.hpp>
 #include <rbc/io/csv.hpp>
 #include <rbc/io/hdf5_fields.hpp>
+#include <rbc/sph/kernel.hpp>
+#include <rbc/sph/neighbours.hpp>
+#include <rbc/sph/particles.hpp>
 
 #include <nlohmann/json.hpp>
 
@@ -21,7 +24,6 @@
 #include <cstdio>
 #include <fstream>
 #include <limits>
-#include <numbers>
 #include <set>
 #include <sstream>
 #include <stdexcept>
@@ -108,29 +110,24 @@ struct Sample {
   double u = kNaN, v = kNaN, p = kNaN;
 };
 
-// SPH: Shepard-normalised cubic-spline interpolation, V_j = m / rho_j (one particle mass, so m cancels).
+// SPH: Shepard-normalised kernel interpolation with the solver's kernel, V_j = m / rho_j
+// (one particle mass, so m cancels): the sums of sph::Simulation::probe_velocity.
 std::vector<Sample> probe_sph(const fs::path& h5, const cases::Scene& scene, const cases::ChannelGeometry& g,
                               const std::vector<Eigen::Vector2d>& pts) {
   const auto d = io::read_datasets(h5, {"position", "velocity", "ghost_velocity", "pressure", "density", "kind"});
   const io::Dataset &x = d.at("position"), &vel = d.at("velocity"), &ghost = d.at("ghost_velocity"),
                     &pr = d.at("pressure"), &rho = d.at("density"), &kind = d.at("kind");
-  const double h = scene.sph.smoothing_ratio * scene.sph.spacing, support = 2.0 * h;
-  const double sigma = 10.0 / (7.0 * std::numbers::pi * h * h);
-  auto w = [&](double r) {
-    const double q = r / h;
-    if (q < 1.0) return sigma * (1.0 - 1.5 * q * q + 0.75 * q * q * q);
-    return q < 2.0 ? 0.25 * sigma * (2.0 - q) * (2.0 - q) * (2.0 - q) : 0.0;
-  };
+  const sph::CubicSpline2D kernel(scene.sph.smoothing_ratio * scene.sph.spacing);
   std::vector<Sample> out(pts.size());
   for (std::size_t k = 0; k < pts.size(); ++k) {
     if (in_wall(g, pts[k])) continue;
+    const double qx = cases::wrap_periodic(pts[k].x(), g.length());
     double sw = 0.0, su = 0.0, sv = 0.0, sp = 0.0;
     for (std::size_t j = 0; j < x.rows; ++j) {
-      const double rx = cases::wrap_periodic(pts[k].x() - x.at(j, 0) + 0.5 * g.length(), g.length()) - 0.5 * g.length();
-      const double r = std::hypot(rx, pts[k].y() - x.at(j, 1));
-      if (r >= support) continue;
-      const double wj = w(r) / rho.at(j);
-      const bool wall = kind.at(j) == 3.0;
+      const double r = std::hypot(sph::min_image(qx - x.at(j, 0), g.length()), pts[k].y() - x.at(j, 1));
+      if (r >= kernel.support()) continue;
+      const double wj = kernel.w(r) / rho.at(j);
+      const bool wall = kind.at(j) == static_cast<double>(sph::Kind::wall);
       sw += wj;
       su += wj * (wall ? ghost.at(j, 0) : vel.at(j, 0));
       sv += wj * (wall ? ghost.at(j, 1) : vel.at(j, 1));

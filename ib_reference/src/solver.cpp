@@ -120,6 +120,7 @@ struct Solver::Impl {
   MPI_Comm comm;
   int rank = 0, ranks = 1;
   cases::Scene scene;
+  std::string case_text;  // case.used.toml's parameters: a root attribute of every field file
   cases::ChannelGeometry channel;
   bool periodic = true;
   double rho, mu, dt;
@@ -169,6 +170,7 @@ struct Solver::Impl {
 Solver::Impl::Impl(const cases::Scene& s, MPI_Comm c)
     : comm(c),
       scene(s),
+      case_text(cases::to_case_toml(s)),
       channel(s.channel),
       rho(s.fluid.density),
       mu(s.fluid.viscosity),
@@ -869,23 +871,26 @@ double Solver::velocity_error_l2(const std::function<Eigen::Vector2d(const Eigen
 
 FieldFiles Solver::write_fields(const std::string& directory, const std::string& name, unsigned index) {
   Impl& m = *impl_;
+  const bool root = Utilities::MPI::this_mpi_process(m.comm) == 0;
+  auto file = [&](unsigned k, const char* ext) {
+    char buf[64];
+    std::snprintf(buf, sizeof buf, "%s_%05u%s", name.c_str(), k, ext);
+    return std::string(buf);
+  };
+  const std::string h5 = file(index, ".h5");
   // deal.II writes these files itself: a full disk is caught before it starts (with room
   // for twice the previous snapshot's files), since HDF5 cannot recover from it mid-write.
   // The check is rank 0's, the decision every rank's (the writes below are collective).
   std::string refusal;
-  if (index > 0 && Utilities::MPI::this_mpi_process(m.comm) == 0) {
-    char prev[64];
+  if (index > 0 && root) {
     std::uintmax_t bytes = 0;
     std::error_code ec;
     for (const char* ext : {".h5", ".0.vtu", ".pvtu"}) {
-      std::snprintf(prev, sizeof prev, "%s_%05u%s", name.c_str(), index - 1, ext);
-      const auto size = std::filesystem::file_size(directory + "/" + prev, ec);
+      const auto size = std::filesystem::file_size(directory + "/" + file(index - 1, ext), ec);
       if (!ec) bytes += size;
     }
-    char h5_name[64];
-    std::snprintf(h5_name, sizeof h5_name, "%s_%05u.h5", name.c_str(), index);
     try {
-      io::require_space(directory, 2 * bytes, directory + "/" + h5_name);
+      io::require_space(directory, 2 * bytes, directory + "/" + h5);
     } catch (const std::exception& e) {
       refusal = e.what();
     }
@@ -906,11 +911,9 @@ FieldFiles Solver::write_fields(const std::string& directory, const std::string&
   // with an XDMF time series over all snapshots so far: name.xdmf.
   DataOutBase::DataOutFilter filter(DataOutBase::DataOutFilterFlags(true, true));
   out.write_filtered_data(filter);
-  char h5[64];
-  std::snprintf(h5, sizeof h5, "%s_%05u.h5", name.c_str(), index);
   out.write_hdf5_parallel(filter, directory + "/" + h5, m.comm);
-  if (Utilities::MPI::this_mpi_process(m.comm) == 0) {
-    io::annotate_hdf5(directory + "/" + h5, {{"method", "ib"}, {"case", cases::to_case_toml(m.scene)}},
+  if (root) {
+    io::annotate_hdf5(directory + "/" + h5, {{"method", "ib"}, {"case", m.case_text}},
                       {{"nodes", "m"}, {"cells", "1"}, {"velocity", "m/s"}, {"pressure", "Pa"}});
   }
   files.xdmf_entry = out.create_xdmf_entry(filter, h5, m.t, m.comm).get_xdmf_content(3, ReferenceCells::Quadrilateral);

@@ -7,7 +7,9 @@
 #include <hdf5.h>
 
 #include <algorithm>
+#include <cctype>
 #include <cstdio>
+#include <fstream>
 #include <numeric>
 #include <sstream>
 #include <stdexcept>
@@ -248,6 +250,81 @@ void ParticleFieldWriter::write_xdmf(const std::filesystem::path& path, const st
   }
   x << "  </Grid>\n </Domain>\n</Xdmf>\n";
   write_text_atomic(path, x.str());
+}
+
+// ---- reading back (rbcflow probe) ------------------------------------------------------
+
+std::map<std::string, Dataset> read_datasets(const std::filesystem::path& file, const std::vector<std::string>& names) {
+  H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+  if (!std::filesystem::exists(file)) throw std::runtime_error(file.string() + ": no such file");
+  const hid_t f = H5Fopen(file.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
+  if (f < 0) throw std::runtime_error(file.string() + ": not an HDF5 file (corrupt?)");
+  std::map<std::string, Dataset> out;
+  std::string failed;
+  for (const auto& name : names) {
+    const hid_t d = H5Dopen2(f, name.c_str(), H5P_DEFAULT);
+    if (d < 0) {
+      failed = "has no dataset '" + name + "'";
+      break;
+    }
+    const hid_t space = H5Dget_space(d);
+    hsize_t dims[2] = {0, 1};
+    const int rank = H5Sget_simple_extent_ndims(space);
+    Dataset ds;
+    if (rank == 1 || rank == 2) {
+      H5Sget_simple_extent_dims(space, dims, nullptr);
+      ds.rows = dims[0];
+      ds.cols = rank == 2 ? dims[1] : 1;
+      ds.data.resize(ds.rows * ds.cols);
+      if (!ds.data.empty() && H5Dread(d, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, ds.data.data()) < 0)
+        failed = "cannot read dataset '" + name + "'";
+    } else {
+      failed = "dataset '" + name + "' is not 1D or 2D";
+    }
+    if (failed.empty() && H5Aexists(d, "units") > 0) {
+      const hid_t a = H5Aopen(d, "units", H5P_DEFAULT);
+      const hid_t type = H5Aget_type(a);
+      if (H5Tis_variable_str(type) > 0) {
+        char* text = nullptr;
+        const hid_t mem = H5Tget_native_type(type, H5T_DIR_ASCEND);
+        if (H5Aread(a, mem, &text) >= 0 && text != nullptr) {
+          ds.units = text;
+          H5free_memory(text);
+        }
+        H5Tclose(mem);
+      }
+      H5Tclose(type);
+      H5Aclose(a);
+    }
+    H5Sclose(space);
+    H5Dclose(d);
+    if (!failed.empty()) break;
+    out.emplace(name, std::move(ds));
+  }
+  H5Fclose(f);
+  if (!failed.empty()) throw std::runtime_error(file.string() + ": " + failed);
+  return out;
+}
+
+std::vector<std::pair<double, std::string>> xdmf_snapshots(const std::filesystem::path& xdmf) {
+  std::ifstream in(xdmf);
+  if (!in) throw std::runtime_error(xdmf.string() + ": cannot be read");
+  std::stringstream buf;
+  buf << in.rdbuf();
+  const std::string text = buf.str();
+  std::vector<std::pair<double, std::string>> out;
+  const std::string time_tag = "<Time Value=\"", hdf_tag = "Format=\"HDF\">";
+  for (std::size_t at = text.find(time_tag); at != std::string::npos; at = text.find(time_tag, at + 1)) {
+    const std::size_t v = at + time_tag.size();
+    const double t = std::stod(text.substr(v, text.find('"', v) - v));
+    const std::size_t h = text.find(hdf_tag, v);
+    if (h == std::string::npos) throw std::runtime_error(xdmf.string() + ": a snapshot without an HDF5 data item");
+    std::size_t b = h + hdf_tag.size();
+    while (b < text.size() && std::isspace(static_cast<unsigned char>(text[b]))) ++b;
+    out.emplace_back(t, text.substr(b, text.find(':', b) - b));
+  }
+  std::stable_sort(out.begin(), out.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+  return out;
 }
 
 }  // namespace rbc::io

@@ -3,6 +3,7 @@ import csv
 import json
 import tomllib
 import xml.etree.ElementTree as ET
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -79,9 +80,6 @@ class Run:
         self.summary = json.loads(summary.read_text()) if self.complete else {}
         with open(case, "rb") as f:
             self.case = tomllib.load(f)
-        self._timeseries = None
-        self._shapes = None
-        self._cells = None
 
     @property
     def method(self):
@@ -94,26 +92,21 @@ class Run:
     def name(self):
         return self.case.get("case", {}).get("name", self.path.name)
 
-    @property
+    @cached_property
     def timeseries(self):
         """timeseries.csv: {column: array}; columns as the file names them (t_s, di, u_cell_mps ...)."""
-        if self._timeseries is None:
-            self._timeseries = _read_csv(self.path / "timeseries.csv")
-        return self._timeseries
+        return _read_csv(self.path / "timeseries.csv")
 
-    @property
+    @cached_property
     def cells(self):
         """cells.csv of a multi-cell run as {column: array}, or None for a one-cell run."""
-        if self._cells is None and (self.path / "cells.csv").exists():
-            self._cells = _read_csv(self.path / "cells.csv")
-        return self._cells
+        cells = self.path / "cells.csv"
+        return _read_csv(cells) if cells.exists() else None
 
-    @property
+    @cached_property
     def shapes(self):
         """{t: nodes (n x 2, m)} at the case's output.shape_times (shapes.csv)."""
-        if self._shapes is None:
-            self._shapes = _shapes(self.path / "shapes.csv")
-        return self._shapes
+        return _shapes(self.path / "shapes.csv")
 
     @property
     def throat_shape(self):

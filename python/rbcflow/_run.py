@@ -60,11 +60,12 @@ class Case:
             raise Error(f"{self.path}: no such case file")
         self.overrides = dict(set or {})
 
+    def settings(self):
+        """The overrides as the command line takes them: ["key=value", ...]."""
+        return [f"{key}={value}" for key, value in self.overrides.items()]
+
     def _set_args(self):
-        args = []
-        for key, value in self.overrides.items():
-            args += ["--set", f"{key}={value}"]
-        return args
+        return [arg for setting in self.settings() for arg in ("--set", setting)]
 
     def check(self, memory_gib=None):
         """The numbers `rbcflow check` prints, as a dict (SI units; sph/ib blocks per method)."""

@@ -9,4 +9,4 @@ def scene(case):
         return case
     if not isinstance(case, Case):
         case = Case(case)
-    return _core.read_case(str(case.path), [f"{k}={v}" for k, v in case.overrides.items()])
+    return _core.read_case(str(case.path), case.settings())

@@ -8,11 +8,25 @@
 #include <rbc/version.hpp>
 
 #include <cmath>
+#include <fstream>
+#include <iterator>
+#include <string_view>
 
 namespace rbc::run {
 
+namespace {
+constexpr std::string_view kWrittenBy = "# Written by ";
+}  // namespace
+
 void write_case_used(const std::filesystem::path& file, const std::string& case_text) {
-  io::write_text_atomic(file, "# Written by " + version_line() + ".\n" + case_text);
+  io::write_text_atomic(file, std::string(kWrittenBy) + version_line() + ".\n" + case_text);
+}
+
+std::string read_case_used(const std::filesystem::path& file) {
+  std::ifstream in(file);
+  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  if (text.starts_with(kWrittenBy)) text.erase(0, text.find('\n') + 1);
+  return text;
 }
 
 void stamp_version(nlohmann::json& summary) {

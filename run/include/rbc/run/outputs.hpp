@@ -29,6 +29,9 @@ namespace rbc::run {
 /// `case_text` (cases::to_case_toml: the parameters actually used).
 void write_case_used(const std::filesystem::path& file, const std::string& case_text);
 
+/// \brief The `case_text` a case.used.toml was written with (its version line dropped).
+[[nodiscard]] std::string read_case_used(const std::filesystem::path& file);
+
 /// \brief Adds `rbcflow_version` and `rbcflow_commit` to a summary.json object.
 void stamp_version(nlohmann::json& summary);
 
