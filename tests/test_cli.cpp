@@ -194,7 +194,7 @@ TEST(Cli, OutOfMemoryIsAnErrorThatNamesThePhase) {
 TEST(Cli, BenchListsAndRunsTheBenchmarkPrograms) {
   const Result list = run("bench");
   EXPECT_EQ(list.code, 0) << list.output;
-  for (const char* name : {"poiseuille", "stress", "work-precision", "ib-stability"}) {
+  for (const char* name : {"poiseuille", "stress", "work-precision", "ib-stability", "reproduction"}) {
     EXPECT_NE(list.output.find(name), std::string::npos) << list.output;
   }
   const Result unknown = run("bench nope");
@@ -217,6 +217,39 @@ TEST(Cli, BenchListsAndRunsTheBenchmarkPrograms) {
   EXPECT_NEAR(dx, 0.4, 1e-9) << line;
   EXPECT_GT(steps, 100) << line;
   EXPECT_LT(std::abs(umax_err), 1.0) << line;
+}
+
+// The source's driving (sph.driving, docs/REPRODUCTION.md): the pressure
+// G (L - x) carried by every particle drives the same plane Poiseuille flow as
+// the body force, to the SPH gradient's error with the particles' disorder.
+// Measured at 0.1 ms, dx 0.2 um: mean velocity 0.9917 of the body force's in
+// this 2 um channel and in a 45 um one; with walls that do not carry it (fluid
+// only) 0.9892 here and 0.969 at 45 um, where the wall pairs miss up to 450 Pa
+// of the drive. Tolerances: 1.5 %, and 0.5 % about the fluid-only figure. The
+// implicit scheme refuses it (exit 2).
+TEST(Cli, ParticlePressureDrivingGivesThePoiseuilleFlux) {
+  const auto out = temp_dir("particle_pressure");
+  const std::string opts = " --quiet --no-plots --set \"time.end=0.1 ms\" --set output.fields=false";
+  auto mean_u = [&](const std::string& driving) {
+    const auto dir = out / driving;
+    const Result r = run("run " + source("cases/poiseuille.toml") + " --out " + dir.string() + opts +
+                         " --set sph.driving=" + driving);
+    EXPECT_EQ(r.code, 0) << r.output;
+    std::ifstream in(dir / "summary.json");
+    return nlohmann::json::parse(in)["u_mean_mps"].get<double>();
+  };
+  const double body = mean_u("body_force"), all = mean_u("particle_pressure"),
+               fluid = mean_u("particle_pressure_fluid");
+  std::printf("mean velocity: body force %.6g m/s, particle pressure %.6g (%.4f), fluid only %.6g (%.4f)\n", body, all,
+              all / body, fluid, fluid / body);
+  EXPECT_NEAR(body, 2.0 / 3.0 * 0.12005, 0.002 * 0.08) << "plane Poiseuille, MODEL.md 2";
+  EXPECT_NEAR(all / body, 1.0, 0.015);
+  EXPECT_NEAR(fluid / body, 0.9892, 0.005);
+  EXPECT_LT(fluid, all) << "walls without the drive lose more of it";
+  const Result implicit = run("check " + source("cases/poiseuille.toml") +
+                              " --set sph.driving=particle_pressure --set sph.time_integration=implicit");
+  EXPECT_EQ(implicit.code, 2) << implicit.output;
+  EXPECT_NE(implicit.output.find("key 'sph.driving'"), std::string::npos) << implicit.output;
 }
 
 }  // namespace

@@ -187,4 +187,70 @@ TEST(Compare, StudyComparesEachValueAndReusesTheStudyFolders) {
   EXPECT_GT(peak_ib[0], peak_ib[1]) << "IB: the softer cell deforms more";
 }
 
+// The calibrated reproduction case (cases/stenosis_45um_source_timing.toml:
+// study A at 0.63 x the nominal G; docs/REPRODUCTION.md) by the IB reference
+// lands in the windows a reading of the source's figures gives. The source's
+// text on study A: DI "almost steady at about 0.65 by t = 0.4 ms, when the cell
+// enters the narrowing"; a peak of about 1.39 at t of about 0.6 ms in the
+// throat; DI back to about its 0.4 ms value once the cell has left the
+// stenosis; a largest mean cell velocity of about 0.06 m/s while squeezing, and
+// a lower velocity just after the stenosis than just before. Windows: ± 0.05
+// in DI (± 0.07 after the stenosis), ± 0.03 ms on the peak, ± 0.005 m/s on the
+// speed (tools/reproduction.py, SOURCE_A). Measured at the case's own mesh and
+// step: 0.619, 1.403 at 0.62 ms, 0.061 m/s. The entry time is printed, not
+// asserted: the cell's front reaches the narrowing at 0.455 ms, not the
+// source's 0.4 ms (docs/REPRODUCTION.md says so; the source ties it loosely to
+// DI's plateau, "by t = 0.4 ms, when the cell enters").
+TEST(Reproduction, IbAtTheEffectiveDrivingLandsInTheSourcesWindows) {
+  const auto out = std::filesystem::path(RBC_TEST_TMP) / "rbcflow_test_reproduction";
+  std::filesystem::remove_all(out);
+  std::string log;
+  ASSERT_EQ(run("run " + std::string(RBC_SOURCE_DIR) + "/cases/stenosis_45um_source_timing.toml --method ib --out " +
+                    out.string() + " --no-plots --quiet --set output.fields=false",
+                log),
+            0)
+      << log;
+  const auto ts = rbc::io::read_csv(out / "timeseries.csv");
+  const auto t = ts.column("t_s"), di = ts.column("di"), x = ts.column("centroid_x_m"), u = ts.column("u_cell_mps");
+  const auto len = ts.column("length_m");
+  constexpr double s0 = 24.5e-6, s1 = 35.3e-6;  // the stenosis (MODEL.md 4)
+  auto at = [](const std::vector<double>& xs, const std::vector<double>& ys, double v) {
+    const auto k = static_cast<std::size_t>(std::lower_bound(xs.begin(), xs.end(), v) - xs.begin());
+    if (k == 0 || k == xs.size()) return k == 0 ? ys.front() : ys.back();
+    const double a = (v - xs[k - 1]) / (xs[k] - xs[k - 1]);
+    return ys[k - 1] + a * (ys[k] - ys[k - 1]);
+  };
+  auto mean_u = [&](double lo, double hi) {
+    double sum = 0.0;
+    int n = 0;
+    for (std::size_t i = 0; i < x.size(); ++i) {
+      if (x[i] >= lo && x[i] < hi) sum += u[i], ++n;
+    }
+    return n > 0 ? sum / n : std::nan("");
+  };
+  const auto peak = static_cast<std::size_t>(std::max_element(di.begin(), di.end()) - di.begin());
+  double u_max = 0.0;
+  for (std::size_t i = 0; i < x.size(); ++i) {
+    if (x[i] >= s0 && x[i] < s1) u_max = std::max(u_max, u[i]);
+  }
+  ASSERT_TRUE(std::is_sorted(x.begin(), x.end())) << "the cell moves downstream";
+  double t_enter = std::nan("");  // the first sample whose front (centroid + length/2) is in the stenosis
+  for (std::size_t i = 0; i < x.size() && std::isnan(t_enter); ++i) {
+    if (x[i] + 0.5 * len[i] >= s0) t_enter = t[i];
+  }
+  const double di04 = at(t, di, 4e-4), di_after = at(x, di, s1 + 4e-6);
+  const double u_before = mean_u(s0 - 4e-6, s0), u_after = mean_u(s1, s1 + 4e-6);
+  std::printf(
+      "IB at 6.3e6 Pa/m: DI(0.4 ms) %.3f, enters the stenosis at %.3f ms, peak DI %.3f at %.3f ms, largest "
+      "cell speed in the stenosis %.4f m/s, DI after it %.3f, speed before/after %.4f/%.4f m/s\n",
+      di04, t_enter * 1e3, di[peak], t[peak] * 1e3, u_max, di_after, u_before, u_after);
+  EXPECT_NEAR(di04, 0.65, 0.05);
+  EXPECT_NEAR(di[peak], 1.39, 0.05);
+  EXPECT_NEAR(t[peak], 0.6e-3, 0.03e-3);
+  EXPECT_NEAR(u_max, 0.06, 0.005);
+  EXPECT_NEAR(di_after, 0.65, 0.07);
+  EXPECT_LT(u_after, u_before);
+  expect_own_checks(out, 1e-3);
+}
+
 }  // namespace

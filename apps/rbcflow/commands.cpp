@@ -109,6 +109,8 @@ bool check_sph(const cases::Scene& s, const cases::Budget& budget, nlohmann::jso
            {"dt_viscous_s", n.dt_viscous},
            {"dt_acoustic_s", n.dt_acoustic0}};
     if (implicit) out["dt_advective_s"] = n.dt_advective0;
+    const bool by_pressure = s.sph.driving != cases::SphDriving::body_force;
+    out["driving"] = by_pressure ? (n.drive_walls ? "particle_pressure" : "particle_pressure_fluid") : "body_force";
     std::printf("sph\n");
     std::printf("  spacing dx, h, support   %.4g um, %.4g um, %.4g um\n", n.spacing * 1e6, n.h * 1e6, n.support * 1e6);
     std::printf("  sound speed c0           %.4g m/s\n", n.c0);
@@ -120,6 +122,10 @@ bool check_sph(const cases::Scene& s, const cases::Budget& budget, nlohmann::jso
                   n.dt_acoustic0);
     } else {
       std::printf("  time integration         explicit\n");
+      if (by_pressure)
+        std::printf(
+            "  driving                  pressure G (L - x) on %s particles (the source's; not the body force)\n",
+            n.drive_walls ? "all" : "fluid and membrane");
       std::printf("  dt limits                viscous %.4g s, acoustic %.4g s (at rest)\n", n.dt_viscous,
                   n.dt_acoustic0);
     }
@@ -542,6 +548,8 @@ int cmd_bench(const std::string& name, const std::vector<std::string>& args, con
        "wall time against error, both methods, CSV + PNG (BENCHMARKS 9)"},
       {"ib-stability", "ib_stability.py", "OUTDIR [STEPS]",
        "time-step limits of the explicit and semi-implicit IB coupling (BENCHMARKS 7)"},
+      {"reproduction", "reproduction.py", "OUTDIR [--ib-only]",
+       "the source's figures beside both methods, nominal and at the effective driving (REPRODUCTION)"},
   };
   const Resources& res = resources();
   auto path_of = [&](const Bench& k) {

@@ -129,7 +129,7 @@ int main(int argc, char** argv) {
 
   std::string bench_name;
   auto* bench = app.add_subcommand("bench", "run a benchmark program (no NAME: list them)");
-  bench->add_option("name", bench_name, "poiseuille, stress, work-precision or ib-stability");
+  bench->add_option("name", bench_name, "poiseuille, stress, work-precision, ib-stability or reproduction");
   bench->prefix_command();  // everything after NAME belongs to the benchmark
 
   try {

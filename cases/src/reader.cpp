@@ -78,6 +78,17 @@ std::optional<Value> some(const T& v) {
 
 std::string channel_shape_name(ChannelShape s) { return s == ChannelShape::straight ? "straight" : "stenosis"; }
 std::string integration_name(SphIntegration i) { return i == SphIntegration::implicit ? "implicit" : "explicit"; }
+std::string sph_driving_name(SphDriving d) {
+  switch (d) {
+    case SphDriving::particle_pressure:
+      return "particle_pressure";
+    case SphDriving::particle_pressure_fluid:
+      return "particle_pressure_fluid";
+    case SphDriving::body_force:
+      break;
+  }
+  return "body_force";
+}
 std::string coupling_name(IbCoupling c) { return c == IbCoupling::explicit_ ? "explicit" : "semi-implicit"; }
 std::string driving_name(IbDriving d) { return d == IbDriving::periodic_body_force ? "periodic" : "pressure"; }
 
@@ -347,6 +358,25 @@ const std::vector<KeySpec>& key_table() {
       };
       k.get = [](const Scene& s) { return some(integration_name(s.sph.integration)); };
       t.push_back(k);
+      KeySpec d{"sph.driving",
+                ValueType::choice,
+                {},
+                "",
+                false,
+                "how G drives the flow: \"body_force\" (G/rho on every fluid particle, MODEL.md); "
+                "\"particle_pressure\" (the source's: every particle, walls included, carries the pressure G (L - x) "
+                "from its x position, felt through the pressure term; explicit integration); "
+                "\"particle_pressure_fluid\" (the same on fluid and membrane particles only, wall particles keep "
+                "the fluid's equation-of-state pressure). docs/REPRODUCTION.md",
+                {"body_force", "particle_pressure", "particle_pressure_fluid"}};
+      d.set = [](Scene& s, const Value& v) {
+        const std::string& n = std::get<std::string>(v);
+        s.sph.driving = n == "particle_pressure"         ? SphDriving::particle_pressure
+                        : n == "particle_pressure_fluid" ? SphDriving::particle_pressure_fluid
+                                                         : SphDriving::body_force;
+      };
+      d.get = [](const Scene& s) { return some(sph_driving_name(s.sph.driving)); };
+      t.push_back(d);
       KeySpec a{"sph.cfl_advective",
                 ValueType::number,
                 none,
@@ -847,6 +877,11 @@ class Reader {
     const double min_h = g->min_height();
     if (s.sph.spacing * 8.0 > min_h) {
       fail_at("sph.spacing", "gives fewer than 8 particles across the narrowest section (" + um(min_h) + ")");
+    }
+    if (s.sph.driving != SphDriving::body_force && s.sph.integration == SphIntegration::implicit) {
+      fail_at("sph.driving", "\"" + sph_driving_name(s.sph.driving) +
+                                 "\" needs sph.time_integration = \"explicit\" (the implicit scheme's pressure is "
+                                 "its own unknown); use \"body_force\"");
     }
     if (s.membrane) {
       const auto& m = *s.membrane;

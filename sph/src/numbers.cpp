@@ -69,7 +69,12 @@ SphNumbers derive_numbers(const cases::Scene& s, const cases::ChannelGeometry& g
   n.rho0 = s.fluid.density;
   n.c0 = s.sph.sound_speed.value_or(default_sound_speed(s, g));
   n.background_pressure = s.sph.background_pressure;
-  n.body_force = s.driving.pressure_gradient / s.fluid.density;
+  if (s.sph.driving == cases::SphDriving::body_force) {
+    n.body_force = s.driving.pressure_gradient / s.fluid.density;
+  } else {
+    n.drive_gradient = s.driving.pressure_gradient;
+    n.drive_walls = s.sph.driving == cases::SphDriving::particle_pressure;
+  }
   const double mu_max = std::max(s.fluid.viscosity, s.fluid.cytoplasm_viscosity);
   n.dt_viscous = s.sph.cfl_viscous * n.rho0 * n.h * n.h / mu_max;
   n.dt_acoustic0 = s.sph.cfl_acoustic * n.h / n.c0;

@@ -268,6 +268,13 @@ void Simulation::interactions_impl() {
   const double m = num_.mass;
   const double inv_m = 1.0 / m;
   const double gx = num_.body_force;
+  // Driving through particle pressures (sph.driving, docs/REPRODUCTION.md):
+  // particle i carries D_i = G (L − x_i) beside its equation-of-state
+  // pressure, and a neighbour j, seen at the minimum image, D_i + G r_x, so
+  // that pairs across the periodic seam see the same linear field.
+  const double gp = num_.drive_gradient;
+  const bool drive = gp != 0.0;
+  const bool drive_walls = num_.drive_walls;
   const double length = channel_.length();
   const double s2 = kernel_.support() * kernel_.support();
   const double delta_term = 2.0 * par_.sph.density_diffusion * kernel_.h() * num_.c0;  // 2 δ h c0
@@ -294,6 +301,7 @@ void Simulation::interactions_impl() {
     const double vi = m / rhoi;
     const double vi2 = vi * vi;
     const double pi = pr[i];
+    const double di = gp * (length - xi);
     const Kind ki = kind[i];
     const double etai = viscosity_of(ki);
     const double vxi = vx[i], vyi = vy[i];
@@ -312,7 +320,13 @@ void Simulation::interactions_impl() {
       // Continuity: v_ij · ∇_i W_ij V_j (the implicit scheme's density follows from its pressure instead).
       if constexpr (Viscous) div += vj * f * (dvx * rx + dvy * ry);
       // Momentum (Adami 2012 eq. 8).
-      const double pij = (rhoj * pi + rhoi * pr[j]) / (rhoi + rhoj);
+      double pij = (rhoj * pi + rhoi * pr[j]) / (rhoi + rhoj);
+      if (drive) {  // the same weighted mean of p_i + D_i and p_j + D_j
+        if (j < n_moving || drive_walls)
+          pij += di + rhoi * gp * rx / (rhoi + rhoj);
+        else
+          pij += rhoj * di / (rhoi + rhoj);
+      }
       double eta = etai;
       if constexpr (!UniformViscosity) {
         const double etaj = j >= n_moving ? etai : viscosity_of(kind[j]);

@@ -73,6 +73,14 @@ struct OutputParams {
 /// and viscosity) or implicit (viscosity and pressure solved, step bounded by the flow).
 enum class SphIntegration { explicit_, implicit };
 
+/// \brief How SPH applies the pressure gradient G: as the body force G/ρ
+/// (MODEL.md §3), or as the source describes it, a pressure G·(L − x) given to
+/// every particle from its x position and felt through the momentum equation's
+/// pressure term (docs/REPRODUCTION.md): on every particle, walls included, or
+/// on the fluid and membrane particles only (wall particles keep the pressure
+/// extrapolated from the fluid's equation of state).
+enum class SphDriving { body_force, particle_pressure, particle_pressure_fluid };
+
 struct SphParams {
   double spacing = 0.2e-6;            ///< initial lattice spacing dx, m
   double smoothing_ratio = 1.5;       ///< h / dx (cubic spline, support 2h = 3 dx)
@@ -87,8 +95,9 @@ struct SphParams {
   double density_diffusion = 0.1;  ///< δ of the δ-SPH density diffusion (0: off)
   int threads = 0;                 ///< 0: all cores
   SphIntegration integration = SphIntegration::explicit_;
-  double cfl_advective = 0.25;     ///< implicit: time-step factor on h/|u|max
-  double solver_tolerance = 1e-6;  ///< implicit: relative residual of the linear solves
+  SphDriving driving = SphDriving::body_force;  ///< explicit integration only, but for body_force
+  double cfl_advective = 0.25;                  ///< implicit: time-step factor on h/|u|max
+  double solver_tolerance = 1e-6;               ///< implicit: relative residual of the linear solves
 };
 
 enum class IbCoupling { explicit_, semi_implicit };
