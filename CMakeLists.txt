@@ -43,9 +43,10 @@ add_library(rbc_warnings INTERFACE)
 target_compile_options(rbc_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow -Wconversion
                        -Wno-sign-conversion $<$<CXX_COMPILER_ID:GNU>:-Wno-restrict>)
 
-# The fuzz build is the case reader alone (clang + libFuzzer).
+# The fuzz build is the case reader and the checkpoint reader (clang + libFuzzer).
 if(RBC_FUZZ)
   add_subdirectory(shared_membrane)
+  add_subdirectory(io)
   add_subdirectory(cases)
   add_subdirectory(tests/fuzz)
   return()

@@ -262,9 +262,26 @@ TEST(Resume, CorruptOrForeignCheckpointsAreRefused) {
   EXPECT_EQ(run_blocking("run --resume " + run_dir.string() + " --quiet"), 1);
   std::ofstream(run_dir / "case.used.toml") << used;
 
-  // A truncated checkpoint.
+  // A truncated checkpoint, one with a byte changed in its HDF5 part, one
+  // without its rbcflow header (as rbcflow 0.2.0 wrote them): each refused by
+  // the header check before HDF5 parses the file, with the reason.
+  const std::string resume = "run --resume " + run_dir.string() + " --quiet";
+  auto message = [&] {
+    const std::string log = (dir / "resume.log").string();
+    EXPECT_EQ(std::system((std::string(RBC_BINARY) + " " + resume + " > " + log + " 2>&1").c_str()) >> 8, 1);
+    return slurp(log);
+  };
+  ASSERT_EQ(good.substr(0, 17), "rbcflow record 1\n");
   std::ofstream(run_dir / "checkpoint.h5", std::ios::binary) << good.substr(0, good.size() / 3);
-  EXPECT_EQ(run_blocking("run --resume " + run_dir.string() + " --quiet"), 1);
+  EXPECT_NE(message().find("checkpoint.h5: damaged: its contents"), std::string::npos);
+  std::string flipped = good;
+  flipped[flipped.size() / 2] = static_cast<char>(flipped[flipped.size() / 2] ^ 0x10);
+  std::ofstream(run_dir / "checkpoint.h5", std::ios::binary) << flipped;
+  EXPECT_NE(message().find("checkpoint.h5: damaged: its contents"), std::string::npos);
+  std::ofstream(run_dir / "checkpoint.h5", std::ios::binary) << good.substr(512);
+  EXPECT_NE(message().find("without an rbcflow record header"), std::string::npos);
+  std::ofstream(run_dir / "checkpoint.h5", std::ios::binary) << good;
+  EXPECT_EQ(run_blocking(resume), 0) << "the undamaged checkpoint still resumes";
   // No checkpoint at all.
   fs::remove(run_dir / "checkpoint.h5");
   EXPECT_EQ(run_blocking("run --resume " + run_dir.string() + " --quiet"), 1);

@@ -70,17 +70,22 @@ case "${1:-run}" in
     "$asan/tests/test_sph_cell" --gtest_filter=-*IntoTheStenosis*
     ;;
   fuzz)
-    # The case reader under libFuzzer (clang), for ${2:-60} seconds, from the committed corpus.
+    # The case reader, then the checkpoint reader, under libFuzzer (clang), for ${2:-60} seconds
+    # each, from their committed corpora (tests/fuzz/README.md).
     # The seed is fixed (RBC_FUZZ_SEED, default 1) so that a CI failure can be replayed;
     # exploratory fuzzing: RBC_FUZZ_SEED=0 (libFuzzer picks one) and a longer time.
     ensure_packages clang libclang-rt-14-dev
     fz="${build}-fuzz"
     [ -f "$fz/CMakeCache.txt" ] || CC=clang CXX=clang++ cmake -S "$here" -B "$fz" -G Ninja \
       -DCMAKE_BUILD_TYPE=RelWithDebInfo -DRBC_FUZZ=ON
-    cmake --build "$fz" -j "$jobs" --target fuzz_case_reader
+    cmake --build "$fz" -j "$jobs" --target fuzz_case_reader fuzz_checkpoint_reader
     work="$(mktemp -d)"
     cp "$here"/tests/fuzz/corpus/* "$work"/
     "$fz/tests/fuzz/fuzz_case_reader" -seed="${RBC_FUZZ_SEED:-1}" -max_total_time="${2:-60}" -timeout=10 -rss_limit_mb=2048 -malloc_limit_mb=64 "$work"
+    # The checkpoint reader (a damaged checkpoint.h5 handed to --resume), as long, from its own corpus.
+    work="$(mktemp -d)"
+    cp "$here"/tests/fuzz/corpus_checkpoint/* "$work"/
+    RBC_FUZZ_STATS=1 "$fz/tests/fuzz/fuzz_checkpoint_reader" -seed="${RBC_FUZZ_SEED:-1}" -max_total_time="${2:-60}" -timeout=10 -rss_limit_mb=2048 -max_len=20000 "$work"
     ;;
   format)
     # The committed .clang-format applied to every tracked C++ file (checked, not changed).

@@ -116,12 +116,21 @@ class IbMethod final : public run::Method {
   void restore(const io::Record& r) override {
     SolverState st;
     describe(st, io::RecordReader(r));
-    const auto n_fits = static_cast<std::size_t>(r.scalar("band_fits"));
+    const double fits_stored = r.scalar("band_fits");
     const std::vector<double>& fits = r.real("band_fit_positions");
     const auto per_fit = static_cast<std::size_t>(st.x.size());
-    if (st.v.size() != st.x.size() || fits.size() != n_fits * per_fit) {
-      throw std::runtime_error("membrane arrays of inconsistent length (corrupt?)");
+    if (!(fits_stored >= 0.0 && fits_stored == std::floor(fits_stored) &&
+          fits_stored * static_cast<double>(per_fit) == static_cast<double>(fits.size())) ||
+        (per_fit == 0 && fits_stored > 0.0) || st.v.size() != st.x.size() || !st.x.allFinite() ||
+        !std::all_of(fits.begin(), fits.end(), [](double v) { return std::isfinite(v); })) {
+      throw std::runtime_error("membrane arrays of inconsistent length or not finite (corrupt?)");
     }
+    if (!(std::isfinite(st.time) && st.time >= 0.0 && st.steps >= 0) || st.x_at_adapt.cols() != st.x.cols() ||
+        !st.x_at_adapt.allFinite() ||
+        !std::all_of(st.solution.begin(), st.solution.end(), [](double v) { return std::isfinite(v); })) {
+      throw std::runtime_error("the time, the band's last fit or the solution is out of range (corrupt?)");
+    }
+    const auto n_fits = static_cast<std::size_t>(fits_stored);
     for (std::size_t k = 0; k < n_fits; ++k) {
       st.band_fits.push_back(io::unflatten(
           {fits.begin() + static_cast<long>(k * per_fit), fits.begin() + static_cast<long>((k + 1) * per_fit)}));

@@ -23,14 +23,22 @@ bool write_text_attribute(hid_t object, const std::string& name, const std::stri
   return ok;
 }
 
-void write_hdf5_atomic(const std::filesystem::path& path, const std::function<void(hid_t file)>& fill) {
+void write_hdf5_atomic(const std::filesystem::path& path, const std::function<void(hid_t file)>& fill,
+                       std::size_t userblock, const std::function<void(std::vector<char>& image)>& seal) {
   H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
   const hid_t fapl = H5Pcreate(H5P_FILE_ACCESS);
   if (fapl < 0 || H5Pset_fapl_core(fapl, std::size_t{1} << 20, 0) < 0) {
     if (fapl >= 0) H5Pclose(fapl);
     throw std::runtime_error("HDF5: cannot set up an in-memory file for " + path.string());
   }
-  const hid_t f = H5Fcreate(path.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, fapl);
+  const hid_t fcpl = H5Pcreate(H5P_FILE_CREATE);
+  if (fcpl < 0 || (userblock > 0 && H5Pset_userblock(fcpl, userblock) < 0)) {
+    if (fcpl >= 0) H5Pclose(fcpl);
+    H5Pclose(fapl);
+    throw std::runtime_error("HDF5: cannot reserve the header of " + path.string());
+  }
+  const hid_t f = H5Fcreate(path.c_str(), H5F_ACC_TRUNC, fcpl, fapl);
+  H5Pclose(fcpl);
   H5Pclose(fapl);
   if (f < 0) throw std::runtime_error("HDF5: cannot create " + path.string() + " (in memory)");
   std::vector<char> image;
@@ -47,6 +55,7 @@ void write_hdf5_atomic(const std::filesystem::path& path, const std::function<vo
     throw;
   }
   if (H5Fclose(f) < 0) throw std::runtime_error("HDF5: cannot close " + path.string() + " (in memory)");
+  if (seal) seal(image);
   write_text_atomic(path, std::string_view(image.data(), image.size()));
 }
 

@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <functional>
 #include <string>
+#include <vector>
 
 namespace rbc::io::detail {
 
@@ -17,7 +18,10 @@ bool write_text_attribute(hid_t object, const std::string& name, const std::stri
 /// and a rename (io::write_text_atomic). A full disk or the file-size limit therefore
 /// fails in rbcflow's own write, with its reason, and never inside HDF5 (whose
 /// clean-up at exit crashes on a file it could not close). `fill` throws on failure.
-void write_hdf5_atomic(const std::filesystem::path& path, const std::function<void(hid_t file)>& fill);
+/// With `userblock` > 0 the file starts with that many bytes HDF5 leaves alone,
+/// and `seal` may write them (a header over the rest of the image) before it is written.
+void write_hdf5_atomic(const std::filesystem::path& path, const std::function<void(hid_t file)>& fill,
+                       std::size_t userblock = 0, const std::function<void(std::vector<char>& image)>& seal = {});
 
 /// \brief Stamps a file's root with `rbcflow_version` and `rbcflow_commit`; false on failure.
 bool stamp_version(hid_t file);

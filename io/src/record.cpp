@@ -6,6 +6,9 @@
 
 #include <cstdint>
 #include <cstdio>
+#include <cstring>
+#include <fstream>
+#include <iterator>
 
 namespace rbc::io {
 
@@ -73,13 +76,49 @@ std::vector<std::string> members(hid_t g) {
   return names;
 }
 
-// Opens a record file read-only; throws naming the file when it is missing or not HDF5.
-Handle open_record(const std::filesystem::path& path) {
+// The record header in the file's first kHeader bytes (HDF5's userblock).
+constexpr std::size_t kHeader = 512;
+constexpr std::string_view kMagic = "rbcflow record 1\n";
+
+std::uint64_t fnv1a(std::string_view bytes) {
+  std::uint64_t h = 1469598103934665603ULL;
+  for (const char c : bytes) {
+    h ^= static_cast<unsigned char>(c);
+    h *= 1099511628211ULL;
+  }
+  return h;
+}
+
+std::string header_text(std::string_view payload) {
+  char buf[96];
+  std::snprintf(buf, sizeof buf, "%.*spayload %zu\nfnv1a64 %016llx\n", static_cast<int>(kMagic.size()), kMagic.data(),
+                payload.size(), static_cast<unsigned long long>(fnv1a(payload)));
+  return buf;
+}
+
+std::string read_bytes(const std::filesystem::path& path) {
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(path, ec)) throw std::runtime_error(path.string() + ": no such file");
+  std::ifstream in(path, std::ios::binary);
+  std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  if (!in.good() && !in.eof()) throw std::runtime_error(path.string() + ": cannot be read");
+  return bytes;
+}
+
+// Opens a record image read-only in memory, after checking its header and hash;
+// throws naming the file when it is damaged or not HDF5. The core driver takes
+// the image from the superblock on, as it gave it (the userblock stays out).
+Handle open_record(std::string_view bytes, const std::string& name) {
   H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
-  if (!std::filesystem::exists(path)) throw std::runtime_error(path.string() + ": no such file");
-  if (H5Fis_hdf5(path.c_str()) <= 0) throw std::runtime_error(path.string() + ": not an HDF5 file (corrupt?)");
-  Handle f(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose);
-  if (f.id < 0) throw std::runtime_error(path.string() + ": cannot open (corrupt?)");
+  if (const auto why = record_image_problem(bytes)) throw std::runtime_error(name + ": " + *why);
+  Handle fapl(H5Pcreate(H5P_FILE_ACCESS), H5Pclose);
+  if (fapl.id < 0 || H5Pset_fapl_core(fapl.id, std::size_t{1} << 20, 0) < 0 ||
+      H5Pset_file_image(fapl.id, const_cast<char*>(bytes.data() + kHeader), bytes.size() - kHeader) < 0) {
+    throw std::runtime_error(name + ": cannot set up an in-memory file");
+  }
+  // A name no file has: the core driver refuses an image named after an existing file.
+  Handle f(H5Fopen("rbcflow record image (in memory)", H5F_ACC_RDONLY, fapl.id), H5Fclose);
+  if (f.id < 0) throw std::runtime_error(name + ": not an HDF5 file past its header (corrupt?)");
   return f;
 }
 
@@ -90,28 +129,63 @@ const std::vector<long long>& Record::integer(const std::string& name) const { r
 double Record::scalar(const std::string& name) const { return find(scalars, name, "scalar"); }
 const std::string& Record::text(const std::string& name) const { return find(texts, name, "text"); }
 
-void write_record_atomic(const std::filesystem::path& path, const Record& r) {
-  detail::write_hdf5_atomic(path, [&](hid_t f) {
-    bool stamped = detail::stamp_version(f);
-    for (const auto& [k, v] : r.attributes) stamped = stamped && detail::write_text_attribute(f, k, v);
-    if (!stamped) throw std::runtime_error("cannot write the root attributes of " + path.string());
-    for (const auto& [group, kind] : {std::pair{"reals", 0}, {"integers", 1}, {"scalars", 2}, {"texts", 3}}) {
-      Handle g(H5Gcreate2(f, group, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Gclose);
-      if (kind == 0) {
-        for (const auto& [k, v] : r.reals) write_array(g.id, k, H5T_NATIVE_DOUBLE, v.data(), v.size(), "SI");
-      } else if (kind == 1) {
-        for (const auto& [k, v] : r.integers) write_array(g.id, k, H5T_NATIVE_LLONG, v.data(), v.size(), "1");
-      } else if (kind == 2) {
-        for (const auto& [k, v] : r.scalars) write_array(g.id, k, H5T_NATIVE_DOUBLE, &v, 1, "SI");
-      } else {
-        for (const auto& [k, v] : r.texts) write_array(g.id, k, H5T_NATIVE_CHAR, v.data(), v.size(), "text");
-      }
-    }
-  });
+std::optional<std::string> record_image_problem(std::string_view bytes) {
+  if (bytes.empty()) return "empty file (cut off?)";
+  if (bytes.size() < kHeader || bytes.substr(0, kMagic.size()) != kMagic) {
+    if (bytes.size() >= 8 && bytes.substr(0, 8) == "\x89HDF\r\n\x1a\n")
+      return std::string(
+          "an HDF5 file without an rbcflow record header (written by rbcflow 0.2.0 or earlier, or not "
+          "by rbcflow); it cannot be resumed, start the run anew");
+    return std::string(bytes.size() < kHeader ? "too short for an rbcflow record (cut off?)"
+                                              : "not an rbcflow record (no header)");
+  }
+  const std::string_view payload = bytes.substr(kHeader);
+  const std::string_view header = bytes.substr(0, kHeader);
+  const std::string expected = header_text(payload);
+  if (header.substr(0, expected.size()) != expected ||
+      header.find_first_not_of('\0', expected.size()) != std::string_view::npos) {
+    char buf[160];
+    std::snprintf(buf, sizeof buf, "damaged: its contents (%zu bytes) do not match its header's size and hash",
+                  payload.size());
+    return std::string(buf);
+  }
+  return std::nullopt;
 }
 
-Record read_record(const std::filesystem::path& path) {
-  Handle f = open_record(path);
+void write_record_atomic(const std::filesystem::path& path, const Record& r) {
+  // The core driver's image starts at the superblock; the file reserves the
+  // userblock before it (base address kHeader), so the header is put in front.
+  auto seal = [](std::vector<char>& image) {
+    const std::string head = header_text(std::string_view(image.data(), image.size()));
+    image.insert(image.begin(), kHeader, '\0');
+    std::memcpy(image.data(), head.data(), head.size());
+  };
+  detail::write_hdf5_atomic(
+      path,
+      [&](hid_t f) {
+        bool stamped = detail::stamp_version(f);
+        for (const auto& [k, v] : r.attributes) stamped = stamped && detail::write_text_attribute(f, k, v);
+        if (!stamped) throw std::runtime_error("cannot write the root attributes of " + path.string());
+        for (const auto& [group, kind] : {std::pair{"reals", 0}, {"integers", 1}, {"scalars", 2}, {"texts", 3}}) {
+          Handle g(H5Gcreate2(f, group, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Gclose);
+          if (kind == 0) {
+            for (const auto& [k, v] : r.reals) write_array(g.id, k, H5T_NATIVE_DOUBLE, v.data(), v.size(), "SI");
+          } else if (kind == 1) {
+            for (const auto& [k, v] : r.integers) write_array(g.id, k, H5T_NATIVE_LLONG, v.data(), v.size(), "1");
+          } else if (kind == 2) {
+            for (const auto& [k, v] : r.scalars) write_array(g.id, k, H5T_NATIVE_DOUBLE, &v, 1, "SI");
+          } else {
+            for (const auto& [k, v] : r.texts) write_array(g.id, k, H5T_NATIVE_CHAR, v.data(), v.size(), "text");
+          }
+        }
+      },
+      kHeader, seal);
+}
+
+Record read_record(const std::filesystem::path& path) { return parse_record(read_bytes(path), path.string()); }
+
+Record parse_record(std::string_view bytes, const std::string& file) {
+  Handle f = open_record(bytes, file);
   Record r;
   try {
     for (const char* group : {"reals", "integers", "scalars", "texts"}) {
@@ -132,13 +206,14 @@ Record read_record(const std::filesystem::path& path) {
       }
     }
   } catch (const std::exception& e) {
-    throw std::runtime_error(path.string() + ": not a valid record: " + e.what());
+    throw std::runtime_error(file + ": not a valid record: " + e.what());
   }
   return r;
 }
 
 std::string read_record_text(const std::filesystem::path& path, const std::string& name) {
-  Handle f = open_record(path);
+  const std::string bytes = read_bytes(path);
+  Handle f = open_record(bytes, path.string());
   Handle g(H5Gopen2(f.id, "texts", H5P_DEFAULT), H5Gclose);
   if (g.id < 0) throw std::runtime_error(path.string() + ": not a valid record: missing group /texts");
   try {
@@ -150,13 +225,8 @@ std::string read_record_text(const std::filesystem::path& path, const std::strin
 }
 
 std::string fingerprint(const std::string& text) {
-  std::uint64_t h = 1469598103934665603ULL;
-  for (const unsigned char c : text) {
-    h ^= c;
-    h *= 1099511628211ULL;
-  }
   char buf[17];
-  std::snprintf(buf, sizeof buf, "%016llx", static_cast<unsigned long long>(h));
+  std::snprintf(buf, sizeof buf, "%016llx", static_cast<unsigned long long>(fnv1a(text)));
   return buf;
 }
 

@@ -1,6 +1,7 @@
 #include <rbc/run/checkpoint.hpp>
 #include <rbc/version.hpp>
 
+#include <cmath>
 #include <stdexcept>
 
 namespace rbc::run {
@@ -42,7 +43,12 @@ OutputCursor get_cursor(const io::Record& r) {
   OutputCursor c;
   c.next_sample = r.scalar("next_sample");
   c.next_field = r.scalar("next_field");
-  c.next_shape = static_cast<std::size_t>(r.scalar("next_shape"));
+  const double shape = r.scalar("next_shape");
+  if (!(std::isfinite(c.next_sample) && std::isfinite(c.next_field) && shape >= 0.0 && shape <= 1e9 &&
+        shape == std::floor(shape))) {
+    throw std::runtime_error("the output cursor is out of range (corrupt?)");
+  }
+  c.next_shape = static_cast<std::size_t>(shape);
   c.profile_done = r.scalar("profile_done") != 0.0;
   c.throat_done = r.scalar("throat_done") != 0.0;
   return c;

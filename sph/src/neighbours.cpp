@@ -16,8 +16,16 @@ NeighbourLists::NeighbourLists(double length, double cutoff, double y_min, doubl
   ncy_ = std::max(1, static_cast<int>(std::ceil((y_max - y_min) / csy_)) + 1);
 }
 
-int NeighbourLists::cell_x(double x) const { return std::clamp(static_cast<int>(x / csx_), 0, ncx_ - 1); }
-int NeighbourLists::cell_y(double y) const { return std::clamp(static_cast<int>((y - y_min_) / csy_), 0, ncy_ - 1); }
+namespace {
+// The cell of coordinate c in [0, n) cells: clamped before the conversion, so
+// that a particle thrown far away (or to NaN) by a blowing-up step lands in an
+// edge cell, to be reported by the solver's check, instead of converting an
+// out-of-range double to int (undefined behaviour).
+int cell_of(double c, int n) { return c >= 0.0 ? (c < n ? static_cast<int>(c) : n - 1) : 0; }
+}  // namespace
+
+int NeighbourLists::cell_x(double x) const { return cell_of(x / csx_, ncx_); }
+int NeighbourLists::cell_y(double y) const { return cell_of((y - y_min_) / csy_, ncy_); }
 
 // Counting sort of particles [first, last) into cells: items of cell c are
 // items[cstart[c] .. cstart[c+1]).

@@ -614,11 +614,73 @@ SimulationState Simulation::state() const {
   return s;
 }
 
-void Simulation::restore(const SimulationState& s) {
+// A state from a file is checked before it is used: what would index out of
+// range, convert a NaN or leave the walls must be refused here, not met in a
+// step (a damaged or hand-edited checkpoint; tests/fuzz/fuzz_checkpoint_reader).
+void Simulation::validate(const SimulationState& s) const {
+  auto refuse = [](const std::string& why) { throw std::invalid_argument(why); };
   if (s.particles.size() != p_.size() || static_cast<int>(s.start.size()) != n_moving_ + 1 ||
+      static_cast<int>(s.wall_start.size()) != wall_count() + 1 ||
       s.membrane.cols() != (cell_ ? cell_->node_count() : 0)) {
-    throw std::invalid_argument("the state belongs to another scene (particle or membrane node counts differ)");
+    refuse("the state belongs to another scene (particle or membrane node counts differ)");
   }
+  const ParticleArrays& q = s.particles;
+  const auto n = static_cast<std::size_t>(q.size());
+  for (const auto* a : {&q.x, &q.y, &q.vx, &q.vy, &q.ax, &q.ay, &q.rho, &q.p, &q.drho, &q.sx, &q.sy, &q.vx0, &q.vy0,
+                        &q.dp, &q.mx, &q.my}) {
+    if (a->size() != n) refuse("particle arrays of different lengths");
+    if (!std::all_of(a->begin(), a->end(), [](double v) { return std::isfinite(v); }))
+      refuse("a particle value is not finite");
+  }
+  if (q.kind.size() != n || q.id.size() != n) refuse("particle kinds or ids have the wrong length");
+  const double length = channel_.length();
+  const double y_bound = 0.5 * channel_.inlet_height() + 2.0 * num_.support;
+  std::vector<char> seen(n, 0);
+  int nodes = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const bool wall = static_cast<int>(i) >= n_moving_;
+    const auto k = static_cast<unsigned>(q.kind[i]);
+    if (k > static_cast<unsigned>(Kind::wall) || wall != (q.kind[i] == Kind::wall)) refuse("a particle of no kind");
+    if (wall && (q.x[i] != p_.x[i] || q.y[i] != p_.y[i] || q.id[i] != p_.id[i])) refuse("a wall particle has moved");
+    if (!(q.x[i] >= 0.0 && q.x[i] < length && std::abs(q.y[i]) <= y_bound)) refuse("a particle outside the channel");
+    if (!(q.rho[i] > 0.0)) refuse("a particle of density <= 0");
+    if (q.id[i] < 0 || static_cast<std::size_t>(q.id[i]) >= n || seen[static_cast<std::size_t>(q.id[i])]++)
+      refuse("particle ids are not a permutation");
+    if (q.kind[i] == Kind::membrane) {
+      ++nodes;
+      const int node = q.id[i] - (cell_ ? cell_->first_id() : 0);
+      if (!cell_ || node < 0 || node >= cell_->node_count()) refuse("a membrane particle that is no node of the cell");
+    }
+  }
+  if (nodes != (cell_ ? cell_->node_count() : 0)) refuse("the membrane particles are not the cell's nodes");
+  if (!s.membrane.allFinite()) refuse("a membrane node position is not finite");
+  // Neighbour lists in CSR form: offsets from 0 to the index length, never
+  // decreasing; moving particles see any particle, walls moving ones only.
+  auto csr = [&](const std::vector<int>& st, const std::vector<int>& idx, int limit, int self_offset) {
+    if (st.front() != 0 || static_cast<std::size_t>(st.back()) != idx.size() || !std::is_sorted(st.begin(), st.end())) {
+      refuse("the neighbour lists are inconsistent");
+    }
+    for (std::size_t a = 0; a + 1 < st.size(); ++a) {
+      for (int k = st[a]; k < st[a + 1]; ++k) {
+        const int j = idx[static_cast<std::size_t>(k)];
+        if (j < 0 || j >= limit || j == static_cast<int>(a) + self_offset) refuse("a neighbour index out of range");
+      }
+    }
+  };
+  csr(s.start, s.index, p_.size(), 0);
+  csr(s.wall_start, s.wall_index, n_moving_, n_moving_);
+  const StepState& t = s.step;
+  const TimeStep& d = t.dt;
+  if (!(std::isfinite(t.time) && t.time >= 0.0 && t.steps >= 0 && t.rebuilds >= 0 && std::isfinite(d.dt) &&
+        d.dt > 0.0 && d.substeps >= 1 && d.substeps <= 1000000 && std::isfinite(t.displacement_bound) &&
+        t.displacement_bound >= 0.0 && std::isfinite(t.v2max) && std::isfinite(t.a2max) && std::isfinite(t.dt_prev) &&
+        t.dt_prev >= 0.0)) {
+    refuse("the step counters or the time step are out of range");
+  }
+}
+
+void Simulation::restore(const SimulationState& s) {
+  validate(s);
   st_ = s.step;
   p_ = s.particles;
   lists_.start = s.start;

@@ -5,10 +5,14 @@
 
 #include <Eigen/Core>
 
+#include <cmath>
 #include <filesystem>
+#include <limits>
 #include <map>
+#include <optional>
 #include <stdexcept>
 #include <string>
+#include <string_view>
 #include <type_traits>
 #include <vector>
 
@@ -35,8 +39,21 @@ struct Record {
 /// integers, "text" for texts.
 void write_record_atomic(const std::filesystem::path& path, const Record& r);
 /// \brief Reads a record; throws std::runtime_error naming the file if it is
-/// missing, not HDF5, or not a record.
+/// missing, damaged (record_image_problem), or not a record. The file's bytes
+/// are checked before HDF5 parses any of them.
 [[nodiscard]] Record read_record(const std::filesystem::path& path);
+
+/// \brief What is wrong with the bytes of a record file, or nothing. A record
+/// starts with a 512-byte header HDF5 leaves alone (its userblock): "rbcflow
+/// record 1", the size of the HDF5 image after it and its FNV-1a 64 hash. A
+/// file cut short, extended, or with any byte changed fails here, so a damaged
+/// checkpoint never reaches the HDF5 parser (which is not written for hostile
+/// input). Never throws; for any input.
+[[nodiscard]] std::optional<std::string> record_image_problem(std::string_view bytes);
+
+/// \brief A record from the bytes of a record file (as read_record; `name` is
+/// the file's name in messages).
+[[nodiscard]] Record parse_record(std::string_view bytes, const std::string& name);
 
 /// \brief One text entry of a record, read without the rest of the file;
 /// throws std::runtime_error naming the file and the entry.
@@ -75,27 +92,51 @@ class RecordWriter {
 };
 
 /// \brief The reading visitor (see RecordWriter); throws std::runtime_error
-/// naming a missing entry.
+/// naming a missing entry, or one whose value does not fit its member (a
+/// non-integer or out-of-range count, an odd-length point array).
 class RecordReader {
  public:
   explicit RecordReader(const Record& r) : r_(r) {}
   template <class T>
   void operator()(const std::string& name, T& v) const {
     if constexpr (std::is_enum_v<T>) {
-      v = static_cast<T>(static_cast<std::underlying_type_t<T>>(r_.scalar(name)));
-    } else if constexpr (std::is_arithmetic_v<T>) {
+      v = static_cast<T>(whole<std::underlying_type_t<T>>(name, r_.scalar(name)));
+    } else if constexpr (std::is_floating_point_v<T>) {
       v = static_cast<T>(r_.scalar(name));
+    } else if constexpr (std::is_arithmetic_v<T>) {
+      v = whole<T>(name, r_.scalar(name));
     } else if constexpr (std::is_same_v<T, std::vector<double>>) {
       v = r_.real(name);
     } else if constexpr (std::is_same_v<T, Eigen::Matrix2Xd>) {
-      v = unflatten(r_.real(name));
+      const std::vector<double>& a = r_.real(name);
+      if (a.size() % 2 != 0) throw std::runtime_error("entry '" + name + "' is not a list of points (odd length)");
+      v = unflatten(a);
     } else {
+      using E = typename T::value_type;
+      using U = typename std::conditional_t<std::is_enum_v<E>, std::underlying_type<E>, std::type_identity<E>>::type;
       v.clear();
-      for (const long long e : r_.integer(name)) v.push_back(static_cast<typename T::value_type>(e));
+      for (const long long e : r_.integer(name)) {
+        if (e < static_cast<long long>(std::numeric_limits<U>::min()) ||
+            e > static_cast<long long>(std::numeric_limits<U>::max())) {
+          throw std::runtime_error("entry '" + name + "' holds a value out of range");
+        }
+        v.push_back(static_cast<E>(e));
+      }
     }
   }
 
  private:
+  // A scalar stored as a double, read into an integer member: whole and in range.
+  template <class I>
+  static I whole(const std::string& name, double d) {
+    // The bounds as doubles, exact: [lowest, max + 1) (2^63 for long, where max itself rounds up).
+    const double lo = static_cast<double>(std::numeric_limits<I>::lowest());
+    const double hi = std::is_signed_v<I> ? -lo : static_cast<double>(std::numeric_limits<I>::max()) + 1.0;
+    if (!(d == std::floor(d) && d >= lo && d < hi)) {
+      throw std::runtime_error("entry '" + name + "' is not a whole number in range");
+    }
+    return static_cast<I>(d);
+  }
   const Record& r_;
 };
 

@@ -144,8 +144,12 @@ class Simulation {
   /// \brief The complete state, for a checkpoint.
   [[nodiscard]] SimulationState state() const;
   /// \brief Continues from a state of a simulation of the same scene; throws
-  /// std::invalid_argument if its particle or node counts do not match.
+  /// std::invalid_argument, and changes nothing, if the state does not fit the
+  /// scene (counts, kinds, ids, walls, neighbour lists, finite values in the
+  /// channel, step counters): see validate().
   void restore(const SimulationState& s);
+  /// \brief Throws std::invalid_argument saying what of `s` cannot be restored here.
+  void validate(const SimulationState& s) const;
 
   [[nodiscard]] FlowDiagnostics diagnostics() const;
   /// \brief Velocity at a point by Shepard-normalised SPH interpolation over
