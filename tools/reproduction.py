@@ -45,6 +45,9 @@ STENOSIS_B = (14.5e-6, 25.3e-6)
 SOURCE_TIMES_MS = [0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.85]
 
 VISC = ["fluid.viscosity=1.6e-3 Pa s", "fluid.cytoplasm_viscosity=1.6e-3 Pa s"]
+# The viscosity and every membrane modulus raised 1.6x together: the capillary
+# number and the time axis of G x 0.63 (only the Reynolds number differs).
+STIFF = VISC + ["membrane.kl=8e-8 J/m", "membrane.kb=8e-10 J/m", "membrane.ks=1.6e-5 J/m"]
 RUNS = {  # name: (case file, method, --set overrides)
     "A_nominal_sph": ("stenosis_45um.toml", "sph", []),
     "A_nominal_ib": ("stenosis_45um.toml", "ib", []),
@@ -54,6 +57,7 @@ RUNS = {  # name: (case file, method, --set overrides)
     # The channel narrowed by 0.4 um per wall (as if the source's heights counted
     # its boundary-particle layers; 0.6 um per wall is refused, the cell would
     # start 0.6 um from the walls), and the open channel (inlet traction G L).
+    "A_viscous_stiff_ib": ("stenosis_45um.toml", "ib", STIFF),
     "A_narrow_ib": ("stenosis_45um.toml", "ib", ["geometry.height_inlet=9.0 um", "geometry.height_outlet=9.0 um"]),
     "A_inlet_ib": ("stenosis_45um.toml", "ib", ["ib.driving=pressure"]),
     "A_source_sph": ("stenosis_45um_source_timing.toml", "sph", []),
@@ -262,23 +266,29 @@ def main(rbcflow, outdir, ib_only):
             w.writerow([r[0], r[1], repr(r[2])])
 
     val = {(r[0], r[1]): r[2] for r in rows}
-    md = ["## Study A: the source's statements and both methods", ""]
-    cols = [n for n in ("A_nominal_sph", "A_nominal_ib", "A_source_sph", "A_source_ib", "A_viscosity_ib",
-                        "A_narrow_ib", "A_inlet_ib", "A_particle_pressure_sph", "A_particle_pressure_fluid_sph")]
-    md.append("| statement | source | " + " | ".join(c[2:] for c in cols) + " |")
-    md.append("|---|---|" + "---|" * len(cols))
-    for q, text, ref, tol in SOURCE_A:
-        md.append(f"| {text} | {ref:g} ± {tol:g} | " + " | ".join(fmt(val.get((c, q))) for c in cols) + " |")
-    for q, text in (("u_before_mps", "mean cell speed just before the stenosis (4 um), m/s"),
-                    ("u_after_mps", "mean cell speed just after it (4 um), m/s"),
-                    ("area_drift_pct", "largest area drift, %")):
-        md.append(f"| {text} | {'after < before' if q == 'u_after_mps' else ''} | "
-                  + " | ".join(fmt(val.get((c, q))) for c in cols) + " |")
-    md += ["", "## Study B: peak DI and smallest plasma gap in the stenosis, by K_b", ""]
+    md = []
+    for title, cols in (
+            ("## Study A: the source's statements and both methods",
+             ("A_nominal_sph", "A_nominal_ib", "A_source_sph", "A_source_ib")),
+            ("## Study A: the runs that test why the time axes differ (all at G = 1e7 Pa/m)",
+             ("A_nominal_ib", "A_viscosity_ib", "A_viscous_stiff_ib", "A_narrow_ib", "A_inlet_ib", "A_nominal_sph",
+              "A_particle_pressure_sph", "A_particle_pressure_fluid_sph"))):
+        md += [title, ""]
+        md.append("| statement | source | " + " | ".join(c[2:] for c in cols) + " |")
+        md.append("|---|---|" + "---|" * len(cols))
+        for q, text, ref, tol in SOURCE_A:
+            md.append(f"| {text} | {ref:g} ± {tol:g} | " + " | ".join(fmt(val.get((c, q))) for c in cols) + " |")
+        for q, text in (("u_before_mps", "mean cell speed just before the stenosis (4 um), m/s"),
+                        ("u_after_mps", "mean cell speed just after it (4 um), m/s"),
+                        ("area_drift_pct", "largest area drift, %")):
+            md.append(f"| {text} | {'after < before' if q == 'u_after_mps' else ''} | "
+                      + " | ".join(fmt(val.get((c, q))) for c in cols) + " |")
+        md.append("")
+    md += ["## Study B: peak DI and smallest plasma gap in the stenosis, by K_b", ""]
     md.append("| run | K_b (J/m) | peak DI | t_peak (ms) | smallest gap in the stenosis (um) |")
     md.append("|---|---|---|---|---|")
     for name, values in studies.items():
-        for kb in values:
+        for kb in sorted(values, key=float, reverse=True):
             key = f"{name}/kb={kb}"
             md.append(f"| {name[2:]} | {kb} | {fmt(val.get((key, 'peak_di')), 4)} | "
                       f"{fmt(val.get((key, 't_peak_ms')))} | {fmt(val.get((key, 'min_gap_in_stenosis_um')))} |")
