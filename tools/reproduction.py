@@ -141,7 +141,7 @@ def study_values(folder):
     return out
 
 
-def fmt(v, digits=3):
+def fmt(v, digits=4):
     return "—" if v is None or v != v else f"{v:.{digits}g}"
 
 
@@ -206,7 +206,8 @@ def plot_a(outdir, ts, have):
             ax.plot([v - shift for v in x] + [x[0] - shift], y + [y[0]], lw=1)
             ax.text(sum(x) / len(x) - shift, 5.6, f"{t:g}", ha="center", fontsize=7)
         ax.set_aspect("equal")
-        ax.set(ylabel="y (µm)", title=style[name][0] + ": shapes at the source's times (ms)")
+        ax.set_ylabel("y (µm)")
+        ax.set_title(style[name][0] + ": shapes at the source's times (ms)", pad=14)
     axes[-1, 0].set_xlabel("x (µm)")
     fig.tight_layout()
     fig.savefig(outdir / "repro_A_shapes.png", dpi=120)
