@@ -91,8 +91,11 @@ def flux_runs():
     return runs
 
 
+STUDIES = {"stenosis_35um.toml", "stenosis_35um_source_timing.toml"}  # cases with a [study]: one run per K_b
+
+
 def run(rbcflow, out, case, method, sets):
-    done = out / "study.json" if "35um" in case else out / "summary.json"
+    done = out / ("study.json" if case in STUDIES else "summary.json")
     if done.exists() and (done.name == "study.json" or json.loads(done.read_text())["status"] == "completed"):
         return
     cmd = [rbcflow, "run", str(CASES / case), "--method", method, "--out", str(out), "--quiet", "--force"]
