@@ -4,7 +4,7 @@ namespace rbc::sph {
 
 void ParticleArrays::resize(int n) {
   const auto s = static_cast<std::size_t>(n);
-  for (auto* v : {&x, &y, &vx, &vy, &ax, &ay, &rho, &p, &drho, &sx, &sy, &vx0, &vy0, &dp, &mx, &my}) v->resize(s, 0.0);
+  for (auto* v : reals()) v->resize(s, 0.0);
   kind.resize(s, Kind::plasma);
   id.resize(s, 0);
 }
@@ -20,8 +20,7 @@ void permute(std::vector<T>& v, const std::vector<int>& order, std::vector<T>& s
 
 void ParticleArrays::permute_prefix(const std::vector<int>& order) {
   std::vector<double> sd;
-  for (auto* v : {&x, &y, &vx, &vy, &ax, &ay, &rho, &p, &drho, &sx, &sy, &vx0, &vy0, &dp, &mx, &my})
-    permute(*v, order, sd);
+  for (auto* v : reals()) permute(*v, order, sd);
   std::vector<Kind> sk;
   permute(kind, order, sk);
   std::vector<int> si;

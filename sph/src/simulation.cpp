@@ -193,8 +193,7 @@ SimulationState SimulationState::load(const io::Record& r) {
   describe(s, io::RecordReader(r));
   const ParticleArrays& p = s.particles;
   const std::size_t n = p.x.size();
-  for (const auto* a :
-       {&p.y, &p.vx, &p.vy, &p.ax, &p.ay, &p.rho, &p.p, &p.drho, &p.sx, &p.sy, &p.vx0, &p.vy0, &p.dp, &p.mx, &p.my}) {
+  for (const auto* a : p.reals()) {
     if (a->size() != n) throw std::runtime_error("particle arrays of different lengths (corrupt?)");
   }
   if (p.kind.size() != n || p.id.size() != n)
@@ -626,8 +625,7 @@ void Simulation::validate(const SimulationState& s) const {
   }
   const ParticleArrays& q = s.particles;
   const auto n = static_cast<std::size_t>(q.size());
-  for (const auto* a : {&q.x, &q.y, &q.vx, &q.vy, &q.ax, &q.ay, &q.rho, &q.p, &q.drho, &q.sx, &q.sy, &q.vx0, &q.vy0,
-                        &q.dp, &q.mx, &q.my}) {
+  for (const auto* a : q.reals()) {
     if (a->size() != n) refuse("particle arrays of different lengths");
     if (!std::all_of(a->begin(), a->end(), [](double v) { return std::isfinite(v); }))
       refuse("a particle value is not finite");

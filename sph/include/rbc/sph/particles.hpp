@@ -2,6 +2,7 @@
 /// \file
 /// \brief Particle storage: structure of arrays, moving particles first, walls after.
 
+#include <array>
 #include <cstdint>
 #include <vector>
 
@@ -28,6 +29,14 @@ struct ParticleArrays {
   std::vector<int> id;  ///< identity at creation, stable under sorting
 
   [[nodiscard]] int size() const { return static_cast<int>(x.size()); }
+  /// \brief Every per-particle real array above, in declaration order (for the
+  /// code that treats them alike: resize, permute, load and validate).
+  [[nodiscard]] std::array<std::vector<double>*, 16> reals() {
+    return {&x, &y, &vx, &vy, &ax, &ay, &rho, &p, &drho, &sx, &sy, &vx0, &vy0, &dp, &mx, &my};
+  }
+  [[nodiscard]] std::array<const std::vector<double>*, 16> reals() const {
+    return {&x, &y, &vx, &vy, &ax, &ay, &rho, &p, &drho, &sx, &sy, &vx0, &vy0, &dp, &mx, &my};
+  }
   void resize(int n);
   /// \brief Reorders [0, order.size()) so that new index k holds old index order[k].
   void permute_prefix(const std::vector<int>& order);
