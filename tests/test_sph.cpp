@@ -203,6 +203,33 @@ TEST_P(Scheme, CouetteStartUpAndSteadyLinearProfile) {
   }
 }
 
+// The explicit step is Störmer-Verlet with the density as a coordinate. Its
+// earlier form (two half kicks of ρ, each with the rate of the pass that also
+// gave the pressure) made the velocity-density pair a forward-Euler
+// oscillator: acoustic modes grew by (ω Δt)²/2 a step, held down only by
+// viscosity and δ-SPH at the default sound speed. At ten times it and without
+// δ-SPH that form went unstable at step 1617 (2 us) of this channel
+// (docs/STABILITY.md); the step now keeps the density within 1e-3 and the
+// start-up on the series solution.
+TEST(ExplicitSph, TenTimesTheSoundSpeedWithoutDensityDiffusionStaysStable) {
+  const cases::Scene s = straight_channel(0.2, 0.01, "explicit", "sound_speed = \"60 m/s\"\ndensity_diffusion = 0\n");
+  Simulation sim(s);
+  auto exact = [&](double y, double t) { return poiseuille_startup(y, t, 1e7, 9.8e-6, 1e-3, 1000.0); };
+  double derr = 0.0;
+  for (int k = 1; k <= 10; ++k) {
+    sim.advance_to(k * 1e-6);
+    ASSERT_FALSE(sim.check().has_value()) << sim.check()->message();
+    derr = std::max(derr, sim.diagnostics().max_density_error);
+  }
+  const auto [emax, erms] = profile_error(sim, exact, kUmax);
+  std::printf(
+      "c0 = 60 m/s, no density diffusion: %ld steps to 0.01 ms, largest density error %.3g, profile error "
+      "max %.3g, rms %.3g of u_max\n",
+      sim.steps(), derr, emax, erms);
+  EXPECT_LT(derr, 1e-3);
+  EXPECT_LT(emax, 0.01);
+}
+
 // ---- the stenosed channel -----------------------------------------------------
 
 cases::Scene stenosis(double gradient, double end_ms, const std::string& scheme) {

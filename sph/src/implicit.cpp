@@ -468,6 +468,7 @@ void Simulation::step_implicit() {
   st_.displacement_bound += std::sqrt(m2max) + st_.shift_max;
   if (2.0 * st_.displacement_bound > num_.skin) rebuild_lists();
   extrapolate_walls();
+  pair_kernels();
   compute_interactions();
   st_.a2max = a2max;  // the net acceleration, not the explicit part compute_interactions() found
   st_.v2max = v2max;

@@ -137,6 +137,7 @@ Simulation::Simulation(const cases::Scene& scene)
   rebuild_lists();
   equation_of_state();
   extrapolate_walls();
+  pair_kernels();
   compute_interactions();
   choose_dt(std::numeric_limits<double>::infinity());
 }
@@ -223,8 +224,11 @@ void Simulation::equation_of_state() {
 }
 
 // Adami 2012 eqs. 22–23: p_w = (Σ_f p_f W + g·Σ_f ρ_f r_wf W) / Σ_f W, and the
-// no-slip ghost velocity v_w = 2 u_wall − Σ_f v_f W / Σ_f W.
-void Simulation::extrapolate_walls() {
+// no-slip ghost velocity v_w = 2 u_wall − Σ_f v_f W / Σ_f W; the explicit step
+// asks for the velocities (before its continuity pass) and the pressures
+// (after its equation of state) separately.
+void Simulation::extrapolate_walls(WallFields which) {
+  const bool velocities = which != WallFields::pressures, pressures = which != WallFields::velocities;
   const int n_wall = wall_count();
   const double gx = num_.body_force;
   const double rho0 = num_.rho0;
@@ -249,16 +253,14 @@ void Simulation::extrapolate_walls() {
       svx += p_.vx[j] * wk;
       svy += p_.vy[j] * wk;
     }
-    if (sw > 0.0) {
-      p_.p[w] = sp / sw;
-      p_.vx[w] = 2.0 * wall_u_[a] - svx / sw;
-      p_.vy[w] = -svy / sw;
-    } else {
-      p_.p[w] = num_.background_pressure;
-      p_.vx[w] = wall_u_[a];
-      p_.vy[w] = 0.0;
+    if (velocities) {
+      p_.vx[w] = sw > 0.0 ? 2.0 * wall_u_[a] - svx / sw : wall_u_[a];
+      p_.vy[w] = sw > 0.0 ? -svy / sw : 0.0;
     }
-    p_.rho[w] = rho0 + (p_.p[w] - num_.background_pressure) * inv_c2;
+    if (pressures) {
+      p_.p[w] = sw > 0.0 ? sp / sw : num_.background_pressure;
+      p_.rho[w] = rho0 + (p_.p[w] - num_.background_pressure) * inv_c2;
+    }
   }
 }
 
@@ -275,11 +277,11 @@ void Simulation::interactions_impl() {
   const bool drive = gp != 0.0;
   const bool drive_walls = num_.drive_walls;
   const double length = channel_.length();
-  const double s2 = kernel_.support() * kernel_.support();
-  const double delta_term = 2.0 * par_.sph.density_diffusion * kernel_.h() * num_.c0;  // 2 δ h c0
   const double inv_wdx = 1.0 / w_dx_;
   const int* start = lists_.start.data();
   const int* index = lists_.index.data();
+  const double* pw = pair_w_.data();
+  const double* pf = pair_f_.data();
   const double* x = p_.x.data();
   const double* y = p_.y.data();
   const double* rho = p_.rho.data();
@@ -304,20 +306,18 @@ void Simulation::interactions_impl() {
     const Kind ki = kind[i];
     const double etai = viscosity_of(ki);
     const double vxi = vx[i], vyi = vy[i];
-    double axi = 0.0, ayi = 0.0, rep_x = 0.0, rep_y = 0.0, div = 0.0, diff = 0.0, gcx = 0.0, gcy = 0.0;
+    double axi = 0.0, ayi = 0.0, rep_x = 0.0, rep_y = 0.0, gcx = 0.0, gcy = 0.0;
     for (int k = start[i]; k < start[i + 1]; ++k) {
       const int j = index[k];
       const double rx = min_image(xi - x[j], length);
       const double ry = yi - y[j];
+      const double f = pf[k];
+      if (f == 0.0) continue;  // beyond the support (the pair pass's mark)
+      const double w = pw[k];
       const double r2 = rx * rx + ry * ry;
-      if (r2 >= s2) continue;
-      double w, f;
-      kernel_.both(std::sqrt(r2), w, f);
       const double rhoj = rho[j];
       const double vj = m / rhoj;
       const double dvx = vxi - vx[j], dvy = vyi - vy[j];
-      // Continuity: v_ij · ∇_i W_ij V_j (the implicit scheme's density follows from its pressure instead).
-      if constexpr (Viscous) div += vj * f * (dvx * rx + dvy * ry);
       // Momentum (Adami 2012 eq. 8).
       double pij = (rhoj * pi + rhoi * pr[j]) / (rhoi + rhoj);
       if (drive) {  // the same weighted mean of p_i + D_i and p_j + D_j
@@ -345,25 +345,14 @@ void Simulation::interactions_impl() {
       const double weight = vj * f * (1.0 + 0.2 * q * q * q * q);
       gcx += weight * rx;
       gcy += weight * ry;
-      if (j < n_moving) {
-        // δ-SPH density diffusion, between moving particles of one kind only:
-        // across the membrane the pressure jumps (the membrane's tension
-        // carries it), and diffusing density across it smeared that jump and
-        // softened the cell (peak DI of the CI case 1.1216 -> 1.1482 without
-        // it, IB 1.1626; docs/BENCHMARKS.md 17), as multiphase δ-SPH keeps
-        // the diffusion within each phase.
-        if constexpr (Viscous) {
-          if (kind[j] == ki) diff += (rhoi - rhoj) * vj * f;
-        }
-      } else if constexpr (Repulsion) {
-        if (r2 < r0 * r0) {
+      if constexpr (Repulsion) {
+        if (j >= n_moving && r2 < r0 * r0) {
           const double mag = repulsion::acceleration(d_rep, r0 * r0, r2);
           rep_x += mag * rx;
           rep_y += mag * ry;
         }
       }
     }
-    if constexpr (Viscous) p_.drho[i] = rhoi * div + delta_term * diff;
     const double ax = axi * inv_m + gx + rep_x;
     const double ay = ayi * inv_m + rep_y;
     p_.ax[i] = ax;
@@ -374,6 +363,68 @@ void Simulation::interactions_impl() {
   }
   st_.a2max = a2max;
 }
+
+// The pair pass: W and (1/r) dW/dr of every listed pair (0 beyond the
+// support), kept for the interaction pass at the same positions, and with
+// Rates the explicit step's dρ/dt: continuity, ρ_i Σ_j V_j v_ij · ∇_i W_ij,
+// plus δ-SPH density diffusion (Molteni & Colagrossi 2009), 2 δ h c0 Σ_j
+// (ρ_i − ρ_j) V_j F_ij, between moving particles of one kind only: across the
+// membrane the pressure jumps (the membrane's tension carries it), and
+// diffusing density across it smeared that jump and softened the cell (peak DI
+// of the CI case 1.1216 -> 1.1482 without it, IB 1.1626; docs/BENCHMARKS.md
+// 17), as multiphase δ-SPH keeps the diffusion within each phase. A pass of
+// its own because the step advances ρ with the half-step velocities before
+// the pressure that moves them is evaluated (see step()).
+template <bool Rates>
+void Simulation::pair_pass() {
+  const double m = num_.mass;
+  const double length = channel_.length();
+  const double s2 = kernel_.support() * kernel_.support();
+  const double delta_term = 2.0 * par_.sph.density_diffusion * kernel_.h() * num_.c0;  // 2 δ h c0
+  const int* start = lists_.start.data();
+  const int* index = lists_.index.data();
+  pair_w_.resize(lists_.index.size());
+  pair_f_.resize(lists_.index.size());
+  double* pw = pair_w_.data();
+  double* pf = pair_f_.data();
+  const double* x = p_.x.data();
+  const double* y = p_.y.data();
+  const double* rho = p_.rho.data();
+  const double* vx = p_.vx.data();
+  const double* vy = p_.vy.data();
+  const Kind* kind = p_.kind.data();
+  const int n_moving = n_moving_;
+#pragma omp parallel for schedule(static)
+  for (int i = 0; i < n_moving; ++i) {
+    const double xi = x[i], yi = y[i], rhoi = rho[i], vxi = vx[i], vyi = vy[i];
+    const Kind ki = kind[i];
+    double div = 0.0, diff = 0.0;
+    for (int k = start[i]; k < start[i + 1]; ++k) {
+      const int j = index[k];
+      const double rx = min_image(xi - x[j], length);
+      const double ry = yi - y[j];
+      const double r2 = rx * rx + ry * ry;
+      if (r2 >= s2) {
+        pw[k] = 0.0;
+        pf[k] = 0.0;
+        continue;
+      }
+      double w, f;
+      kernel_.both(std::sqrt(r2), w, f);
+      pw[k] = w;
+      pf[k] = f;
+      if constexpr (Rates) {
+        const double vjf = m / rho[j] * f;
+        div += vjf * ((vxi - vx[j]) * rx + (vyi - vy[j]) * ry);
+        if (j < n_moving && kind[j] == ki) diff += (rhoi - rho[j]) * vjf;
+      }
+    }
+    if constexpr (Rates) p_.drho[i] = rhoi * div + delta_term * diff;
+  }
+}
+
+void Simulation::continuity() { pair_pass<true>(); }
+void Simulation::pair_kernels() { pair_pass<false>(); }
 
 void Simulation::compute_interactions() {
   const bool uniform = par_.fluid.viscosity == par_.fluid.cytoplasm_viscosity;
@@ -531,12 +582,17 @@ void Simulation::step() {
   const double half = 0.5 * dt;
   const double length = channel_.length();
   double v2max = 0.0;
-  // Kick (velocity and density to the half step) and drift (with the shift).
+  // Störmer-Verlet with the density as a coordinate: kick v to the half step,
+  // drift x, advance ρ a whole step with the half-step velocities (continuity
+  // pass), then the pressure of the new density kicks v to the full step. (Two
+  // half kicks of ρ, each with the rate of the pass that also gave the
+  // pressure, made the velocity-density pair a forward-Euler oscillator whose
+  // acoustic modes grow by (ω Δt)²/2 a step: viscosity and δ-SPH damped it at
+  // the default sound speed, not at 10 times it; docs/STABILITY.md.)
 #pragma omp parallel for schedule(static) reduction(max : v2max)
   for (int i = 0; i < n_moving_; ++i) {
     p_.vx[i] += half * p_.ax[i];
     p_.vy[i] += half * p_.ay[i];
-    p_.rho[i] += half * p_.drho[i];
     if (p_.kind[i] == Kind::membrane) continue;  // drifted by the membrane substeps below
     double x = p_.x[i] + dt * p_.vx[i] + p_.sx[i];
     if (x >= length)
@@ -551,8 +607,12 @@ void Simulation::step() {
   if (cell_) vmax = std::max(vmax, cell_->advance(p_, dt, st_.dt.substeps));
   st_.displacement_bound += vmax * dt + st_.shift_max;
   if (2.0 * st_.displacement_bound > num_.skin) rebuild_lists();
+  extrapolate_walls(WallFields::velocities);
+  continuity();
+#pragma omp parallel for schedule(static)
+  for (int i = 0; i < n_moving_; ++i) p_.rho[i] += dt * p_.drho[i];
   equation_of_state();
-  extrapolate_walls();
+  extrapolate_walls(WallFields::pressures);
   compute_interactions();
   // Second kick.
   v2max = 0.0;
@@ -560,7 +620,6 @@ void Simulation::step() {
   for (int i = 0; i < n_moving_; ++i) {
     p_.vx[i] += half * p_.ax[i];
     p_.vy[i] += half * p_.ay[i];
-    p_.rho[i] += half * p_.drho[i];
     v2max = std::max(v2max, p_.vx[i] * p_.vx[i] + p_.vy[i] * p_.vy[i]);
   }
   st_.v2max = v2max;
@@ -697,6 +756,7 @@ void Simulation::restore(const SimulationState& s) {
   const double a2max = st_.a2max;
   equation_of_state();
   extrapolate_walls();
+  pair_kernels();
   compute_interactions();
   p_.ax = ax;
   p_.ay = ay;

@@ -18,11 +18,16 @@ if(RBC_BUILD_TESTS)
   add_test(NAME StressSuite.QuickSubsetHasNoUncaughtNonPhysicalRun COMMAND bench_stress --quick)
   add_test(NAME StressSuite.ImplicitQuickSubsetHasNoUncaughtNonPhysicalRun COMMAND bench_stress --quick --scheme
                                                                                    implicit)
+  # The combined grid's CI subset (six of its 100 combinations, a coarse resolution).
+  add_test(NAME StressSuite.GridSubsetHasNoUncaughtNonPhysicalRun COMMAND bench_stress --grid 100 --quick)
   set(_stress_tests StressSuite.QuickSubsetHasNoUncaughtNonPhysicalRun
-                    StressSuite.ImplicitQuickSubsetHasNoUncaughtNonPhysicalRun)
+                    StressSuite.ImplicitQuickSubsetHasNoUncaughtNonPhysicalRun StressSuite.GridSubsetHasNoUncaughtNonPhysicalRun)
   if(TARGET rbc_ib)
     add_test(NAME StressSuite.IbQuickSubsetHasNoUncaughtNonPhysicalRun COMMAND bench_stress --quick --method ib)
-    list(APPEND _stress_tests StressSuite.IbQuickSubsetHasNoUncaughtNonPhysicalRun)
+    add_test(NAME StressSuite.IbGridSubsetHasNoUncaughtNonPhysicalRun COMMAND bench_stress --grid 100 --quick --method
+                                                                              ib)
+    list(APPEND _stress_tests StressSuite.IbQuickSubsetHasNoUncaughtNonPhysicalRun
+         StressSuite.IbGridSubsetHasNoUncaughtNonPhysicalRun)
   endif()
   # One OpenMP thread each under ctest -j2, as the other tests (tests/CMakeLists.txt).
   set_tests_properties(${_stress_tests} PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=1")

@@ -18,7 +18,20 @@
 // "implicit" (time step: multiples of its advective and force factors, 0.25
 // each; sampled every 2.5 us so that the samples do not cap the step).
 //
+// --grid N runs combinations instead (issue #16, item 2): N runs of the
+// cell in study B's channel with the throat given by its height
+// (cases/stenosis_35um_throat.toml), each a combination of K_b, G, the
+// resolution (SPH spacing or IB mesh), a time-step factor, the throat height
+// (3 to 9 um) and the start position. The design is stratified: every level of
+// every factor appears in N / (its level count) runs, rounded, the levels
+// shuffled per factor by a Mersenne twister seeded with --seed (mt19937's raw
+// output is fixed by the standard, so the design is the same on every
+// machine). --grid with --quick runs six of the design's runs at a coarse
+// resolution (the CI subset). A case the reader refuses (a cell that does not
+// fit) is listed as refused, not run.
+//
 //   bench_stress [--quick] [--end-ms 0.15] [--method sph|ib] [--scheme explicit|implicit]
+//   bench_stress --grid N [--seed S] [--quick] [--end-ms 0.1] [--method sph|ib]
 #include <rbc/cases/reader.hpp>
 #include <rbc/membrane/metrics.hpp>
 #include <rbc/sph/simulation.hpp>
@@ -39,7 +52,9 @@
 #include <filesystem>
 #include <memory>
 #include <optional>
+#include <random>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace {
@@ -59,9 +74,35 @@ std::filesystem::path cases_dir(const char* argv0) {
 }
 
 struct Variant {
-  std::string parameter, value;
+  std::string parameter, value;  // the one-at-a-time sweeps' row label
   std::vector<std::string> overrides;
+  std::vector<std::string> levels;  // the grid's: one label per factor
 };
+
+// One factor of the combined grid: its name and its levels (label, overrides).
+struct Factor {
+  std::string name;
+  std::vector<std::pair<std::string, std::vector<std::string>>> levels;
+};
+
+// The stratified design: run i takes level order[f][i] of factor f, where
+// every factor's column holds each level equally often (to one) in an order
+// shuffled by Fisher-Yates with mt19937's raw output.
+std::vector<Variant> grid_design(const std::vector<Factor>& factors, int n, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::vector<Variant> runs(static_cast<std::size_t>(n));
+  for (const auto& f : factors) {
+    std::vector<std::size_t> column(runs.size());
+    for (std::size_t i = 0; i < column.size(); ++i) column[i] = i % f.levels.size();
+    for (std::size_t i = column.size(); i > 1; --i) std::swap(column[i - 1], column[rng() % i]);
+    for (std::size_t i = 0; i < runs.size(); ++i) {
+      const auto& [label, ov] = f.levels[column[i]];
+      runs[i].levels.push_back(label);
+      runs[i].overrides.insert(runs[i].overrides.end(), ov.begin(), ov.end());
+    }
+  }
+  return runs;
+}
 
 // One method behind one interface: advance to a time, then either a failure
 // message (the solver's own detection) or the cell as it is.
@@ -119,20 +160,28 @@ class IbStepper final : public Stepper {
 int main(int argc, char** argv) {
   bool quick = false;
   double end_ms = 0.15;
+  bool end_given = false;
+  int grid = 0;
+  unsigned seed = 1;
   std::string method = "sph", scheme = "explicit";
   for (int i = 1; i < argc; ++i) {
     if (std::strcmp(argv[i], "--quick") == 0) {
       quick = true;
+    } else if (std::strcmp(argv[i], "--grid") == 0 && i + 1 < argc) {
+      grid = std::atoi(argv[++i]);
+    } else if (std::strcmp(argv[i], "--seed") == 0 && i + 1 < argc) {
+      seed = static_cast<unsigned>(std::strtoul(argv[++i], nullptr, 10));
     } else if (std::strcmp(argv[i], "--end-ms") == 0 && i + 1 < argc) {
       end_ms = std::atof(argv[++i]);
+      end_given = true;
     } else if (std::strcmp(argv[i], "--method") == 0 && i + 1 < argc) {
       method = argv[++i];
     } else if (std::strcmp(argv[i], "--scheme") == 0 && i + 1 < argc) {
       scheme = argv[++i];
     } else {
       std::fprintf(stderr,
-                   "usage: bench_stress [--quick] [--end-ms T] [--method sph|ib] [--scheme explicit|implicit] (not: "
-                   "%s)\n",
+                   "usage: bench_stress [--quick] [--end-ms T] [--method sph|ib] [--scheme explicit|implicit] "
+                   "[--grid N [--seed S]] (not: %s)\n",
                    argv[i]);
       return 2;
     }
@@ -151,12 +200,21 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "bench_stress: --scheme explicit or implicit, and only with --method sph\n");
     return 2;
   }
-  const std::string base_case = (cases_dir(argv[0]) / "stenosis_35um.toml").string();
-  std::vector<std::string> base{"membrane.x0=14 um", "time.end=" + std::to_string(end_ms) + " ms",
-                                "output.shape_times=[]", "study.values=[\"5e-10 J/m\"]"};
+  if (grid < 0 || (grid > 0 && implicit)) {
+    std::fprintf(stderr, "bench_stress: --grid N takes N >= 1 runs, explicit SPH or IB\n");
+    return 2;
+  }
+  if (grid > 0 && !end_given) end_ms = quick ? 0.05 : 0.1;
+  std::string base_case =
+      (cases_dir(argv[0]) / (grid > 0 ? "stenosis_35um_throat.toml" : "stenosis_35um.toml")).string();
+  std::vector<std::string> base{"time.end=" + std::to_string(end_ms) + " ms", "output.shape_times=[]"};
+  if (grid == 0) {
+    base.emplace_back("membrane.x0=14 um");
+    base.emplace_back("study.values=[\"5e-10 J/m\"]");
+  }
   std::vector<Variant> variants;
   auto add = [&](const std::string& par, const std::string& val, std::vector<std::string> ov) {
-    variants.push_back({par, val, std::move(ov)});
+    variants.push_back({par, val, std::move(ov), {}});
   };
   if (implicit) base.push_back("sph.time_integration=implicit");
   // The SPH time-step factors scaled by f: the explicit scheme's four, or the implicit one's two.
@@ -173,7 +231,60 @@ int main(int argc, char** argv) {
     std::snprintf(d, sizeof d, "sph.cfl_membrane=%g", 1.0 * f);
     return std::vector<std::string>{a, b, c, d};
   };
-  if (quick && !ib) {
+  if (grid > 0) {
+    // Levels: K_b from study B's soft cell to the stiff one that plugs the
+    // throat; G x0.2 to x5; the suite's resolutions (SPH 0.4 to 0.2 um; IB 1.23
+    // um cells without and with the 0.61 um band); time-step factors 0.5 to 2
+    // (2 fails one at a time, above); throats from 3 um (narrower than the cell
+    // can pass) to 9 um (nearly straight); starts from the inlet to the stenosis.
+    std::vector<Factor> factors;
+    factors.push_back({"K_b J/m", {}});
+    for (const char* kb : {"5e-11", "5e-10", "5e-9", "5e-8"})
+      factors.back().levels.push_back({kb, {std::string("membrane.kb=") + kb}});
+    factors.push_back({"G Pa/m", {}});
+    for (const char* g : {"2e6", "1e7", "5e7"})
+      factors.back().levels.push_back({g, {std::string("driving.pressure_gradient=") + g}});
+    if (ib) {
+      factors.push_back({"mesh um", {{"1.23", {"ib.membrane_refinement=0"}}, {"1.23+0.61", {}}}});
+    } else {
+      factors.push_back({"dx um", {}});
+      for (const char* dx : {"0.4", "0.3", "0.2"})
+        factors.back().levels.push_back({dx, {std::string("sph.spacing=") + dx + " um"}});
+    }
+    factors.push_back({"dt", {}});
+    for (const double f : {0.5, 1.0, 2.0}) {
+      char name[16], a[64];
+      std::snprintf(name, sizeof name, "x%g", f);
+      std::snprintf(a, sizeof a, "ib.time_step=%g ms", 1e-3 * f);
+      factors.back().levels.push_back({name, ib ? std::vector<std::string>{a} : dt_factors(f)});
+    }
+    factors.push_back({"throat um", {}});
+    for (const char* h : {"3", "4.5", "5.72", "7.5", "9"})
+      factors.back().levels.push_back({h, {std::string("geometry.throat_height=") + h + " um"}});
+    factors.push_back({"x0 um", {}});
+    for (const char* x : {"4.9", "9.5", "14"})
+      factors.back().levels.push_back({x, {std::string("membrane.x0=") + x + " um"}});
+    variants = grid_design(factors, grid, seed);
+    for (std::size_t i = 0; i < variants.size(); ++i) variants[i].parameter = std::to_string(i + 1);
+    if (quick) {
+      // The CI subset (to 0.05 ms unless --end-ms): the design's first six
+      // runs at the coarsest resolution the one-at-a-time suite completes with (SPH 0.3 um: at 0.4 um the fluid
+      // is coarser than the membrane and every run is caught; IB 1.23 um).
+      // Half steps only cost (none broke), so the subset leaves them out.
+      const std::string& coarse_level = factors[2].levels[ib ? 0 : 1].first;
+      std::vector<Variant> coarse;
+      for (const auto& v : variants)
+        if (coarse.size() < 6 && v.levels[2] == coarse_level && v.levels[3] != "x0.5") coarse.push_back(v);
+      variants = coarse;
+    }
+    std::printf("| run |");
+    for (const auto& f : factors) std::printf(" %s |", f.name.c_str());
+    std::printf(
+        " outcome | steps | wall s | peak DI | max area drift %% | max perimeter drift %% | min gap um | "
+        "centroid x at end um | detail | uncaught non-physical |\n|---|");
+    for (std::size_t i = 0; i < factors.size(); ++i) std::printf("---|");
+    std::printf("---|---|---|---|---|---|---|---|---|---|\n");
+  } else if (quick && !ib) {
     // The CI subset: coarse, and the extremes most likely to break.
     base.push_back("sph.spacing=0.4 um");
     add("K_b", "5e-12 J/m", {"membrane.kb=5e-12"});
@@ -214,10 +325,12 @@ int main(int argc, char** argv) {
       }
     }
   }
-  std::printf(
-      "| parameter | value | outcome | steps | wall s | peak DI | max area drift %% | max perimeter drift %% | "
-      "min gap um | detail | uncaught non-physical |\n|---|---|---|---|---|---|---|---|---|---|---|\n");
-  int uncaught = 0;
+  if (grid == 0) {
+    std::printf(
+        "| parameter | value | outcome | steps | wall s | peak DI | max area drift %% | max perimeter drift %% | "
+        "min gap um | detail | uncaught non-physical |\n|---|---|---|---|---|---|---|---|---|---|---|\n");
+  }
+  int uncaught = 0, refused = 0, caught = 0;
   for (const auto& v : variants) {
     std::vector<std::string> ov = base;
     ov.insert(ov.end(), v.overrides.begin(), v.overrides.end());
@@ -225,8 +338,18 @@ int main(int argc, char** argv) {
     try {
       s = rbc::cases::read_case(base_case, ov);
     } catch (const rbc::cases::CaseError& e) {
-      std::fprintf(stderr, "bench_stress: %s\n", e.what());
-      return 2;
+      if (grid == 0) {
+        std::fprintf(stderr, "bench_stress: %s\n", e.what());
+        return 2;
+      }
+      // A combination the reader refuses (a cell that does not fit between the
+      // walls at its start) is not a run.
+      ++refused;
+      std::printf("| %s |", v.parameter.c_str());
+      for (const auto& l : v.levels) std::printf(" %s |", l.c_str());
+      std::printf(" refused | 0 | 0.0 | | | | | | %s | |\n", e.what());
+      std::fflush(stdout);
+      continue;
     }
     const double se = s.membrane->area_target();
     const double p0 = s.membrane->nodes * s.membrane->l0;
@@ -240,7 +363,7 @@ int main(int argc, char** argv) {
 #endif
     if (!sim) sim = std::make_unique<SphStepper>(s);
     std::string outcome = "completed", detail, problem;
-    double peak_di = 0.0, worst_area = 0.0, worst_perimeter = 0.0, min_gap = 1.0;
+    double peak_di = 0.0, worst_area = 0.0, worst_perimeter = 0.0, min_gap = 1.0, x_end = s.membrane->x0;
     // Sampled every 0.5 us, or every step when the steps are longer (the
     // implicit SPH every 2.5 us: its output times would otherwise cap its step).
     const double dt_sample = ib ? std::max(0.5e-6, s.ib.time_step) : implicit ? 2.5e-6 : 0.5e-6;
@@ -256,6 +379,7 @@ int main(int argc, char** argv) {
       worst_area = std::max(worst_area, std::abs(c.area / se - 1));
       worst_perimeter = std::max(worst_perimeter, std::abs(c.perimeter / p0 - 1));
       min_gap = std::min(min_gap, c.gap);
+      x_end = c.centroid.x();
       // The independent checks.
       if (!x.allFinite())
         problem = "non-finite membrane";
@@ -280,10 +404,25 @@ int main(int argc, char** argv) {
       outcome = "UNCAUGHT";
       ++uncaught;
     }
+    caught += outcome == "caught" ? 1 : 0;
+    if (grid > 0) {
+      std::printf("| %s |", v.parameter.c_str());
+      for (const auto& l : v.levels) std::printf(" %s |", l.c_str());
+      std::printf(" %s | %ld | %.1f | %.3f | %.3f | %.3f | %.3f | %.2f | %s | %s |\n", outcome.c_str(), sim->steps(),
+                  wall, peak_di, 100 * worst_area, 100 * worst_perimeter, min_gap * 1e6, x_end * 1e6, detail.c_str(),
+                  problem.c_str());
+      std::fflush(stdout);
+      continue;
+    }
     std::printf("| %s | %s | %s | %ld | %.1f | %.3f | %.3f | %.3f | %.3f | %s | %s |\n", v.parameter.c_str(),
                 v.value.c_str(), outcome.c_str(), sim->steps(), wall, peak_di, 100 * worst_area, 100 * worst_perimeter,
                 min_gap * 1e6, detail.c_str(), problem.c_str());
     std::fflush(stdout);
+  }
+  if (grid > 0) {
+    const int ran = static_cast<int>(variants.size()) - refused;
+    std::printf("\n%d runs: %d completed, %d caught, %d UNCAUGHT; %d combinations refused by the reader\n", ran,
+                ran - caught - uncaught, caught, uncaught, refused);
   }
   std::printf("\n%d passed, %d failed\n", static_cast<int>(variants.size()) - uncaught, uncaught);
   return uncaught == 0 ? 0 : 1;

@@ -18,8 +18,9 @@
 /// enters the continuity equation and so resists penetration. Particles are
 /// kept evenly spread by particle shifting (Skillen et al., CMAME 265, 2013):
 /// δr_i = −A h |v_i| Δt ∇C_i with the anti-clumping weight 1 + 0.2 (W_ij/W(dx))⁴;
-/// a particle at rest is never shifted. Time integration: kick–drift–kick with
-/// density advanced at the half steps, adaptive step.
+/// a particle at rest is never shifted. Time integration: kick–drift–kick
+/// (Störmer–Verlet) with the density advanced as a coordinate, by the
+/// half-step velocities, before the pressure kick; adaptive step.
 
 #include <rbc/cases/channel.hpp>
 #include <rbc/cases/failure.hpp>
@@ -167,10 +168,18 @@ class Simulation {
  private:
   void rebuild_lists();
   void equation_of_state();
-  void extrapolate_walls();
+  enum class WallFields { velocities, pressures, both };
+  void extrapolate_walls(WallFields which = WallFields::both);
+  /// The pass over all pairs that keeps their kernel values (pair_w_,
+  /// pair_f_) for compute_interactions() at the same positions; with Rates
+  /// also the explicit step's dρ/dt (continuity and δ-SPH).
+  template <bool Rates>
+  void pair_pass();
+  void continuity();    ///< pair_pass<true>
+  void pair_kernels();  ///< pair_pass<false>, before an interaction pass that follows no continuity pass
   template <bool UniformViscosity, bool Repulsion, bool Viscous>
   void interactions_impl();
-  /// One pass over all pairs: dv/dt, dρ/dt and the concentration gradient.
+  /// One pass over all pairs: dv/dt and the concentration gradient.
   /// With implicit integration dv/dt leaves out viscosity (it is solved for).
   void compute_interactions();
   /// The implicit step (implicit.cpp): viscosity and the membrane's
@@ -202,6 +211,7 @@ class Simulation {
   std::optional<CellCoupling> cell_;
   NeighbourLists lists_;
   std::vector<double> grad_cx_, grad_cy_;  ///< ∇C_i of the last interaction pass
+  std::vector<double> pair_w_, pair_f_;    ///< W and (1/r) dW/dr per neighbour-list entry (pair_pass)
   double w_dx_ = 0.0;                      ///< W(dx), for the anti-clumping weight
   StepState st_;
   // Implicit integration: solvers, the last systems (kept to reuse their
