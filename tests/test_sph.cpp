@@ -230,6 +230,35 @@ TEST(ExplicitSph, TenTimesTheSoundSpeedWithoutDensityDiffusionStaysStable) {
   EXPECT_LT(emax, 0.01);
 }
 
+// The compressibility stop: a density error past 5 % that was past 2.5 % at
+// the previous check is a pressure the sound speed cannot carry, and the stop
+// names the sound speed that would; the same error reached in one jump is
+// left to the blow-up checks (20 %), since a larger c0 would not cure it.
+TEST(ExplicitSph, ASteadyRiseOfTheDensityErrorStopsWithTheSoundSpeedNeeded) {
+  const cases::Scene s = straight_channel(0.4, 0.01, "explicit");
+  auto with_density = [&](Simulation& sim, double factor) {
+    SimulationState st = sim.state();
+    st.particles.rho[7] = factor * sim.numbers().rho0;
+    st.particles.p[7] = sim.numbers().c0 * sim.numbers().c0 * (factor - 1.0) * sim.numbers().rho0 +
+                        sim.numbers().background_pressure;  // the equation of state
+    sim.restore(st);
+    return sim.check();
+  };
+  Simulation jump(s);
+  EXPECT_FALSE(jump.check().has_value());
+  EXPECT_FALSE(with_density(jump, 1.06).has_value()) << "a jump is not a steady rise";
+  Simulation rise(s);
+  EXPECT_FALSE(with_density(rise, 1.03).has_value());
+  const auto stop = with_density(rise, 1.06);
+  ASSERT_TRUE(stop.has_value());
+  std::printf("%s\n", stop->message().c_str());
+  EXPECT_NE(stop->what.find("weakly compressible"), std::string::npos);
+  // 6 % at c0 needs c0 sqrt(6) to hold it at 1 %.
+  char want[64];
+  std::snprintf(want, sizeof want, "sph.sound_speed = \"%.2g m/s\"", rise.numbers().c0 * std::sqrt(6.0));
+  EXPECT_NE(stop->what.find(want), std::string::npos) << want;
+}
+
 // ---- the stenosed channel -----------------------------------------------------
 
 cases::Scene stenosis(double gradient, double end_ms, const std::string& scheme) {

@@ -142,6 +142,8 @@ class IbMethod final : public run::Method {
     return ranks > 1 ? " (on " + std::to_string(ranks) + " MPI ranks: bit for bit on as many)" : std::string();
   }
 
+  double resolution() const override { return solver_.numbers().h_min; }
+  std::string resolution_key() const override { return "the smallest cell"; }
   long long unknowns() const override { return static_cast<long long>(solver_.numbers().dofs); }
   double unknown_steps() const override { return dof_steps_; }
   std::string progress_detail(double loop_s, long steps_done) const override {

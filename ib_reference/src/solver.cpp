@@ -736,11 +736,22 @@ std::optional<Failure> Solver::Impl::step() {
                   " um in one step, more than the smallest cell (" + std::to_string(num.h_min * 1e6) + " um)");
     }
     const membrane::Nodes x_new = x + dt * u;
+    // The bounds of the SPH check and of the stress suite's independent
+    // checks: the model holds the area to 0.01 % (the stress suite's worst
+    // completed run drifted 0.17 %), so 5 % means the coupling has failed (the
+    // combined grid's run 72, G x5 at twice the step without the band, drifted
+    // 5.6 % under the earlier 20 % bound, docs/STABILITY.md).
     const double area_ratio = membrane::area(x_new) / mem->parameters().area_target;
-    if (!(std::abs(area_ratio - 1.0) < 0.2)) {
+    if (!(std::abs(area_ratio - 1.0) < 0.05)) {
       solution = before;
       return fail("the cell's area would reach " + std::to_string(100 * area_ratio) +
-                  " % of s_e (bound: 80-120 %): the membrane has lost its integrity");
+                  " % of s_e (bound: 95-105 %): the membrane has lost its integrity");
+    }
+    const double perimeter_ratio = membrane::perimeter(x_new) / (mem->parameters().nodes * mem->parameters().l0);
+    if (!(std::abs(perimeter_ratio - 1.0) < 0.25)) {
+      solution = before;
+      return fail("the cell's perimeter would reach " + std::to_string(100 * perimeter_ratio) +
+                  " % of N l0 (bound: 75-125 %)");
     }
     x = x_new;
     v = u;

@@ -146,6 +146,10 @@ RunResult drive(Method& m, const cases::Scene& scene, const RunOptions& opt) {
     return membrane::measure_cell(*m.cell(), m.cell_velocity(),
                                   [&](const Eigen::Vector2d& q) { return g.signed_distance(q); });
   };
+  struct Film {
+    double gap = std::numeric_limits<double>::infinity(), t = 0.0;
+    Eigen::Vector2d at = Eigen::Vector2d::Zero();
+  } film;
   auto sample = [&] {
     const FlowSample s = m.sample();  // collective
     if (!root) return;
@@ -154,6 +158,12 @@ RunResult drive(Method& m, const cases::Scene& scene, const RunOptions& opt) {
     if (has_cell) {
       const auto r = cell_row(metrics());
       row.insert(row.end(), r.begin(), r.end());
+      // The thinnest plasma film between the membrane and a wall, and where.
+      const membrane::Nodes& x = *m.cell();
+      for (Eigen::Index k = 0; k < x.cols(); ++k) {
+        const double d = g.signed_distance(x.col(k));
+        if (d < film.gap) film = {d, m.time(), x.col(k)};
+      }
     }
     ts->row(row);
   };
@@ -275,6 +285,24 @@ RunResult drive(Method& m, const cases::Scene& scene, const RunOptions& opt) {
           cases::poiseuille_u_max(scene.driving.pressure_gradient, g.inlet_height(), scene.fluid.viscosity);
     }
     if (!res.message.empty()) j["message"] = res.message;
+    // A film thinner than half the method's resolution holds no resolved
+    // flow: the wall repulsion (SPH) or the kernel's width (IB), not
+    // lubrication, sets the gap there, so the cell's shape near it is not to
+    // be trusted. Said, not stopped: the run is physical by every check.
+    if (root && has_cell && m.resolution() > 0.0 && film.gap < 0.5 * m.resolution()) {
+      char buf[512];
+      std::snprintf(
+          buf, sizeof buf,
+          "the plasma film between the cell and the wall thinned to %.3g um (at t = %.4g ms, x = %.3g um, y = "
+          "%.3g um), less than half the %s resolution (%s = %.3g um): the film is not resolved, the gap and "
+          "the shape beside it are set by the method's wall treatment; resolving it needs %s <= %.2g um (two "
+          "across the film)",
+          film.gap * 1e6, film.t * 1e3, film.at.x() * 1e6, film.at.y() * 1e6, std::string(m.name()).c_str(),
+          m.resolution_key().c_str(), m.resolution() * 1e6, m.resolution_key().c_str(),
+          0.5 * std::max(film.gap, 0.0) * 1e6);
+      j["warnings"].push_back(buf);
+      std::fprintf(stderr, "warning: %s\n", buf);
+    }
 
     // ---- a failed run keeps its last good state, as fields and as a checkpoint
     if (res.status == Status::unstable) {

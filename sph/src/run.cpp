@@ -128,6 +128,8 @@ class SphMethod final : public run::Method {
     steps_at_start_ = sim_->steps();
   }
 
+  double resolution() const override { return sim_->numbers().spacing; }
+  std::string resolution_key() const override { return "sph.spacing"; }
   long long unknowns() const override { return sim_->moving_count(); }
   double unknown_steps() const override {
     return sim_->moving_count() * static_cast<double>(sim_->steps() - steps_at_start_);

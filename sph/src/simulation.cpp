@@ -815,6 +815,43 @@ std::optional<cases::Failure> Simulation::check() const {
     }
     return at(worst, buf);
   }
+  // The weakly compressible model is built for |Δρ/ρ0| ≈ 1 %. A density
+  // error past 5 % that was already past 2.5 % at the previous check has
+  // risen steadily, as a pressure does that the sound speed cannot carry (a
+  // stiff cell jammed in the stenosis, a lubrication film), not as a blow-up
+  // (which jumps in a few steps and is caught below at 20 %): stop before the
+  // density fails, with the sound speed that would carry that pressure.
+  {
+    int worst = 0;
+    double err = 0.0;
+    for (int i = 0; i < n_moving_; ++i) {
+      const double e = std::abs(p_.rho[i] / num_.rho0 - 1.0);
+      if (e > err) {
+        err = e;
+        worst = i;
+      }
+    }
+    const double before = last_density_error_;
+    last_density_error_ = err;
+    if (err > 0.05 && err <= 0.2 && before > 0.025) {
+      const double dp = std::abs(p_.p[worst] - num_.background_pressure);
+      const double c_needed = std::sqrt(dp / (0.01 * num_.rho0));
+      const double sd = channel_.signed_distance({p_.x[worst], p_.y[worst]});
+      std::string where = p_.kind[worst] == Kind::cytoplasm ? "cytoplasm (inside the cell)" : "plasma";
+      if (p_.kind[worst] == Kind::membrane) where = "membrane";
+      char buf[640];
+      std::snprintf(buf, sizeof buf,
+                    "the flow left the weakly compressible model: density %.1f %% off rho0 (%.1f %% at the previous "
+                    "check, a steady rise, not a blow-up) in the %s %.3g um from the wall, pressure %.3g Pa; the sound "
+                    "speed c0 = %.3g m/s keeps density within 1 %% only up to rho0 c0^2 / 100 = %.3g Pa (a stiff cell "
+                    "jammed in the stenosis or a thin lubrication film builds more). Rerun with sph.sound_speed = "
+                    "\"%.2g m/s\" or more (holds this pressure at 1 %%; the time step shrinks by %.2g), or with the IB "
+                    "reference (--method ib), which is incompressible",
+                    100 * err, 100 * before, where.c_str(), sd * 1e6, dp, num_.c0, 0.01 * num_.rho0 * num_.c0 * num_.c0,
+                    c_needed, c_needed / num_.c0);
+      return at(worst, buf);
+    }
+  }
   for (int i = 0; i < n_moving_; ++i) {
     const double v = std::hypot(p_.vx[i], p_.vy[i]);
     if (v > num_.c0) {

@@ -31,7 +31,7 @@
 // fit) is listed as refused, not run.
 //
 //   bench_stress [--quick] [--end-ms 0.15] [--method sph|ib] [--scheme explicit|implicit]
-//   bench_stress --grid N [--seed S] [--quick] [--end-ms 0.1] [--method sph|ib]
+//   bench_stress --grid N [--seed S] [--runs K-L] [--quick] [--end-ms 0.1] [--method sph|ib]
 #include <rbc/cases/reader.hpp>
 #include <rbc/membrane/metrics.hpp>
 #include <rbc/sph/simulation.hpp>
@@ -161,7 +161,7 @@ int main(int argc, char** argv) {
   bool quick = false;
   double end_ms = 0.15;
   bool end_given = false;
-  int grid = 0;
+  int grid = 0, first_run = 1, last_run = 1 << 30;
   unsigned seed = 1;
   std::string method = "sph", scheme = "explicit";
   for (int i = 1; i < argc; ++i) {
@@ -169,6 +169,13 @@ int main(int argc, char** argv) {
       quick = true;
     } else if (std::strcmp(argv[i], "--grid") == 0 && i + 1 < argc) {
       grid = std::atoi(argv[++i]);
+    } else if (std::strcmp(argv[i], "--runs") == 0 && i + 1 < argc) {
+      // A slice of the design, "K-L" (1-based, inclusive), to share it between
+      // machines or finish it later; the rows keep their run numbers.
+      if (std::sscanf(argv[++i], "%d-%d", &first_run, &last_run) != 2 || first_run < 1 || last_run < first_run) {
+        std::fprintf(stderr, "bench_stress: --runs K-L with 1 <= K <= L (not: %s)\n", argv[i]);
+        return 2;
+      }
     } else if (std::strcmp(argv[i], "--seed") == 0 && i + 1 < argc) {
       seed = static_cast<unsigned>(std::strtoul(argv[++i], nullptr, 10));
     } else if (std::strcmp(argv[i], "--end-ms") == 0 && i + 1 < argc) {
@@ -181,7 +188,7 @@ int main(int argc, char** argv) {
     } else {
       std::fprintf(stderr,
                    "usage: bench_stress [--quick] [--end-ms T] [--method sph|ib] [--scheme explicit|implicit] "
-                   "[--grid N [--seed S]] (not: %s)\n",
+                   "[--grid N [--seed S] [--runs K-L]] (not: %s)\n",
                    argv[i]);
       return 2;
     }
@@ -266,6 +273,10 @@ int main(int argc, char** argv) {
       factors.back().levels.push_back({x, {std::string("membrane.x0=") + x + " um"}});
     variants = grid_design(factors, grid, seed);
     for (std::size_t i = 0; i < variants.size(); ++i) variants[i].parameter = std::to_string(i + 1);
+    if (first_run > 1 || last_run < grid) {
+      const auto b = variants.begin();
+      variants = {b + std::min(first_run - 1, grid), b + std::min(last_run, grid)};
+    }
     if (quick) {
       // The CI subset (to 0.05 ms unless --end-ms): the design's first six
       // runs at the coarsest resolution the one-at-a-time suite completes with (SPH 0.3 um: at 0.4 um the fluid

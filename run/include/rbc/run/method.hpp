@@ -100,6 +100,11 @@ class Method {
   virtual void restore(const io::Record& r) = 0;
   /// \brief Said after "resume with: rbcflow run --resume DIR" (e.g. the rank count).
   [[nodiscard]] virtual std::string resume_note() const { return {}; }
+  /// The smallest length the method resolves in the fluid (SPH: the particle
+  /// spacing; IB: the smallest cell), for the driver's film warning; 0: none.
+  [[nodiscard]] virtual double resolution() const { return 0.0; }
+  /// The case key that sets resolution(), for the same warning.
+  [[nodiscard]] virtual std::string resolution_key() const { return {}; }
 
   // ---- cost and summary
   [[nodiscard]] virtual long long unknowns() const = 0;  ///< SPH: moving particles; IB: unknowns

@@ -159,7 +159,8 @@ class Simulation {
   [[nodiscard]] Eigen::Vector2d probe_velocity(const Eigen::Vector2d& q) const;
   /// \brief Volume flux ∫ u dy through the section at x (n probe points).
   [[nodiscard]] double volume_flux(double x, int n = 200) const;
-  /// \brief Checks the state for NaN/Inf, supersonic particles, density more
+  /// \brief Checks the state for NaN/Inf, a steady rise of the density error past
+  /// 5 % (the compressibility stop: it names the sound speed needed), density more
   /// than 20 % off ρ0, fluid or membrane inside a wall, a folded membrane
   /// (|θ| > 0.95π), cell area more than 5 % or perimeter more than 25 % off,
   /// plasma inside the cell or cytoplasm outside it. Returns the first failure.
@@ -212,7 +213,10 @@ class Simulation {
   NeighbourLists lists_;
   std::vector<double> grad_cx_, grad_cy_;  ///< ∇C_i of the last interaction pass
   std::vector<double> pair_w_, pair_f_;    ///< W and (1/r) dW/dr per neighbour-list entry (pair_pass)
-  double w_dx_ = 0.0;                      ///< W(dx), for the anti-clumping weight
+  /// The largest |ρ/ρ0 − 1| at the last check(): its compressibility stop
+  /// needs the density error to have risen over two checks.
+  mutable double last_density_error_ = 0.0;
+  double w_dx_ = 0.0;  ///< W(dx), for the anti-clumping weight
   StepState st_;
   // Implicit integration: solvers, the last systems (kept to reuse their
   // storage) and what the solves cost.
