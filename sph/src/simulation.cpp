@@ -308,11 +308,11 @@ void Simulation::interactions_impl() {
     const double vxi = vx[i], vyi = vy[i];
     double axi = 0.0, ayi = 0.0, rep_x = 0.0, rep_y = 0.0, gcx = 0.0, gcy = 0.0;
     for (int k = start[i]; k < start[i + 1]; ++k) {
+      const double f = pf[k];
+      if (f == 0.0) continue;  // beyond the support (the pair pass's mark)
       const int j = index[k];
       const double rx = min_image(xi - x[j], length);
       const double ry = yi - y[j];
-      const double f = pf[k];
-      if (f == 0.0) continue;  // beyond the support (the pair pass's mark)
       const double w = pw[k];
       const double r2 = rx * rx + ry * ry;
       const double rhoj = rho[j];
