@@ -231,32 +231,61 @@ TEST(ExplicitSph, TenTimesTheSoundSpeedWithoutDensityDiffusionStaysStable) {
 }
 
 // The compressibility stop: a density error past 5 % that was past 2.5 % at
-// the previous check is a pressure the sound speed cannot carry, and the stop
-// names the sound speed that would; the same error reached in one jump is
-// left to the blow-up checks (20 %), since a larger c0 would not cure it.
-TEST(ExplicitSph, ASteadyRiseOfTheDensityErrorStopsWithTheSoundSpeedNeeded) {
-  const cases::Scene s = straight_channel(0.4, 0.01, "explicit");
-  auto with_density = [&](Simulation& sim, double factor) {
+// the previous check stops the run before the density fails. Risen slowly
+// (here 3 % to 6 % over 200 steps) it is a pressure the sound speed cannot
+// carry, and the stop names the sound speed that would; risen geometrically
+// (the same in 5 steps, 15 % per step) it is a numerical blow-up, and the stop
+// says so and names the time-step factor the case raised. The same error
+// reached in one jump from a clean state is left to the blow-up checks (20 %).
+cases::Failure density_stop(const cases::Scene& s, long steps_between) {
+  auto with_density = [&](Simulation& sim, double factor, long steps) {
     SimulationState st = sim.state();
     st.particles.rho[7] = factor * sim.numbers().rho0;
     st.particles.p[7] = sim.numbers().c0 * sim.numbers().c0 * (factor - 1.0) * sim.numbers().rho0 +
                         sim.numbers().background_pressure;  // the equation of state
+    st.step.steps = steps;
     sim.restore(st);
     return sim.check();
   };
+  Simulation rise(s);
+  EXPECT_FALSE(with_density(rise, 1.03, 1000).has_value());
+  const auto stop = with_density(rise, 1.06, 1000 + steps_between);
+  if (!stop) {
+    ADD_FAILURE() << "no stop after a rise from 3 % to 6 % in " << steps_between << " steps";
+    return {};
+  }
+  std::printf("%s\n", stop->message().c_str());
+  return *stop;
+}
+
+TEST(ExplicitSph, ASteadyRiseOfTheDensityErrorStopsWithTheSoundSpeedNeeded) {
+  const cases::Scene s = straight_channel(0.4, 0.01, "explicit");
   Simulation jump(s);
   EXPECT_FALSE(jump.check().has_value());
-  EXPECT_FALSE(with_density(jump, 1.06).has_value()) << "a jump is not a steady rise";
-  Simulation rise(s);
-  EXPECT_FALSE(with_density(rise, 1.03).has_value());
-  const auto stop = with_density(rise, 1.06);
-  ASSERT_TRUE(stop.has_value());
-  std::printf("%s\n", stop->message().c_str());
-  EXPECT_NE(stop->what.find("weakly compressible"), std::string::npos);
+  SimulationState st = jump.state();
+  st.particles.rho[7] = 1.06 * jump.numbers().rho0;
+  jump.restore(st);
+  EXPECT_FALSE(jump.check().has_value()) << "a jump is not a steady rise";
+
+  const cases::Failure slow = density_stop(s, 200);
+  EXPECT_NE(slow.what.find("weakly compressible"), std::string::npos);
   // 6 % at c0 needs c0 sqrt(6) to hold it at 1 %.
   char want[64];
-  std::snprintf(want, sizeof want, "sph.sound_speed = \"%.2g m/s\"", rise.numbers().c0 * std::sqrt(6.0));
-  EXPECT_NE(stop->what.find(want), std::string::npos) << want;
+  std::snprintf(want, sizeof want, "sph.sound_speed = \"%.2g m/s\"", jump.numbers().c0 * std::sqrt(6.0));
+  EXPECT_NE(slow.what.find(want), std::string::npos) << want;
+}
+
+TEST(ExplicitSph, AGeometricRiseOfTheDensityErrorStopsAsABlowUpNamingTheStepFactor) {
+  cases::Scene s = straight_channel(0.4, 0.01, "explicit");
+  s.sph.cfl_viscous = 0.25;
+  const cases::Failure fast = density_stop(s, 5);
+  EXPECT_NE(fast.what.find("numerical blow-up"), std::string::npos);
+  EXPECT_EQ(fast.what.find("sound_speed"), std::string::npos) << "a larger c0 would not cure it";
+  EXPECT_NE(fast.what.find("sph.cfl_viscous = 0.25 (default 0.125)"), std::string::npos);
+  // At the defaults there is no factor to name: it says which to lower.
+  const cases::Failure at_defaults = density_stop(straight_channel(0.4, 0.01, "explicit"), 5);
+  EXPECT_NE(at_defaults.what.find("numerical blow-up"), std::string::npos);
+  EXPECT_NE(at_defaults.what.find("halve sph.cfl_"), std::string::npos);
 }
 
 // ---- the stenosed channel -----------------------------------------------------

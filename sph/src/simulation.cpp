@@ -793,6 +793,25 @@ double Simulation::volume_flux(double x, int n) const {
   return q;
 }
 
+std::string Simulation::step_factors_note() const {
+  const cases::SphParams defaults;
+  const cases::SphParams& s = par_.sph;
+  std::string raised;
+  auto add = [&](const char* key, double value, double standard) {
+    if (value <= standard * (1 + 1e-12)) return;
+    char b[96];
+    std::snprintf(b, sizeof b, "%s%s = %g (default %g)", raised.empty() ? "" : ", ", key, value, standard);
+    raised += b;
+  };
+  add("sph.cfl_acoustic", s.cfl_acoustic, defaults.cfl_acoustic);
+  add("sph.cfl_viscous", s.cfl_viscous, defaults.cfl_viscous);
+  add("sph.cfl_force", s.cfl_force, defaults.cfl_force);
+  add("sph.cfl_membrane", s.cfl_membrane, defaults.cfl_membrane);
+  if (!raised.empty()) return "the case raises " + raised + "; rerun with the defaults";
+  return "rerun with a smaller step (halve sph.cfl_" + std::string(to_string(st_.dt.limit)) +
+         ") and report the case if the defaults blow up";
+}
+
 std::optional<cases::Failure> Simulation::check() const {
   auto at = [&](int i, std::string what) {
     return cases::Failure{std::move(what), st_.time, st_.steps, p_.id[i], {p_.x[i], p_.y[i]}};
@@ -816,11 +835,13 @@ std::optional<cases::Failure> Simulation::check() const {
     return at(worst, buf);
   }
   // The weakly compressible model is built for |Δρ/ρ0| ≈ 1 %. A density
-  // error past 5 % that was already past 2.5 % at the previous check has
-  // risen steadily, as a pressure does that the sound speed cannot carry (a
-  // stiff cell jammed in the stenosis, a lubrication film), not as a blow-up
-  // (which jumps in a few steps and is caught below at 20 %): stop before the
-  // density fails, with the sound speed that would carry that pressure.
+  // error past 5 % that was already past 2.5 % at the previous check stops
+  // the run here, before the density fails (20 %, below), with what went
+  // wrong. How fast it rose tells which: a pressure the sound speed cannot
+  // carry (a stiff cell jammed in the stenosis, a lubrication film) builds on
+  // the flow's time scale, hundreds of steps; a numerical blow-up (a step
+  // beyond the scheme's stability bounds) grows geometrically, by percents
+  // per step. Past 1 % per step (a doubling in under 70 steps) it is a blow-up.
   {
     int worst = 0;
     double err = 0.0;
@@ -832,23 +853,35 @@ std::optional<cases::Failure> Simulation::check() const {
       }
     }
     const double before = last_density_error_;
+    const long steps_between = std::max(1L, st_.steps - last_check_steps_);
     last_density_error_ = err;
+    last_check_steps_ = st_.steps;
     if (err > 0.05 && err <= 0.2 && before > 0.025) {
-      const double dp = std::abs(p_.p[worst] - num_.background_pressure);
-      const double c_needed = std::sqrt(dp / (0.01 * num_.rho0));
+      const double growth_per_step = std::pow(err / before, 1.0 / static_cast<double>(steps_between)) - 1.0;
       const double sd = channel_.signed_distance({p_.x[worst], p_.y[worst]});
       std::string where = p_.kind[worst] == Kind::cytoplasm ? "cytoplasm (inside the cell)" : "plasma";
       if (p_.kind[worst] == Kind::membrane) where = "membrane";
-      char buf[640];
+      char buf[720];
+      if (growth_per_step > 0.01) {
+        std::snprintf(buf, sizeof buf,
+                      "numerical blow-up: the density error grew from %.1f %% to %.1f %% in %ld steps (%.1f %% per "
+                      "step, geometric growth, not a pressure building up) in the %s %.3g um from the wall. The time "
+                      "step %.3g s (set by the %s bound) is beyond what the explicit scheme holds here: %s",
+                      100 * before, 100 * err, steps_between, 100 * growth_per_step, where.c_str(), sd * 1e6, st_.dt.dt,
+                      std::string(to_string(st_.dt.limit)).c_str(), step_factors_note().c_str());
+        return at(worst, buf);
+      }
+      const double dp = std::abs(p_.p[worst] - num_.background_pressure);
+      const double c_needed = std::sqrt(dp / (0.01 * num_.rho0));
       std::snprintf(buf, sizeof buf,
                     "the flow left the weakly compressible model: density %.1f %% off rho0 (%.1f %% at the previous "
-                    "check, a steady rise, not a blow-up) in the %s %.3g um from the wall, pressure %.3g Pa; the sound "
-                    "speed c0 = %.3g m/s keeps density within 1 %% only up to rho0 c0^2 / 100 = %.3g Pa (a stiff cell "
-                    "jammed in the stenosis or a thin lubrication film builds more). Rerun with sph.sound_speed = "
-                    "\"%.2g m/s\" or more (holds this pressure at 1 %%; the time step shrinks by %.2g), or with the IB "
-                    "reference (--method ib), which is incompressible",
-                    100 * err, 100 * before, where.c_str(), sd * 1e6, dp, num_.c0, 0.01 * num_.rho0 * num_.c0 * num_.c0,
-                    c_needed, c_needed / num_.c0);
+                    "check, %ld steps before: a steady rise, not a blow-up) in the %s %.3g um from the wall, pressure "
+                    "%.3g Pa; the sound speed c0 = %.3g m/s keeps density within 1 %% only up to rho0 c0^2 / 100 = "
+                    "%.3g Pa (a stiff cell jammed in the stenosis or a thin lubrication film builds more). Rerun with "
+                    "sph.sound_speed = \"%.2g m/s\" or more (holds this pressure at 1 %%; the time step shrinks by "
+                    "%.2g), or with the IB reference (--method ib), which is incompressible",
+                    100 * err, 100 * before, steps_between, where.c_str(), sd * 1e6, dp, num_.c0,
+                    0.01 * num_.rho0 * num_.c0 * num_.c0, c_needed, c_needed / num_.c0);
       return at(worst, buf);
     }
   }

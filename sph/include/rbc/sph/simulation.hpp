@@ -216,6 +216,10 @@ class Simulation {
   /// The largest |ρ/ρ0 − 1| at the last check(): its compressibility stop
   /// needs the density error to have risen over two checks.
   mutable double last_density_error_ = 0.0;
+  mutable long last_check_steps_ = 0;  ///< the step count at the last check()
+  /// The time-step factors (sph.cfl_*) set above their defaults, named with
+  /// both values, or what to lower if none is: for the blow-up message.
+  [[nodiscard]] std::string step_factors_note() const;
   double w_dx_ = 0.0;  ///< W(dx), for the anti-clumping weight
   StepState st_;
   // Implicit integration: solvers, the last systems (kept to reuse their
