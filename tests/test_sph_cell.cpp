@@ -8,6 +8,8 @@
 
 #include <cmath>
 #include <cstdio>
+#include <optional>
+#include <sstream>
 #include <string>
 
 namespace rbc::sph {
@@ -111,6 +113,41 @@ TEST_P(CellScheme, IntoTheStenosisAreaAndPerimeterAreConservedAndNothingCrosses)
               sim.steps(), worst_area, worst_perimeter, di_max, c.centroid.x() * 1e6);
   EXPECT_GT(c.centroid.x(), 14.5e-6) << "the cell should have reached the stenosis";
   EXPECT_GT(di_max, 0.5) << "the cell should have deformed from its rest DI of 0.28";
+}
+
+// The combined stress grid's coarse cell (docs/STABILITY.md): at dx = 0.4 um,
+// twice the membrane's node spacing, a healthy cell at G = 2e6 Pa/m (the
+// default c0 then 2.65 m/s) sees its cytoplasm density grow from 0.1 % to 5 %
+// in 0.03 ms while still at its rest shape. The stop says that refining the
+// spacing is a cure, and refining to what it names does complete.
+std::optional<cases::Failure> coarse_cell(double spacing_um, double* t_stop) {
+  std::ostringstream t;
+  t << "[geometry]\nshape = \"stenosis\"\nlength = \"35 um\"\nheight_inlet = \"9.8 um\"\n"
+    << "height_outlet = \"9.8 um\"\nl1 = \"4.9 um\"\nl2 = \"9.6 um\"\nl3 = \"0.6 um\"\nl4 = \"9.7 um\"\n"
+    << "throat_height = \"9 um\"\n[driving]\npressure_gradient = \"2e6 Pa/m\"\n[membrane]\nx0 = \"9.5 um\"\n"
+    << "[time]\nend = \"0.05 ms\"\n[sph]\nthreads = 1\nspacing = \"" << spacing_um << " um\"\n";
+  Simulation sim(cases::read_case_text(t.str(), "coarse"));
+  for (int k = 1; k <= 50; ++k) {
+    sim.advance_to(k * 1e-6);
+    if (auto f = sim.check()) {
+      *t_stop = sim.time();
+      return f;
+    }
+  }
+  *t_stop = sim.time();
+  return std::nullopt;
+}
+
+TEST(SphCell, ACoarseCytoplasmWhoseDensityGrowsIsToldToRefine) {
+  double t = 0.0;
+  const auto stop = coarse_cell(0.4, &t);
+  ASSERT_TRUE(stop.has_value()) << "the coarse cell ran to " << t;
+  std::printf("dx 0.4 um: stopped at %.4g ms: %s\n", t * 1e3, stop->message().c_str());
+  EXPECT_NE(stop->what.find("weakly compressible"), std::string::npos);
+  EXPECT_NE(stop->what.find("refine sph.spacing to 0.25 um or less"), std::string::npos);
+  const auto refined = coarse_cell(0.25, &t);
+  EXPECT_FALSE(refined.has_value()) << refined->message();
+  std::printf("dx 0.25 um: ran to %.4g ms\n", t * 1e3);
 }
 
 }  // namespace

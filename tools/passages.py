@@ -11,7 +11,11 @@ P0: the area and perimeter at t = 0, the rest shape's), the smallest
 membrane-wall gap, the DI and the centroid's y a distance --before into the
 period (before the stenosis), and the largest |centroid y| in the passage:
 the cell's lateral position, which the symmetric channel leaves at 0 only if
-nothing breaks the symmetry.
+nothing breaks the symmetry. Then, for each outline in shapes.csv, the
+mirror asymmetry: the RMS and largest distance from each node, reflected in
+the horizontal line through the centroid, to the outline (0 for a shape
+symmetric about its own axis; a few nm for the rest shape, whose 88 nodes are
+not placed in mirror pairs).
 """
 import argparse
 import csv
@@ -66,6 +70,35 @@ def passages(ts, length, before):
     return rows
 
 
+def outlines(path):
+    shapes = {}
+    with open(path, newline="") as f:
+        for r in csv.DictReader(f):
+            shapes.setdefault(float(r["t_s"]), []).append((float(r["x_m"]), float(r["y_m"])))
+    return shapes
+
+
+def segment_distance(p, a, b):
+    dx, dy = b[0] - a[0], b[1] - a[1]
+    ll = dx * dx + dy * dy
+    t = 0.0 if ll == 0 else max(0.0, min(1.0, ((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / ll))
+    return math.hypot(p[0] - a[0] - t * dx, p[1] - a[1] - t * dy)
+
+
+def mirror_asymmetry(pts):
+    """(centroid y, RMS and largest distance of the mirrored nodes to the outline), m."""
+    n = len(pts)
+    area = cy = 0.0
+    for i in range(n):
+        (x0, y0), (x1, y1) = pts[i], pts[(i + 1) % n]
+        c = x0 * y1 - x1 * y0
+        area += 0.5 * c
+        cy += (y0 + y1) * c
+    cy /= 6 * area
+    d = [min(segment_distance((x, 2 * cy - y), pts[i], pts[(i + 1) % n]) for i in range(n)) for x, y in pts]
+    return cy, math.sqrt(sum(v * v for v in d) / n), max(d)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("runs", nargs="+")
@@ -87,6 +120,14 @@ def main():
             print(f"| {label} | {r['t_entry_ms']:.3f} | {r['peak_di']:.4f} | {r['t_peak_ms']:.3f} | "
                   f"{r['area_pct']:.4f} % | {r['perimeter_pct']:.4f} % | {r['gap_um']:.3f} | {r['di_before']:.3f} | "
                   f"{r['y_before_um']:+.3f} | {r['max_abs_y_um']:.3f} |")
+        try:
+            shapes = outlines(f"{run}/shapes.csv")
+        except OSError:
+            continue
+        print("\n| t (ms) | centroid y (nm) | mirror asymmetry RMS (nm) | largest (nm) |\n|---|---|---|---|")
+        for t in sorted(shapes):
+            cy, rms, largest = mirror_asymmetry(shapes[t])
+            print(f"| {t * 1e3:.3f} | {cy * 1e9:+.2f} | {rms * 1e9:.2f} | {largest * 1e9:.2f} |")
 
 
 if __name__ == "__main__":

@@ -861,7 +861,7 @@ std::optional<cases::Failure> Simulation::check() const {
       const double sd = channel_.signed_distance({p_.x[worst], p_.y[worst]});
       std::string where = p_.kind[worst] == Kind::cytoplasm ? "cytoplasm (inside the cell)" : "plasma";
       if (p_.kind[worst] == Kind::membrane) where = "membrane";
-      char buf[720];
+      char buf[1024];
       if (growth_per_step > 0.01) {
         std::snprintf(buf, sizeof buf,
                       "numerical blow-up: the density error grew from %.1f %% to %.1f %% in %ld steps (%.1f %% per "
@@ -873,15 +873,32 @@ std::optional<cases::Failure> Simulation::check() const {
       }
       const double dp = std::abs(p_.p[worst] - num_.background_pressure);
       const double c_needed = std::sqrt(dp / (0.01 * num_.rho0));
+      // The combined stress grid (docs/STABILITY.md) found a second cause
+      // inside the cell: at a spacing well above the membrane's node spacing
+      // the few cytoplasm particles' density grows by itself (from 0.1 % to
+      // 5 % in 0.03 ms, the cell still at its rest shape), which refining
+      // cures as well as a larger c0 does.
+      std::string coarse;
+      if (p_.kind[worst] == Kind::cytoplasm && par_.membrane && num_.spacing > 1.25 * par_.membrane->l0) {
+        const auto inside = std::count(p_.kind.begin(), p_.kind.begin() + n_moving_, Kind::cytoplasm);
+        char c[240];
+        std::snprintf(c, sizeof c,
+                      "; or, if the cell is not squeezed, the cytoplasm's own density growing at this spacing "
+                      "(%.3g um, above the membrane's node spacing %.3g um; %ld particles inside): refine "
+                      "sph.spacing to %.2g um or less",
+                      num_.spacing * 1e6, par_.membrane->l0 * 1e6, static_cast<long>(inside),
+                      1.25 * par_.membrane->l0 * 1e6);
+        coarse = c;
+      }
       std::snprintf(buf, sizeof buf,
                     "the flow left the weakly compressible model: density %.1f %% off rho0 (%.1f %% at the previous "
                     "check, %ld steps before: a steady rise, not a blow-up) in the %s %.3g um from the wall, pressure "
                     "%.3g Pa; the sound speed c0 = %.3g m/s keeps density within 1 %% only up to rho0 c0^2 / 100 = "
                     "%.3g Pa (a stiff cell jammed in the stenosis or a thin lubrication film builds more). Rerun with "
                     "sph.sound_speed = \"%.2g m/s\" or more (holds this pressure at 1 %%; the time step shrinks by "
-                    "%.2g), or with the IB reference (--method ib), which is incompressible",
+                    "%.2g), or with the IB reference (--method ib), which is incompressible%s",
                     100 * err, 100 * before, steps_between, where.c_str(), sd * 1e6, dp, num_.c0,
-                    0.01 * num_.rho0 * num_.c0 * num_.c0, c_needed, c_needed / num_.c0);
+                    0.01 * num_.rho0 * num_.c0 * num_.c0, c_needed, c_needed / num_.c0, coarse.c_str());
       return at(worst, buf);
     }
   }
