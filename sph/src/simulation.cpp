@@ -803,8 +803,12 @@ std::string Simulation::step_factors_note() const {
     std::snprintf(b, sizeof b, "%s%s = %g (default %g)", raised.empty() ? "" : ", ", key, value, standard);
     raised += b;
   };
-  add("sph.cfl_acoustic", s.cfl_acoustic, defaults.cfl_acoustic);
-  add("sph.cfl_viscous", s.cfl_viscous, defaults.cfl_viscous);
+  if (implicit()) {
+    add("sph.cfl_advective", s.cfl_advective, defaults.cfl_advective);
+  } else {
+    add("sph.cfl_acoustic", s.cfl_acoustic, defaults.cfl_acoustic);
+    add("sph.cfl_viscous", s.cfl_viscous, defaults.cfl_viscous);
+  }
   add("sph.cfl_force", s.cfl_force, defaults.cfl_force);
   add("sph.cfl_membrane", s.cfl_membrane, defaults.cfl_membrane);
   if (!raised.empty()) return "the case raises " + raised + "; rerun with the defaults";
@@ -853,10 +857,11 @@ std::optional<cases::Failure> Simulation::check() const {
       }
     }
     const double before = last_density_error_;
+    const bool rewound = st_.steps < last_check_steps_;  // a restored earlier state: no rate to compare
     const long steps_between = std::max(1L, st_.steps - last_check_steps_);
     last_density_error_ = err;
     last_check_steps_ = st_.steps;
-    if (err > 0.05 && err <= 0.2 && before > 0.025) {
+    if (err > 0.05 && err <= 0.2 && before > 0.025 && !rewound) {
       const double growth_per_step = std::pow(err / before, 1.0 / static_cast<double>(steps_between)) - 1.0;
       const double sd = channel_.signed_distance({p_.x[worst], p_.y[worst]});
       std::string where = p_.kind[worst] == Kind::cytoplasm ? "cytoplasm (inside the cell)" : "plasma";
@@ -866,9 +871,10 @@ std::optional<cases::Failure> Simulation::check() const {
         std::snprintf(buf, sizeof buf,
                       "numerical blow-up: the density error grew from %.1f %% to %.1f %% in %ld steps (%.1f %% per "
                       "step, geometric growth, not a pressure building up) in the %s %.3g um from the wall. The time "
-                      "step %.3g s (set by the %s bound) is beyond what the explicit scheme holds here: %s",
+                      "step %.3g s (set by the %s bound) is beyond what the %s scheme holds here: %s",
                       100 * before, 100 * err, steps_between, 100 * growth_per_step, where.c_str(), sd * 1e6, st_.dt.dt,
-                      std::string(to_string(st_.dt.limit)).c_str(), step_factors_note().c_str());
+                      std::string(to_string(st_.dt.limit)).c_str(), implicit() ? "implicit" : "explicit",
+                      step_factors_note().c_str());
         return at(worst, buf);
       }
       const double dp = std::abs(p_.p[worst] - num_.background_pressure);
