@@ -46,6 +46,8 @@ class FakeMethod final : public run::Method {
     double step = 1e-6;       // fixed step (s); 0: land on every target
     double fail_at = -1.0;    // fail at the first step at or after this time
     double signal_at = -1.0;  // raise SIGTERM at the first step at or after this time
+    double resolution = 0.0;  // Method::resolution() (0: none)
+    double film_span = 1.0;   // Method::film_span()
   };
   FakeMethod(const cases::Scene& s, Options o) : channel_(s.channel), o_(o) {
     ring_.resize(2, 16);
@@ -105,6 +107,9 @@ class FakeMethod final : public run::Method {
     steps_ = static_cast<long>(r.scalar("fake_steps"));
     ring_ = io::unflatten(r.real("fake_ring"));
   }
+  double resolution() const override { return o_.resolution; }
+  std::string resolution_key() const override { return "fake.resolution"; }
+  double film_span() const override { return o_.film_span; }
   long long unknowns() const override { return 16; }
   double unknown_steps() const override { return 16.0 * static_cast<double>(steps_); }
   std::string progress_detail(double, long) const override { return {}; }
@@ -261,6 +266,38 @@ TEST(Driver, AFailureKeepsTheLastGoodStateAndSaysWhatWhereWhen) {
   EXPECT_EQ(io::read_csv(d / run::contract::timeseries).rows.size(), 4u);  // 0 .. 0.03 ms
   EXPECT_FALSE(fs::exists(d / run::contract::profile));                    // due at 0.06 ms, never reached
   fs::remove_all(d);
+}
+
+// The film warning: the fake ring (radius 2 um on the axis of the 9.8 um
+// channel) keeps a 2.9 um gap to the walls. At resolution 2 um with two
+// lengths per film (SPH's rule) it holds fewer than two points across and is
+// said to be unresolved, with the resolution that would resolve it; at 1 um it
+// is resolved and nothing is said. A warning, not a stop.
+TEST(Driver, AFilmWithFewerThanTwoPointsAcrossIsWarnedAbout) {
+  const cases::Scene s = scene();
+  for (const double resolution : {2e-6, 1e-6}) {
+    const fs::path d = fresh_dir("film" + std::to_string(static_cast<int>(resolution * 1e6)));
+    FakeMethod m(s, {.resolution = resolution, .film_span = 2.0});
+    ASSERT_EQ(run::drive(m, s, options(d)).status, run::Status::completed);
+    const nlohmann::json j = summary(d);
+    if (resolution > 1.5e-6) {
+      ASSERT_TRUE(j.contains("warnings"));
+      ASSERT_EQ(j["warnings"].size(), 1u);
+      const std::string w = j["warnings"][0];
+      std::printf("%s\n", w.c_str());
+      EXPECT_NE(w.find("thinner than the 4 um that hold two fake points across (fake.resolution = 2 um)"),
+                std::string::npos);
+      const double gap_um = std::stod(w.substr(w.find("thinned to ") + 11));
+      EXPECT_GT(gap_um, 2.0);
+      EXPECT_LT(gap_um, 4.0);
+      char want[64];
+      std::snprintf(want, sizeof want, "needs fake.resolution <= %.2g um", gap_um / 2);
+      EXPECT_NE(w.find(want), std::string::npos) << want;
+    } else {
+      EXPECT_FALSE(j.contains("warnings")) << j["warnings"].dump();
+    }
+    fs::remove_all(d);
+  }
 }
 
 }  // namespace

@@ -285,21 +285,24 @@ RunResult drive(Method& m, const cases::Scene& scene, const RunOptions& opt) {
           cases::poiseuille_u_max(scene.driving.pressure_gradient, g.inlet_height(), scene.fluid.viscosity);
     }
     if (!res.message.empty()) j["message"] = res.message;
-    // A film thinner than half the method's resolution holds no resolved
-    // flow: the wall repulsion (SPH) or the kernel's width (IB), not
+    // A film with fewer than two of the method's points across holds no
+    // resolved flow: the wall repulsion (SPH) or the kernel's width (IB), not
     // lubrication, sets the gap there, so the cell's shape near it is not to
     // be trusted. Said, not stopped: the run is physical by every check.
-    if (root && has_cell && m.resolution() > 0.0 && film.gap < 0.5 * m.resolution()) {
+    // (Until 2026-12-15 the threshold was half the resolution, which SPH's
+    // wall repulsion, holding the gap near dx/2, never let a film cross.)
+    const double resolved_film = m.film_span() * m.resolution();
+    if (root && has_cell && m.resolution() > 0.0 && film.gap < resolved_film) {
       char buf[512];
       std::snprintf(
           buf, sizeof buf,
           "the plasma film between the cell and the wall thinned to %.3g um (at t = %.4g ms, x = %.3g um, y = "
-          "%.3g um), less than half the %s resolution (%s = %.3g um): the film is not resolved, the gap and "
-          "the shape beside it are set by the method's wall treatment; resolving it needs %s <= %.2g um (two "
-          "across the film)",
-          film.gap * 1e6, film.t * 1e3, film.at.x() * 1e6, film.at.y() * 1e6, std::string(m.name()).c_str(),
-          m.resolution_key().c_str(), m.resolution() * 1e6, m.resolution_key().c_str(),
-          0.5 * std::max(film.gap, 0.0) * 1e6);
+          "%.3g um), thinner than the %.3g um that hold two %s points across (%s = %.3g um): the film is not "
+          "resolved, the gap and the shape beside it are set by the method's wall treatment; resolving it needs "
+          "%s <= %.2g um",
+          film.gap * 1e6, film.t * 1e3, film.at.x() * 1e6, film.at.y() * 1e6, resolved_film * 1e6,
+          std::string(m.name()).c_str(), m.resolution_key().c_str(), m.resolution() * 1e6, m.resolution_key().c_str(),
+          std::max(film.gap, 0.0) / m.film_span() * 1e6);
       j["warnings"].push_back(buf);
       std::fprintf(stderr, "warning: %s\n", buf);
     }

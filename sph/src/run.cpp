@@ -130,6 +130,7 @@ class SphMethod final : public run::Method {
 
   double resolution() const override { return sim_->numbers().spacing; }
   std::string resolution_key() const override { return "sph.spacing"; }
+  double film_span() const override { return 2.0; }
   long long unknowns() const override { return sim_->moving_count(); }
   double unknown_steps() const override {
     return sim_->moving_count() * static_cast<double>(sim_->steps() - steps_at_start_);

@@ -105,6 +105,10 @@ class Method {
   [[nodiscard]] virtual double resolution() const { return 0.0; }
   /// The case key that sets resolution(), for the same warning.
   [[nodiscard]] virtual std::string resolution_key() const { return {}; }
+  /// How many resolution() lengths a film must span to hold two of the
+  /// method's points across it: the film warning's threshold (SPH: 2, fluid
+  /// particles at dx/2, 3dx/2 from the membrane; IB: 1, the Q2 nodes h/2 apart).
+  [[nodiscard]] virtual double film_span() const { return 1.0; }
 
   // ---- cost and summary
   [[nodiscard]] virtual long long unknowns() const = 0;  ///< SPH: moving particles; IB: unknowns
