@@ -25,15 +25,11 @@ import re
 import subprocess
 from pathlib import Path
 
+from rbc_plotlib import read_csv
+
 HERE = Path(__file__).resolve().parent.parent
 CASE = HERE / "cases" / "stenosis_35um_throat.toml"
 THROAT_X = 19.9e-6  # the middle of study B's stenosis (14.5 to 25.3 um)
-
-
-def read_ts(path):
-    with open(path, newline="") as f:
-        rows = list(csv.DictReader(f))
-    return {k: [float(r[k]) for r in rows] for k in rows[0]} if rows else {}
 
 
 def run(rbcflow, out, method, sets):
@@ -53,7 +49,7 @@ def run(rbcflow, out, method, sets):
 
 
 def metrics(out, summary):
-    ts = read_ts(out / "timeseries.csv") if (out / "timeseries.csv").exists() else {}
+    ts = read_csv(out / "timeseries.csv") if (out / "timeseries.csv").exists() else {}
     m = {"status": summary.get("status", "?"), "wall_s": summary.get("wall_time_s", float("nan"))}
     if not ts:
         return m

@@ -22,11 +22,7 @@ import csv
 import math
 import sys
 
-
-def read(path):
-    with open(path, newline="") as f:
-        rows = list(csv.DictReader(f))
-    return {k: [float(r[k]) for r in rows] for k in rows[0]}
+from rbc_plotlib import read_csv
 
 
 def unwrap(xs, length):
@@ -107,9 +103,11 @@ def main():
     a = ap.parse_args()
     for run in a.runs:
         try:
-            ts = read(f"{run}/timeseries.csv")
-        except (OSError, IndexError, KeyError) as e:
+            ts = read_csv(f"{run}/timeseries.csv")
+        except (OSError, KeyError, ValueError) as e:
             sys.exit(f"passages.py: {run}/timeseries.csv: {e}")
+        if not ts:
+            sys.exit(f"passages.py: {run}/timeseries.csv: no samples")
         print(f"\n{run}\n")
         print("| passage | t at entry (ms) | peak DI | t_peak (ms) | area / s_e - 1 (max abs) | "
               "perimeter / P0 - 1 (max abs) | smallest gap (um) | DI at x = kL + %g um | y there (um) | "

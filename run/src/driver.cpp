@@ -156,13 +156,16 @@ RunResult drive(Method& m, const cases::Scene& scene, const RunOptions& opt) {
     std::vector<double> row{m.time(), s.dt, s.u_max, s.u_mean, s.kinetic_energy};
     row.insert(row.end(), s.extra.begin(), s.extra.end());
     if (has_cell) {
-      const auto r = cell_row(metrics());
+      const auto cm = metrics();
+      const auto r = cell_row(cm);
       row.insert(row.end(), r.begin(), r.end());
-      // The thinnest plasma film between the membrane and a wall, and where.
-      const membrane::Nodes& x = *m.cell();
-      for (Eigen::Index k = 0; k < x.cols(); ++k) {
-        const double d = g.signed_distance(x.col(k));
-        if (d < film.gap) film = {d, m.time(), x.col(k)};
+      // The thinnest plasma film between the membrane and a wall so far, and
+      // where: the metrics' gap, and its node looked up only when it is new.
+      if (cm.gap < film.gap) {
+        const membrane::Nodes& x = *m.cell();
+        Eigen::Index k = 0;
+        while (k + 1 < x.cols() && g.signed_distance(x.col(k)) != cm.gap) ++k;
+        film = {cm.gap, m.time(), x.col(k)};
       }
     }
     ts->row(row);
