@@ -23,6 +23,9 @@ target_link_libraries(test_membrane PRIVATE rbc_membrane)
 rbc_test(test_cases test_units.cpp test_channel.cpp test_reader.cpp)
 target_link_libraries(test_cases PRIVATE rbc_cases rbc_membrane)
 
+rbc_test(test_cells test_cells.cpp)
+target_link_libraries(test_cells PRIVATE rbc_cases rbc_membrane)
+
 rbc_test(test_driver test_driver.cpp)
 target_link_libraries(test_driver PRIVATE rbc_run rbc_io rbc_cases nlohmann_json::nlohmann_json)
 

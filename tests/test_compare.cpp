@@ -120,6 +120,47 @@ TEST(Compare, SphAndIbAgreeOnTheReducedStenosisCase) {
   expect_own_checks(out / "ib", 1e-3);
 }
 
+// Two cells through the same reduced stenosis (issue #13): a stiff leader
+// (K_b = 5e-9 J/m) and a healthy follower 3.4 um behind. Measured
+// (docs/CELLS.md): leader peak DI 0.8473 / 0.8384 (1.06 %), DI(x) RMS 0.0071;
+// follower 0.6676 / 0.6398 (4.35 %: its largest DI is its last, entering the
+// stenosis, where DI rises steeply with x), DI(x) RMS 0.0021; closest cells
+// 1.018 / 1.011 um. Tolerances: the single-cell case's (the same channel and
+// resolutions) for the leader and every DI(x); the issue's 5 % for the
+// follower's peak; half an SPH spacing for the closest approach.
+TEST(Compare, TwoCellsSphAndIbAgreeOnTheReducedStenosisCase) {
+  const auto out = std::filesystem::path(RBC_TEST_TMP) / "rbcflow_test_compare_two_cells";
+  std::filesystem::remove_all(out);
+  std::string log;
+  const int code = run("compare " + std::string(RBC_SOURCE_DIR) + "/cases/compare_ci_two_cells.toml --out " +
+                           out.string() + " --no-plots --quiet",
+                       log);
+  ASSERT_EQ(code, 0) << log;
+  std::printf("%s", log.c_str());
+  const auto j = read_json(out / "comparison.json");
+  ASSERT_TRUE(j.contains("cells"));
+  const auto& cells = j["cells"];
+  ASSERT_EQ(cells["count"], 2);
+  const auto& lead = cells["per_cell"][0];
+  const auto& follow = cells["per_cell"][1];
+  EXPECT_LT(lead["peak_di_relative_difference"].get<double>(), 0.025);
+  EXPECT_LT(follow["peak_di_relative_difference"].get<double>(), 0.05);
+  EXPECT_LT(cells["di_of_x_rms_difference_max"].get<double>(), 0.023);
+  EXPECT_GT(lead["sph"]["peak_di"].get<double>(), follow["sph"]["peak_di"].get<double>() + 0.1)
+      << "the leader is the one in the throat";
+  EXPECT_LT(
+      std::abs(cells["sph"]["nearest_cell_min_m"].get<double>() - cells["ib"]["nearest_cell_min_m"].get<double>()),
+      0.1e-6);
+  // Each run's cells.csv: two rows per sample, both cells' area held.
+  for (const char* m : {"sph", "ib"}) {
+    const auto tab = rbc::io::read_csv(out / m / "cells.csv");
+    EXPECT_EQ(tab.rows.size(), 2u * 51u) << m;
+    const auto area = tab.column("area_m2");
+    const double se = 0.55 * 3.14159265358979323846 * 2.8e-6 * 2.8e-6;
+    for (const double a : area) EXPECT_LT(std::abs(a / se - 1.0), 1e-3) << m;
+  }
+}
+
 // Plasma only through the CI case's stenosis: SPH's mean velocity against
 // the IB reference's, whose flux is converged to 5 digits (refinement 1..4:
 // 0.041768, 0.041784, 0.041783, 0.041784 m/s). Measured (BENCHMARKS §17): SPH

@@ -164,6 +164,37 @@ TEST(IbCell, RefinedBandFollowsTheCellAndMatchesTheUniformMesh) {
   EXPECT_GE(band.adaptations(), 1) << "the band was re-fitted as the cell moved";
 }
 
+// Two cells half a 24 um period apart are the single cell of a 12 um period
+// repeated: the same elements side by side (with the refined band around
+// both), so each follows it to the round-off of another factorisation's order.
+// The cells meet only through the fluid; each area term is its own rank-one
+// update (Woodbury), the single cell's Sherman–Morrison.
+TEST(IbCell, TwoCellsHalfAPeriodApartFollowTheSingleCellOfHalfThePeriod) {
+  const std::string ib =
+      "[driving]\npressure_gradient = \"1e7 Pa/m\"\n[ib]\ncells_across = 4\nrefinement = 1\n"
+      "membrane_refinement = 1\ntime_step = \"1e-3 ms\"\n";
+  const cases::Scene one = straight(12, 9.8, ib + "[membrane]\nx0 = \"5 um\"\n");
+  const cases::Scene two = straight(24, 9.8, ib + "[[cells]]\nx0 = \"5 um\"\n[[cells]]\nx0 = \"17 um\"\n");
+  Solver a(one, MPI_COMM_WORLD), b(two, MPI_COMM_WORLD);
+  ASSERT_EQ(b.cells().size(), 2u);
+  EXPECT_EQ(b.numbers().cells, 2 * a.numbers().cells);
+  for (int n = 0; n < 20; ++n) {
+    ASSERT_FALSE(a.step().has_value());
+    ASSERT_FALSE(b.step().has_value());
+  }
+  const double di = membrane::deformation_index(*a.cell());
+  const Eigen::Vector2d c1 = membrane::centroid(*a.cell());
+  EXPECT_GT(di, 1.05 * 0.2817) << "the cell deforms";
+  for (int c = 0; c < 2; ++c) {
+    const membrane::Nodes& x = *b.cells()[static_cast<std::size_t>(c)];
+    EXPECT_NEAR(membrane::deformation_index(x), di, 1e-9 * di) << "cell " << c;
+    EXPECT_NEAR(membrane::centroid(x).x(), c1.x() + 12e-6 * c, 1e-15) << "cell " << c;
+    EXPECT_NEAR(membrane::area(x), membrane::area(*a.cell()), 1e-9 * membrane::area(x)) << "cell " << c;
+    EXPECT_NEAR(b.cell_velocities()[static_cast<std::size_t>(c)], a.cell_velocities()[0],
+                1e-9 * a.cell_velocities()[0]);
+  }
+}
+
 TEST(IbEstimate, FormulaCountsBoundTheBuiltMesh) {
   // ib::estimate counts without building; here against the meshes built. With
   // no band the count is that of the uniform mesh; with a band the estimate is

@@ -244,13 +244,16 @@ TEST(Reader, UsedCaseReadsBackBitForBit) {
 }
 
 TEST(Reader, ShippedCasesReadAndTheCellFits) {
-  for (const char* name : {"stenosis_45um.toml", "stenosis_35um.toml", "poiseuille.toml"}) {
+  for (const char* name : {"stenosis_45um.toml", "stenosis_35um.toml", "poiseuille.toml", "stenosis_45um_train.toml",
+                           "stenosis_45um_stiff_leader.toml", "compare_ci_two_cells.toml"}) {
     const std::string path = std::string(RBC_SOURCE_DIR) + "/cases/" + name;
     Scene s;
     ASSERT_NO_THROW(s = read_case(path)) << path;
     const ChannelGeometry g(s.channel);
     if (s.membrane) {
-      EXPECT_NO_THROW((void)placed_cell(s, g, s.sph.spacing)) << path;
+      std::vector<PlacedCell> cells;
+      EXPECT_NO_THROW(cells = place_cells(s, g, s.sph.spacing)) << path;
+      EXPECT_EQ(static_cast<int>(cells.size()), cell_count(s)) << path;
     }
   }
   const Scene b = read_case(std::string(RBC_SOURCE_DIR) + "/cases/stenosis_35um.toml");

@@ -106,6 +106,16 @@ std::vector<std::string> snapshot_files(const fs::path& dir, const std::string& 
   return out;
 }
 
+// The case run uninterrupted into `full`, and into `cut` stopped by SIGTERM
+// at its first checkpoint (before t_end) and resumed to the end.
+void run_stopped_and_resumed(const fs::path& case_file, const fs::path& full, const fs::path& cut, double t_end) {
+  ASSERT_EQ(run_blocking("run " + case_file.string() + " --quiet --out " + full.string()), 0);
+  nlohmann::json stopped;
+  ASSERT_NO_FATAL_FAILURE(run_and_stop_at_first_checkpoint(case_file, cut, {}, &stopped));
+  EXPECT_LT(stopped["t_end_s"].get<double>(), t_end);
+  ASSERT_EQ(run_blocking("run --resume " + cut.string() + " --quiet"), 0);
+}
+
 TEST(Resume, StoppedAndResumedEqualsUninterrupted) {
   const fs::path dir = fresh("case");
   const fs::path case_file = dir / "case.toml";
@@ -165,11 +175,7 @@ TEST(Resume, ImplicitSphStoppedAndResumedEqualsUninterruptedByteForByte) {
   c.replace(c.find("0.005 ms"), 8, "0.02 ms");
   std::ofstream(case_file) << c << "[sph]\ntime_integration = \"implicit\"\n";
   const fs::path full = dir / "full", cut = dir / "cut";
-  ASSERT_EQ(run_blocking("run " + case_file.string() + " --quiet --out " + full.string()), 0);
-  nlohmann::json stopped;
-  ASSERT_NO_FATAL_FAILURE(run_and_stop_at_first_checkpoint(case_file, cut, {}, &stopped));
-  EXPECT_LT(stopped["t_end_s"].get<double>(), 0.1e-3);
-  ASSERT_EQ(run_blocking("run --resume " + cut.string() + " --quiet"), 0);
+  ASSERT_NO_FATAL_FAILURE(run_stopped_and_resumed(case_file, full, cut, 0.1e-3));
   const auto done = nlohmann::json::parse(slurp(cut / "summary.json"));
   EXPECT_EQ(done["status"], "completed");
   EXPECT_EQ(done["resumed"], true);
@@ -177,6 +183,27 @@ TEST(Resume, ImplicitSphStoppedAndResumedEqualsUninterruptedByteForByte) {
   EXPECT_EQ(slurp(full / "timeseries.csv"), slurp(cut / "timeseries.csv"));
   EXPECT_EQ(slurp(full / "shapes.csv"), slurp(cut / "shapes.csv"));
   EXPECT_EQ(slurp(full / "profile.csv"), slurp(cut / "profile.csv"));
+}
+
+// Several cells (issue #13): every cell's nodes are in the checkpoint, and
+// cells.csv is cut back to it and continued like the time series.
+TEST(Resume, TwoCellSphStoppedAndResumedEqualsUninterruptedByteForByte) {
+  const fs::path dir = fresh("two_cells");
+  const fs::path case_file = dir / "case.toml";
+  std::string c = kCase;
+  c.replace(c.find("length = \"20 um\""), 16, "length = \"24 um\"");
+  c.replace(c.find("x0 = \"10 um\"\n"), 13, "");
+  std::ofstream(case_file) << c << "[[cells]]\nx0 = \"6 um\"\n[[cells]]\nx0 = \"18 um\"\nkb = \"5e-9 J/m\"\n"
+                           << "[sph]\nthreads = 1\n";
+  const fs::path full = dir / "full", cut = dir / "cut";
+  ASSERT_NO_FATAL_FAILURE(run_stopped_and_resumed(case_file, full, cut, 0.04e-3));
+  EXPECT_EQ(slurp(full / "timeseries.csv"), slurp(cut / "timeseries.csv"));
+  EXPECT_EQ(slurp(full / "cells.csv"), slurp(cut / "cells.csv"));
+  const auto tab = rbc::io::read_csv(full / "cells.csv");
+  EXPECT_EQ(tab.rows.size(), 2u * 41u);  // two cells, t = 0 .. 0.04 ms every 0.001 ms
+  const auto summary = nlohmann::json::parse(slurp(cut / "summary.json"));
+  EXPECT_EQ(summary["cells"]["count"], 2);
+  EXPECT_GT(summary["cells"]["nearest_cell_min_m"].get<double>(), 5e-6);
 }
 
 #ifdef RBC_HAVE_IB

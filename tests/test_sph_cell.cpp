@@ -44,6 +44,36 @@ TEST(SphCell, ParticlesAreLaidOutAroundTheMembrane) {
   EXPECT_FALSE(sim.check().has_value());
 }
 
+// Two cells half a period apart in a channel of length 2L are one cell in a
+// channel of length L, repeated: the same lattice, the same forces, so each
+// of the two follows the single cell (to the round-off of summing in
+// another order). The cells meet only through the fluid here.
+TEST(SphCell, TwoCellsHalfAPeriodApartFollowTheSingleCellOfHalfThePeriod) {
+  const std::string common =
+      "[driving]\npressure_gradient = \"1e7 Pa/m\"\n[time]\nend = \"0.02 ms\"\n[sph]\nthreads = 1\nsound_speed = \"5 "
+      "m/s\"\n";
+  const auto one = cases::read_case_text(
+      "[geometry]\nshape = \"straight\"\nlength = \"12 um\"\n" + common + "[membrane]\nx0 = \"5 um\"\n", "one");
+  const auto two = cases::read_case_text("[geometry]\nshape = \"straight\"\nlength = \"24 um\"\n" + common +
+                                             "[[cells]]\nx0 = \"5 um\"\n[[cells]]\nx0 = \"17 um\"\n",
+                                         "two");
+  Simulation a(one), b(two);
+  ASSERT_EQ(b.cells().size(), 2u);
+  EXPECT_EQ(b.moving_count(), 2 * a.moving_count());
+  a.advance_to(0.02e-3);
+  b.advance_to(0.02e-3);
+  EXPECT_FALSE(b.check().has_value());
+  const CellDiagnostics d1 = a.cells()[0].diagnostics(a.particles(), a.channel());
+  for (int c = 0; c < 2; ++c) {
+    const CellDiagnostics d = b.cells()[c].diagnostics(b.particles(), b.channel());
+    EXPECT_GT(d.di, 1.05 * 0.2817);  // it did deform
+    EXPECT_NEAR(d.di, d1.di, 1e-9 * d1.di) << "cell " << c;
+    EXPECT_NEAR(d.u_cell, d1.u_cell, 1e-9 * d1.u_cell) << "cell " << c;
+    EXPECT_NEAR(d.centroid.x(), d1.centroid.x() + 12e-6 * c, 1e-6 * 0.2e-6) << "cell " << c;
+    EXPECT_NEAR(d.area, d1.area, 1e-9 * d1.area) << "cell " << c;
+  }
+}
+
 // The cell's dynamics for both time integrations (sph.time_integration).
 class CellScheme : public ::testing::TestWithParam<const char*> {
  protected:

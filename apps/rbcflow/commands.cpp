@@ -187,6 +187,33 @@ constexpr MethodEntry kMethods[] = {
 // nearest wall, and whether it fits with half an SPH spacing to spare.
 bool check_placement(const cases::Scene& s, const cases::ChannelGeometry& g, nlohmann::json& cell) {
   const cases::RestShapeCost cost = cases::rest_shape_cost(*s.membrane);
+  if (!s.cells.empty() || s.cell_layout) {
+    // Several cells: every one placed as a run places them (a random layout from its seed).
+    try {
+      const std::vector<cases::PlacedCell> cells = cases::place_cells(s, g, 0.5 * s.sph.spacing);
+      std::printf("cells                      %zu placed, at least contact.range = %.4g um apart\n", cells.size(),
+                  s.contact.range * 1e6);
+      std::printf("  %4s %10s %10s %12s %8s %12s\n", "cell", "x0 um", "y0 um", "K_b J/m", "rest DI", "wall gap um");
+      nlohmann::json list = nlohmann::json::array();
+      for (std::size_t i = 0; i < cells.size(); ++i) {
+        const auto& c = cells[i];
+        const double gap =
+            membrane::min_wall_distance(c.nodes, [&](const Eigen::Vector2d& p) { return g.signed_distance(p); });
+        std::printf("  %4zu %10.4f %10.4f %12.3g %8.4f %12.4f\n", i, c.spec.x0 * 1e6, c.spec.y0 * 1e6, c.spec.kb,
+                    c.rest_length / c.rest_height, gap * 1e6);
+        list.push_back({{"x0_m", c.spec.x0},
+                        {"y0_m", c.spec.y0},
+                        {"kb_J_per_m", c.spec.kb},
+                        {"rest_di", c.rest_length / c.rest_height},
+                        {"wall_gap_m", gap}});
+      }
+      cell["cells"] = list;
+    } catch (const cases::CaseError& e) {
+      std::fprintf(stderr, "error: %s\n", e.what());
+      return false;
+    }
+    return true;
+  }
   if (cost.seconds > 0.5) {
     cell["rest_shape_relaxed_by_check"] = false;
     std::printf("  rest shape               not relaxed by check: ~%.3g FIRE iterations, ~%s\n", cost.iterations,
@@ -253,7 +280,8 @@ int cmd_check(const CaseArgs& a, const std::filesystem::path& json_out) {
                  {"kl_J_per_m", m.kl},
                  {"kb_J_per_m", m.kb},
                  {"ks_J_per_m", m.ks}};
-    std::printf("cell\n");
+    std::printf(s.cells.empty() && !s.cell_layout ? "cell\n"
+                                                  : "cell ([membrane]: the values every cell starts from)\n");
     std::printf("  target area s_e          %10.4f um^2 (%.4g m^2)\n", m.area_target() * 1e12, m.area_target());
     std::printf("  rest perimeter N l0      %10.4f um\n", m.nodes * m.l0 * 1e6);
     std::printf("  initial circle R0        %10.4f um at (%.3f, %.3f) um\n", m.radius * 1e6, m.x0 * 1e6, m.y0 * 1e6);
@@ -852,6 +880,24 @@ std::optional<nlohmann::json> compare_one(const cases::Scene& scene, const Compa
   if (j.contains("di_of_x_max_abs_difference")) {
     std::printf("DI difference over centroid x: max %.4f, RMS %.4f\n", j["di_of_x_max_abs_difference"].get<double>(),
                 j["di_of_x_rms_difference"].get<double>());
+  }
+  if (j.contains("cells")) {
+    const nlohmann::json& cj = j["cells"];
+    std::printf("\n%-6s %10s %10s %10s %12s %12s\n", "cell", "peak SPH", "peak IB", "differs %", "DI(t) RMS",
+                "DI(x) RMS");
+    for (std::size_t k = 0; k < cj["per_cell"].size(); ++k) {
+      const nlohmann::json& e = cj["per_cell"][k];
+      std::printf("%-6zu %10.4f %10.4f %10.2f %12.4f %12.4f\n", k, num(e["sph"]["peak_di"], 1),
+                  num(e["ib"]["peak_di"], 1), 100 * num(e["peak_di_relative_difference"], 1),
+                  num(e["di_rms_difference"], 1),
+                  e.contains("di_of_x_rms_difference") ? num(e["di_of_x_rms_difference"], 1) : std::nan(""));
+    }
+    auto ens = [&](const char* method, const char* key, double scale) {
+      return cj[method].contains(key) ? num(cj[method][key], scale) : std::nan("");
+    };
+    std::printf("%-28s %14.4f %14.4f\n", "largest peak DI", ens("sph", "peak_di_max", 1), ens("ib", "peak_di_max", 1));
+    std::printf("%-28s %14.4f %14.4f\n", "closest cells (um)", ens("sph", "nearest_cell_min_m", 1e6),
+                ens("ib", "nearest_cell_min_m", 1e6));
   }
   std::printf("-> %s\n", (out / "comparison.json").string().c_str());
   if (a.run.plots) run_plot_script("plot_compare.py", {out.string(), dirs[0].string(), dirs[1].string()});

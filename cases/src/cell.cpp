@@ -1,12 +1,17 @@
 #include <rbc/cases/cell.hpp>
 #include <rbc/cases/phase.hpp>
 #include <rbc/cases/reader.hpp>
+#include <rbc/membrane/contact.hpp>
 #include <rbc/membrane/metrics.hpp>
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
+#include <limits>
 #include <string>
+#include <utility>
+#include <vector>
 
 namespace rbc::cases {
 
@@ -78,6 +83,202 @@ membrane::Nodes placed_cell(const Scene& scene, const ChannelGeometry& channel, 
   }
   if (rest_out != nullptr) *rest_out = std::move(rest);
   return x;
+}
+
+}  // namespace rbc::cases
+
+namespace rbc::cases {
+
+namespace {
+
+bool same_membrane(const MembraneSpec& a, const MembraneSpec& b) {
+  return a.nodes == b.nodes && a.radius == b.radius && a.kl == b.kl && a.kb == b.kb && a.ks == b.ks && a.l0 == b.l0 &&
+         a.area_ratio == b.area_ratio && a.rest_force_tolerance == b.rest_force_tolerance;
+}
+
+// The rest shapes, relaxed once per distinct membrane.
+class RestShapes {
+ public:
+  explicit RestShapes(const Scene& scene) : scene_(scene) {}
+  const membrane::Nodes& of(const MembraneSpec& m, const std::string& key) {
+    for (const auto& [spec, nodes] : done_) {
+      if (same_membrane(spec, m)) return nodes;
+    }
+    membrane::RestShapeResult rest = relaxed_cell(m);
+    if (!rest.failure.empty()) throw CaseError(scene_.source_file, 0, key, "rest shape: " + rest.failure);
+    if (!rest.converged) {
+      throw CaseError(scene_.source_file, 0, key,
+                      "rest shape did not converge in " + std::to_string(rest.iterations) +
+                          " iterations (max |F| = " + std::to_string(rest.max_force) + " N/m)");
+    }
+    done_.emplace_back(m, std::move(rest.nodes));
+    return done_.back().second;
+  }
+
+ private:
+  const Scene& scene_;
+  std::vector<std::pair<MembraneSpec, membrane::Nodes>> done_;
+};
+
+std::string um(double x) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.4g um", x * 1e6);
+  return b;
+}
+
+// Splitmix64 (Steele, Lea & Flood 2014): the same sequence on every platform,
+// unlike the standard library's distributions.
+struct SeededUniform {
+  std::uint64_t state;
+  double next() {
+    std::uint64_t z = (state += 0x9e3779b97f4a7c15ULL);
+    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
+    z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
+    z ^= z >> 31;
+    return static_cast<double>(z >> 11) * 0x1.0p-53;
+  }
+};
+
+}  // namespace
+
+double channel_area(const ChannelGeometry& channel) {
+  const int n = 20000;
+  const double dx = channel.length() / n;
+  double a = 0.0;
+  for (int i = 0; i < n; ++i) a += 2.0 * channel.half_height((i + 0.5) * dx) * dx;
+  return a;
+}
+
+int cell_count(const Scene& scene) {
+  if (!scene.cells.empty()) return static_cast<int>(scene.cells.size());
+  if (scene.cell_layout) {
+    const CellLayout& l = *scene.cell_layout;
+    if (l.count > 0) return l.count;
+    const double area = channel_area(ChannelGeometry(scene.channel));
+    return std::max(1, static_cast<int>(std::lround(l.area_fraction * area / scene.membrane->area_target())));
+  }
+  return scene.membrane ? 1 : 0;
+}
+
+std::vector<PlacedCell> place_cells(const Scene& scene, const ChannelGeometry& channel, double wall_clearance) {
+  std::vector<PlacedCell> out;
+  if (!scene.membrane) return out;
+  RestShapes shapes(scene);
+  const double period = channel.length(), range = scene.contact.range;
+  auto wall_gap = [&](const membrane::Nodes& x) {
+    return membrane::min_wall_distance(x, [&](const Eigen::Vector2d& p) { return channel.signed_distance(p); });
+  };
+  // The nearest other cell to x, and its distance (any periodic image).
+  auto nearest = [&](const membrane::Nodes& x) {
+    std::pair<int, double> best{-1, std::numeric_limits<double>::infinity()};
+    for (std::size_t j = 0; j < out.size(); ++j) {
+      const double shift = membrane::nearest_image_shift(x, out[j].nodes, period);
+      const membrane::Nodes& y = out[j].nodes;
+      for (const double s : {shift - period, shift, shift + period}) {
+        // Boxes further apart than the range: no need to look closer.
+        if (x.row(0).minCoeff() > y.row(0).maxCoeff() + s + range ||
+            y.row(0).minCoeff() + s > x.row(0).maxCoeff() + range ||
+            x.row(1).minCoeff() > y.row(1).maxCoeff() + range || y.row(1).minCoeff() > x.row(1).maxCoeff() + range)
+          continue;
+        double d = membrane::ring_distance(x, y, s);
+        if (membrane::ring_crossing(x, y, s) || membrane::ring_contains(x, y(0, 0) + s, y(1, 0)) ||
+            membrane::ring_contains(y, x(0, 0) - s, x(1, 0)))
+          d = 0.0;
+        if (d < best.second) best = {static_cast<int>(j), d};
+      }
+    }
+    return best;
+  };
+  auto placed = [&](const MembraneSpec& m, const std::string& key) {
+    PlacedCell c;
+    c.spec = m;
+    c.spec.x0 = channel.wrap_x(m.x0);
+    c.nodes = shapes.of(m, key);
+    c.rest_height = membrane::height_y(c.nodes);
+    c.rest_length = membrane::length_x(c.nodes);
+    c.nodes.colwise() += Eigen::Vector2d(c.spec.x0, c.spec.y0);
+    return c;
+  };
+  auto fail = [&](const std::string& key, const std::string& msg) { throw CaseError(scene.source_file, 0, key, msg); };
+
+  if (scene.cell_layout && scene.cell_layout->arrangement == CellArrangement::random) {
+    const CellLayout& l = *scene.cell_layout;
+    const int n = cell_count(scene);
+    const std::string key = l.count > 0 ? "cell_layout.count" : "cell_layout.area_fraction";
+    SeededUniform u{static_cast<std::uint64_t>(l.seed)};
+    const double half = 0.5 * membrane::height_y(shapes.of(*scene.membrane, "membrane"));
+    const int tries = 5000;
+    for (int k = 0; k < n; ++k) {
+      bool done = false;
+      for (int t = 0; t < tries && !done; ++t) {
+        MembraneSpec m = *scene.membrane;
+        m.x0 = period * u.next();
+        const double room = std::max(0.0, channel.half_height(m.x0) - half - wall_clearance);
+        m.y0 = (2.0 * u.next() - 1.0) * room;
+        PlacedCell c = placed(m, "membrane");
+        if (wall_gap(c.nodes) < wall_clearance || channel.signed_distance(c.nodes.col(0)) < 0.0) continue;
+        if (nearest(c.nodes).second < range) continue;
+        out.push_back(std::move(c));
+        done = true;
+      }
+      if (!done) {
+        char buf[400];
+        std::snprintf(buf, sizeof buf,
+                      "only %d of the %d cells fit: %d random places for cell %d all touched a wall or another cell "
+                      "(%d cells of %.3g um^2 in a channel of %.4g um^2 is an area fraction of %.3g); place fewer "
+                      "cells, or widen the channel",
+                      k, n, tries, k, n, scene.membrane->area_target() * 1e12, channel_area(channel) * 1e12,
+                      n * scene.membrane->area_target() / channel_area(channel));
+        fail(key, buf);
+      }
+    }
+    return out;
+  }
+
+  std::vector<MembraneSpec> specs;
+  std::vector<std::string> keys;  // the key that places each cell
+  if (!scene.cells.empty()) {
+    for (std::size_t i = 0; i < scene.cells.size(); ++i) {
+      specs.push_back(scene.cells[i]);
+      keys.push_back("cells[" + std::to_string(i) + "].x0");
+    }
+  } else if (scene.cell_layout) {
+    const CellLayout& l = *scene.cell_layout;
+    const int n = cell_count(scene);
+    const double spacing = l.spacing > 0.0 ? l.spacing : period / n;
+    for (int i = 0; i < n; ++i) {
+      MembraneSpec m = *scene.membrane;
+      m.x0 = l.x0 + i * spacing;
+      m.y0 = l.y0;
+      specs.push_back(m);
+      keys.push_back(i == 0 ? "cell_layout.x0" : "cell_layout.spacing");
+    }
+  } else {
+    specs.push_back(*scene.membrane);
+    keys.emplace_back("membrane.x0");
+  }
+  for (std::size_t i = 0; i < specs.size(); ++i) {
+    PlacedCell c = placed(specs[i], keys[i].substr(0, keys[i].rfind('.')));
+    const double gap = wall_gap(c.nodes);
+    if (gap < wall_clearance) {
+      char buf[320];
+      std::snprintf(buf, sizeof buf,
+                    "the relaxed cell%s (height %.3g um) placed at x0 = %.3g um comes within %.3g um of a wall; "
+                    "at least %.3g um is needed",
+                    specs.size() > 1 ? (" " + std::to_string(i)).c_str() : "", c.rest_height * 1e6, c.spec.x0 * 1e6,
+                    gap * 1e6, wall_clearance * 1e6);
+      fail(keys[i], buf);
+    }
+    if (const auto [j, d] = nearest(c.nodes); d < range) {
+      fail(keys[i], "cell " + std::to_string(i) + " at x0 = " + um(c.spec.x0) + ", y0 = " + um(c.spec.y0) +
+                        (d == 0.0 ? " overlaps cell " : " comes within " + um(d) + " of cell ") + std::to_string(j) +
+                        " (x0 = " + um(out[j].spec.x0) + "); cells must start at least contact.range = " + um(range) +
+                        " apart (each rest shape is " + um(c.rest_length) + " long and " + um(c.rest_height) +
+                        " high)");
+    }
+    out.push_back(std::move(c));
+  }
+  return out;
 }
 
 }  // namespace rbc::cases

@@ -66,6 +66,10 @@ MembraneSpec& mem(Scene& s) {
   if (!s.membrane) s.membrane.emplace();
   return *s.membrane;
 }
+CellLayout& layout(Scene& s) {
+  if (!s.cell_layout) s.cell_layout.emplace();
+  return *s.cell_layout;
+}
 StudyParams& study(Scene& s) {
   if (!s.study) s.study.emplace();
   return *s.study;
@@ -89,6 +93,7 @@ std::string sph_driving_name(SphDriving d) {
   }
   return "body_force";
 }
+std::string arrangement_name(CellArrangement a) { return a == CellArrangement::random ? "random" : "train"; }
 std::string coupling_name(IbCoupling c) { return c == IbCoupling::explicit_ ? "explicit" : "semi-implicit"; }
 std::string driving_name(IbDriving d) { return d == IbDriving::periodic_body_force ? "periodic" : "pressure"; }
 
@@ -108,6 +113,11 @@ KeySpec quantity(std::string key, Dimension d, std::string unit, std::string mea
   quantity(                                                                \
       KEY, DIM, UNIT, MEANING, [](Scene& s) -> double& { return s.EXPR; }, \
       [](const Scene& s) { return s.EXPR; } __VA_OPT__(, ) __VA_ARGS__)
+#define RBC_LQ(KEY, DIM, UNIT, MEANING, FIELD, ...)                                                           \
+  quantity(                                                                                                   \
+      KEY, DIM, UNIT, MEANING, [](Scene& s) -> double& { return layout(s).FIELD; },                           \
+      [](const Scene& s) { return s.cell_layout ? s.cell_layout->FIELD : CellLayout{}.FIELD; } __VA_OPT__(, ) \
+          __VA_ARGS__)
 #define RBC_MQ(KEY, DIM, UNIT, MEANING, FIELD, ...)                              \
   quantity(                                                                      \
       KEY, DIM, UNIT, MEANING, [](Scene& s) -> double& { return mem(s).FIELD; }, \
@@ -230,6 +240,64 @@ const std::vector<KeySpec>& key_table() {
       k.max = 1e-2;
       t.push_back(k);
     }
+    // ---- [cell_layout]
+    {
+      KeySpec k{"cell_layout.arrangement",
+                ValueType::choice,
+                {},
+                "",
+                false,
+                "how the cells are placed: \"train\" (on a line along x, `spacing` apart) or \"random\" (anywhere "
+                "they fit without touching, reproducible from `seed`)",
+                {"train", "random"}};
+      k.set = [](Scene& s, const Value& v) {
+        layout(s).arrangement = std::get<std::string>(v) == "random" ? CellArrangement::random : CellArrangement::train;
+      };
+      k.get = [](const Scene& s) -> std::optional<Value> {
+        return some(arrangement_name(s.cell_layout ? s.cell_layout->arrangement : CellArrangement::train));
+      };
+      t.push_back(k);
+    }
+    t.push_back(integer(
+        "cell_layout.count", "number of cells (0: from area_fraction)",
+        [](Scene& s) -> int& { return layout(s).count; },
+        [](const Scene& s) { return s.cell_layout ? s.cell_layout->count : 0; }, 0, 1000));
+    {
+      KeySpec k = RBC_LQ("cell_layout.area_fraction", none, "",
+                         "2D haematocrit: the cells' area (count x s_e) over the channel's area; gives the count "
+                         "when count = 0",
+                         area_fraction, 0.0, false);
+      k.type = ValueType::number;
+      k.max = 0.7;
+      t.push_back(k);
+    }
+    t.push_back(RBC_LQ("cell_layout.spacing", length, "um",
+                       "train: distance between neighbouring centroids along x; 0: the period L over the count",
+                       spacing, 0.0, false));
+    t.push_back(RBC_LQ("cell_layout.x0", length, "um", "train: centroid x of the first cell; default: geometry.l1", x0,
+                       std::nullopt));
+    t.push_back(RBC_LQ("cell_layout.y0", length, "um", "train: centroid y of every cell", y0, std::nullopt));
+    {
+      KeySpec k{"cell_layout.seed",
+                ValueType::integer,
+                {},
+                "",
+                false,
+                "random: seed of the placement (the same seed places the same cells on every machine)"};
+      k.min = 0.0;
+      k.max = 9.0e15;
+      k.set = [](Scene& s, const Value& v) { layout(s).seed = std::get<long long>(v); };
+      k.get = [](const Scene& s) { return some(s.cell_layout ? s.cell_layout->seed : CellLayout{}.seed); };
+      t.push_back(k);
+    }
+    // ---- [contact]
+    t.push_back(RBC_Q("contact.range", length, "um",
+                      "membrane-membrane contact between cells: a node nearer than this to another cell's segment "
+                      "is pushed off it",
+                      contact.range));
+    t.push_back(RBC_Q("contact.strength", force_per_depth, "N/m",
+                      "the contact force at touching, falling as (1 - d/range)^2 to 0 at the range", contact.strength,
+                      0.0, false));
     // ---- [time]
     {
       KeySpec k =
@@ -490,6 +558,7 @@ const std::vector<KeySpec>& key_table() {
 
 #undef RBC_Q
 #undef RBC_MQ
+#undef RBC_LQ
 
 const KeySpec* find_key(std::string_view key) {
   for (const auto& k : key_table()) {
@@ -497,6 +566,28 @@ const KeySpec* find_key(std::string_view key) {
   }
   return nullptr;
 }
+
+// "cells[2].kb" → (2, the row of membrane.kb); nullopt for any other key.
+struct CellKey {
+  int index;
+  const KeySpec* spec;
+};
+std::optional<CellKey> cell_key(std::string_view key) {
+  if (!key.starts_with("cells[")) return std::nullopt;
+  const auto close = key.find("].");
+  if (close == std::string_view::npos || close == 6) return std::nullopt;
+  int index = 0;
+  for (std::size_t i = 6; i < close; ++i) {
+    if (key[i] < '0' || key[i] > '9' || index > 100000) return std::nullopt;
+    index = 10 * index + (key[i] - '0');
+  }
+  const KeySpec* spec = find_key("membrane." + std::string(key.substr(close + 2)));
+  if (spec == nullptr) return std::nullopt;
+  return CellKey{index, spec};
+}
+
+// A key of the table, or a per-cell one.
+bool is_case_key(std::string_view key) { return find_key(key) != nullptr || cell_key(key).has_value(); }
 
 std::size_t edit_distance(std::string_view a, std::string_view b) {
   std::vector<std::size_t> row(b.size() + 1);
@@ -591,6 +682,10 @@ class Reader {
     for (const auto& [section_key, section_node] : root) {
       const std::string section(section_key.str());
       const Source sec_where{name_, static_cast<int>(section_node.source().begin.line)};
+      if (section == "cells") {
+        add_cells(section_node, sec_where);
+        continue;
+      }
       const auto* sec = section_node.as_table();
       if (sec == nullptr) {
         throw CaseError(
@@ -612,6 +707,30 @@ class Reader {
     }
   }
 
+  // [[cells]]: an array of tables, each a cell's x0, y0 and any [membrane] key it overrides.
+  void add_cells(const toml::node& node, const Source& where) {
+    const auto* arr = node.as_array();
+    if (arr == nullptr || !arr->is_array_of_tables() || arr->empty()) {
+      throw CaseError(name_, where.line, "cells",
+                      "expected an array of tables, one [[cells]] per cell (with x0 and y0, and any [membrane] key "
+                      "the cell overrides)");
+    }
+    sections_.insert("cells");
+    cell_tables_ = static_cast<int>(arr->size());
+    for (std::size_t i = 0; i < arr->size(); ++i) {
+      for (const auto& [leaf, value] : *arr->at(i).as_table()) {
+        const std::string key = "cells[" + std::to_string(i) + "]." + std::string(leaf.str());
+        const Source w{name_, static_cast<int>(value.source().begin.line)};
+        if (!cell_key(key)) {
+          throw CaseError(name_, w.line, key,
+                          "unknown key of a cell (a cell takes x0, y0 and the [membrane] keys)" +
+                              suggestion("membrane." + std::string(leaf.str())));
+        }
+        entries_[key] = {&value, w};
+      }
+    }
+  }
+
   void add_override(const std::string& text) {
     const auto eq = text.find('=');
     const std::string where = "--set " + text;
@@ -626,8 +745,12 @@ class Reader {
     };
     trim(key);
     trim(value);
-    if (find_key(key) == nullptr)
-      throw CaseError("command line (" + where + ")", 0, key, "unknown key" + suggestion(key));
+    if (!is_case_key(key)) throw CaseError("command line (" + where + ")", 0, key, "unknown key" + suggestion(key));
+    if (const auto ck = cell_key(key); ck && ck->index >= cell_tables_) {
+      throw CaseError("command line (" + where + ")", 0, key,
+                      "the case has " + std::to_string(cell_tables_) + " [[cells]] (cells[0] to cells[" +
+                          std::to_string(cell_tables_ - 1) + "]); --set changes a cell's keys, it adds no cell");
+    }
     // The value is TOML when it parses as such (numbers, booleans, arrays,
     // quoted strings); otherwise it is taken as a string ("5e-9 J/m").
     toml::table parsed;
@@ -644,7 +767,8 @@ class Reader {
 
   Scene build() {
     Scene s;
-    if (sections_.contains("membrane")) s.membrane.emplace();
+    if (sections_.contains("membrane") || sections_.contains("cells") || sections_.contains("cell_layout"))
+      s.membrane.emplace();
     for (const auto& spec : key_table()) {
       const auto it = entries_.find(spec.key);
       if (it == entries_.end()) {
@@ -657,8 +781,28 @@ class Reader {
     }
     s.source_file = name_;
     derive_defaults(s);
+    build_cells(s);
     check(s);
     return s;
+  }
+
+  // Each [[cells]] table: the [membrane] values, then its own keys.
+  void build_cells(Scene& s) const {
+    for (int i = 0; i < cell_tables_; ++i) {
+      const std::string prefix = "cells[" + std::to_string(i) + "].";
+      if (!given(prefix + "x0"))
+        fail_at("cells", "cell " + std::to_string(i) + " has no x0 (every [[cells]] needs one)");
+      Scene one;
+      one.membrane = *s.membrane;
+      one.membrane->y0 = 0.0;
+      for (const auto& [key, entry] : entries_) {
+        if (!key.starts_with(prefix)) continue;
+        KeySpec spec = *cell_key(key)->spec;
+        spec.key = key;
+        spec.set(one, convert(spec, entry));
+      }
+      s.cells.push_back(*one.membrane);
+    }
   }
 
   [[nodiscard]] Value convert(const KeySpec& spec, const RawEntry& e) const {
@@ -800,6 +944,7 @@ class Reader {
   void derive_defaults(Scene& s) const {
     if (!given("fluid.cytoplasm_viscosity")) s.fluid.cytoplasm_viscosity = s.fluid.viscosity;
     if (s.membrane && !given("membrane.x0")) s.membrane->x0 = s.channel.l1;
+    if (s.cell_layout && !given("cell_layout.x0")) s.cell_layout->x0 = s.channel.l1;
     if (s.output.shape_times.empty() && !given("output.shape_times")) {
       // 0, 0.1, ... ms up to the end, and the end itself (MODEL.md §6).
       for (int i = 0; 1e-4 * i < s.time.end * (1 - 1e-9); ++i) s.output.shape_times.push_back(1e-4 * i);
@@ -883,60 +1028,111 @@ class Reader {
                                  "\" needs sph.time_integration = \"explicit\" (the implicit scheme's pressure is "
                                  "its own unknown); use \"body_force\"");
     }
-    if (s.membrane) {
-      const auto& m = *s.membrane;
-      if (!(m.x0 >= 0.0 && m.x0 < c.length)) fail_at("membrane.x0", "must lie inside the channel, 0 <= x0 < L");
-      const double h_local = 2.0 * g->half_height(m.x0);
-      // The initial circle must fit with at least a spacing to spare on each side.
-      if (!(2.0 * m.radius + std::abs(m.y0) * 2.0 < h_local - 2.0 * s.sph.spacing)) {
-        fail_at("membrane.radius", "a cell of diameter " + um(2 * m.radius) + " at y0 = " + um(m.y0) +
-                                       " does not fit the channel of height " + um(h_local) + " at x0 = " + um(m.x0));
+    if (!s.cells.empty()) {
+      if (s.cell_layout) fail_at("cell_layout.arrangement", "give either [[cells]] or [cell_layout], not both");
+      for (std::size_t i = 0; i < s.cells.size(); ++i) {
+        const std::string prefix = "cells[" + std::to_string(i) + "]";
+        check_cell(s, *g, s.cells[i], prefix, prefix + ".x0");
       }
-      if (2.0 * m.radius > c.length) fail_at("membrane.radius", "the cell is longer than the periodic channel");
-      // The rest shape is relaxed from the initial circle: its springs must
-      // start near their rest length, and the rest perimeter must be able to
-      // enclose the target area (a circle encloses the most, P^2 / 4 pi).
-      const double perimeter = m.nodes * m.l0, circle = 2.0 * std::numbers::pi * m.radius;
-      // Blame the key the user set last: one from the command line first.
-      std::string blame = "membrane.l0";
-      for (const char* k : {"membrane.radius", "membrane.nodes", "membrane.l0"}) {
-        if (given(k) && where(k).file.starts_with("command line")) blame = k;
-      }
-      if (blame == "membrane.l0" && !given("membrane.l0")) {
-        for (const char* k : {"membrane.radius", "membrane.nodes"}) {
-          if (given(k)) blame = k;
-        }
-      }
-      auto len = [](double x) {
-        char b[32];
-        std::snprintf(b, sizeof b, "%.4g um", x * 1e6);
-        return std::string(b);
-      };
-      if (!(perimeter >= 0.5 * circle && perimeter <= 2.0 * circle)) {
-        fail_at(blame, "the rest perimeter N l0 = " + std::to_string(m.nodes) + " x " + len(m.l0) + " = " +
-                           len(perimeter) + " is far from the initial circle's 2 pi R0 = " + len(circle) +
-                           " (membrane.radius = " + len(m.radius) +
-                           "); the rest shape is relaxed from that circle, so N l0 must lie within a factor 2 of it "
-                           "(l0 = 2 pi R0 / N = " +
-                           len(circle / m.nodes) + " matches it)");
-      }
-      const double most = perimeter * perimeter / (4.0 * std::numbers::pi);
-      if (m.area_target() > most) {
-        fail_at(given("membrane.area_ratio") ? "membrane.area_ratio" : blame,
-                "the target area s_e = area_ratio x pi R0^2 = " + format_number(m.area_target() * 1e12) +
-                    " um^2 cannot be enclosed by the rest perimeter N l0 = " + len(perimeter) +
-                    " (a circle of it holds " + format_number(most * 1e12) + " um^2 at most)");
-      }
+    } else if (s.cell_layout) {
+      check_layout(s, *g);
+    } else if (s.membrane) {
+      check_cell(s, *g, *s.membrane, "membrane", "membrane.x0");
     }
     if (s.study) {
       const auto& st = *s.study;
       if (st.parameter.empty()) fail_at("study.values", "study.parameter is missing");
       if (st.values.empty()) fail_at("study.parameter", "study.values is missing");
-      if (find_key(st.parameter) == nullptr || st.parameter.starts_with("study.")) {
+      if (!is_case_key(st.parameter) || st.parameter.starts_with("study.")) {
         fail_at("study.parameter",
                 "\"" + st.parameter + "\" is not a case key that can be varied" + suggestion(st.parameter));
       }
     }
+  }
+
+  // One cell's own sense: inside the channel, its circle fitting there, its
+  // springs able to enclose its area. Errors name prefix.key where the cell
+  // gives the key itself ([[cells]]), else the [membrane] key it inherits;
+  // `place` names the key of its position.
+  void check_cell(const Scene& s, const ChannelGeometry& g, const MembraneSpec& m, const std::string& prefix,
+                  const std::string& place) const {
+    const auto& c = s.channel;
+    auto key = [&](const std::string& leaf) {
+      return given(prefix + "." + leaf) ? prefix + "." + leaf : "membrane." + leaf;
+    };
+    const std::string who =
+        prefix == "membrane" ? std::string("the cell") : "cell " + prefix.substr(5, prefix.size() - 6);
+    if (!(m.x0 >= 0.0 && m.x0 < c.length)) fail_at(place, "must lie inside the channel, 0 <= x0 < L");
+    const double h_local = 2.0 * g.half_height(m.x0);
+    // The initial circle must fit with at least a spacing to spare on each side.
+    if (!(2.0 * m.radius + std::abs(m.y0) * 2.0 < h_local - 2.0 * s.sph.spacing)) {
+      fail_at(given(prefix + ".radius") ? prefix + ".radius" : place,
+              who + " (initial circle of diameter " + um(2 * m.radius) + ") at y0 = " + um(m.y0) +
+                  " does not fit the channel of height " + um(h_local) + " at x0 = " + um(m.x0));
+    }
+    if (2.0 * m.radius > c.length) fail_at(key("radius"), "the cell is longer than the periodic channel");
+    // The rest shape is relaxed from the initial circle: its springs must
+    // start near their rest length, and the rest perimeter must be able to
+    // enclose the target area (a circle encloses the most, P^2 / 4 pi).
+    const double perimeter = m.nodes * m.l0, circle = 2.0 * std::numbers::pi * m.radius;
+    // Blame the key the user set last: one from the command line first.
+    std::string blame = key("l0");
+    for (const char* k : {"radius", "nodes", "l0"}) {
+      if (given(key(k)) && where(key(k)).file.starts_with("command line")) blame = key(k);
+    }
+    if (blame == key("l0") && !given(key("l0"))) {
+      for (const char* k : {"radius", "nodes"}) {
+        if (given(key(k))) blame = key(k);
+      }
+    }
+    auto len = [](double x) {
+      char b[32];
+      std::snprintf(b, sizeof b, "%.4g um", x * 1e6);
+      return std::string(b);
+    };
+    if (!(perimeter >= 0.5 * circle && perimeter <= 2.0 * circle)) {
+      fail_at(blame, "the rest perimeter N l0 = " + std::to_string(m.nodes) + " x " + len(m.l0) + " = " +
+                         len(perimeter) + " is far from the initial circle's 2 pi R0 = " + len(circle) +
+                         " (membrane.radius = " + len(m.radius) +
+                         "); the rest shape is relaxed from that circle, so N l0 must lie within a factor 2 of it "
+                         "(l0 = 2 pi R0 / N = " +
+                         len(circle / m.nodes) + " matches it)");
+    }
+    const double most = perimeter * perimeter / (4.0 * std::numbers::pi);
+    if (m.area_target() > most) {
+      fail_at(given(key("area_ratio")) ? key("area_ratio") : blame,
+              "the target area s_e = area_ratio x pi R0^2 = " + format_number(m.area_target() * 1e12) +
+                  " um^2 cannot be enclosed by the rest perimeter N l0 = " + len(perimeter) +
+                  " (a circle of it holds " + format_number(most * 1e12) + " um^2 at most)");
+    }
+  }
+
+  void check_layout(const Scene& s, const ChannelGeometry& g) const {
+    const CellLayout& l = *s.cell_layout;
+    if ((l.count > 0) == (l.area_fraction > 0.0)) {
+      fail_at(given("cell_layout.count") ? "cell_layout.count" : "cell_layout.area_fraction",
+              "give one of cell_layout.count (> 0) and cell_layout.area_fraction (> 0)");
+    }
+    MembraneSpec m = *s.membrane;
+    if (l.arrangement == CellArrangement::train) {
+      for (const char* k : {"cell_layout.seed"}) {
+        if (given(k)) fail_at(k, "has no meaning for the \"train\" arrangement");
+      }
+      m.x0 = l.x0;
+      m.y0 = l.y0;
+      if (l.count > 0 && l.spacing > 0.0 && l.count * l.spacing > s.channel.length * (1 + 1e-12)) {
+        fail_at("cell_layout.spacing", std::to_string(l.count) + " cells " + um(l.spacing) +
+                                           " apart do not fit the periodic length L = " + um(s.channel.length) +
+                                           " (the train would overlap itself)");
+      }
+    } else {
+      for (const char* k : {"cell_layout.spacing", "cell_layout.x0", "cell_layout.y0"}) {
+        if (given(k)) fail_at(k, "has no meaning for the \"random\" arrangement (give cell_layout.seed)");
+      }
+      m.x0 = 0.5 * s.channel.length;
+      m.y0 = 0.0;
+    }
+    check_cell(s, g, m, "membrane", l.arrangement == CellArrangement::train ? "cell_layout.x0" : "membrane.radius");
   }
 
   static std::string um(double x) { return format_number(x * 1e6) + " um"; }
@@ -944,6 +1140,7 @@ class Reader {
   std::string name_;
   std::map<std::string, RawEntry> entries_;
   std::set<std::string> sections_;
+  int cell_tables_ = 0;  ///< how many [[cells]] the file gives
   std::vector<std::unique_ptr<toml::table>> overrides_;
 };
 
@@ -1038,7 +1235,9 @@ std::string to_case_toml(const Scene& scene) {
   std::string section;
   for (const auto& k : key_table()) {
     const std::string sec = k.key.substr(0, k.key.find('.'));
-    if ((sec == "membrane" && !scene.membrane) || (sec == "study" && !scene.study)) continue;
+    if ((sec == "membrane" && !scene.membrane) || (sec == "study" && !scene.study) ||
+        (sec == "cell_layout" && !scene.cell_layout) || (sec == "contact" && !scene.membrane))
+      continue;
     if (sec != section) {
       out += "\n[" + sec + "]\n";
       section = sec;
@@ -1055,6 +1254,16 @@ std::string to_case_toml(const Scene& scene) {
     const std::string leaf = k.key.substr(k.key.find('.') + 1);
     if (!v) continue;  // optional and absent (derived)
     out += leaf + " = " + format_value(k, *v) + "\n";
+  }
+  // Every cell complete: reading it back needs nothing of [membrane].
+  for (const MembraneSpec& cell : scene.cells) {
+    out += "\n[[cells]]\n";
+    Scene one;
+    one.membrane = cell;
+    for (const auto& k : key_table()) {
+      if (!k.key.starts_with("membrane.")) continue;
+      if (const auto v = k.get(one)) out += k.key.substr(9) + " = " + format_value(k, *v) + "\n";
+    }
   }
   return out;
 }
@@ -1127,6 +1336,15 @@ std::string case_reference_markdown() {
     if (!range.empty()) range = " (SI value" + range + ")";
     out += "| `" + k.key.substr(k.key.find('.') + 1) + "` | " + type + " | " + def + " | " + k.meaning + range + " |\n";
   }
+  out +=
+      "\n## [[cells]]\n\n"
+      "Several cells, one `[[cells]]` table each, in the order of their index (0, 1, ...; the `cell`\n"
+      "column of `cells.csv`). A cell takes `x0` (required), `y0` (default 0) and any `[membrane]` key,\n"
+      "which overrides the `[membrane]` value for that cell alone (a stiff cell: `kb = \"5e-9 J/m\"`).\n"
+      "`--set cells[1].kb=5e-9` changes a cell's key from the command line, and `study.parameter`\n"
+      "may name such a key. Give either `[[cells]]` or `[cell_layout]`, not both; without either, a\n"
+      "`[membrane]` section is one cell. Cells that overlap, or come nearer than `contact.range` to\n"
+      "each other or to a wall, are refused before the run (exit 2).\n";
   return out;
 }
 

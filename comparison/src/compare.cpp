@@ -73,20 +73,35 @@ nlohmann::json method_block(const Series& s, const cases::ChannelGeometry& g) {
   return j;
 }
 
-}  // namespace
+// Cell k's rows of a run's cells.csv as a series (the run's summary beside it).
+Series load_cell(const std::filesystem::path& dir, const io::CsvTable& tab, int k) {
+  Series s;
+  const auto t = tab.column(std::string(c::col::t)), cell = tab.column(std::string(c::col::cell));
+  const auto di = tab.column(std::string(c::col::di)), cx = tab.column(std::string(c::col::centroid_x));
+  const auto u = tab.column(std::string(c::col::u_cell));
+  for (std::size_t r = 0; r < t.size(); ++r) {
+    if (static_cast<int>(cell[r]) != k) continue;
+    s.t.push_back(t[r]);
+    s.di.push_back(di[r]);
+    s.cx.push_back(cx[r]);
+    s.u.push_back(u[r]);
+  }
+  if (s.t.size() < 2) throw std::runtime_error((dir / c::cells).string() + ": fewer than two samples of a cell");
+  std::ifstream f(dir / c::summary);
+  s.summary = nlohmann::json::parse(f);
+  return s;
+}
 
-nlohmann::json compare_runs(const std::filesystem::path& sph_dir, const std::filesystem::path& ib_dir,
-                            const cases::ChannelGeometry& g, const std::filesystem::path& out) {
-  const Series a = load(sph_dir), b = load(ib_dir);
-  std::filesystem::create_directories(out);
+// The differences of one cell's DI(t) and DI(x) between the two runs
+// (rows into `csv` when given).
+nlohmann::json compare_series(const Series& a, const Series& b, const cases::ChannelGeometry& g, io::CsvWriter* csv) {
   const double t_end = std::min(a.t.back(), b.t.back());
-  io::CsvWriter csv(out / "comparison.csv", {"t_s", "di_sph", "di_ib", "centroid_x_sph_m", "centroid_x_ib_m",
-                                             "u_cell_sph_mps", "u_cell_ib_mps"});
   double max_dt = 0.0, sum2 = 0.0;
   std::size_t n = 0;
   for (std::size_t i = 0; i < a.t.size() && a.t[i] <= t_end * (1 + 1e-12); ++i) {
     const double di_b = interp(b.t, b.di, a.t[i]);
-    csv.row({a.t[i], a.di[i], di_b, a.cx[i], interp(b.t, b.cx, a.t[i]), a.u[i], interp(b.t, b.u, a.t[i])});
+    if (csv != nullptr)
+      csv->row({a.t[i], a.di[i], di_b, a.cx[i], interp(b.t, b.cx, a.t[i]), a.u[i], interp(b.t, b.u, a.t[i])});
     const double d = std::abs(a.di[i] - di_b);
     max_dt = std::max(max_dt, d);
     sum2 += d * d;
@@ -107,7 +122,6 @@ nlohmann::json compare_runs(const std::filesystem::path& sph_dir, const std::fil
     }
   }
   nlohmann::json j{
-      {"sph_run", sph_dir.string()},     {"ib_run", ib_dir.string()},
       {"compared_until_s", t_end},       {"samples", n},
       {"di_max_abs_difference", max_dt}, {"di_rms_difference", n > 0 ? std::sqrt(sum2 / static_cast<double>(n)) : 0.0},
       {"sph", method_block(a, g)},       {"ib", method_block(b, g)}};
@@ -117,6 +131,43 @@ nlohmann::json compare_runs(const std::filesystem::path& sph_dir, const std::fil
   }
   j["peak_di_relative_difference"] =
       std::abs(j["sph"]["peak_di"].get<double>() - j["ib"]["peak_di"].get<double>()) / j["ib"]["peak_di"].get<double>();
+  return j;
+}
+
+}  // namespace
+
+nlohmann::json compare_runs(const std::filesystem::path& sph_dir, const std::filesystem::path& ib_dir,
+                            const cases::ChannelGeometry& g, const std::filesystem::path& out) {
+  const Series a = load(sph_dir), b = load(ib_dir);
+  std::filesystem::create_directories(out);
+  io::CsvWriter csv(out / "comparison.csv", {"t_s", "di_sph", "di_ib", "centroid_x_sph_m", "centroid_x_ib_m",
+                                             "u_cell_sph_mps", "u_cell_ib_mps"});
+  nlohmann::json j = compare_series(a, b, g, &csv);
+  j["sph_run"] = sph_dir.string();
+  j["ib_run"] = ib_dir.string();
+  // Several cells: every cell compared the same way, and the ensemble numbers side by side.
+  if (std::filesystem::exists(sph_dir / c::cells) && std::filesystem::exists(ib_dir / c::cells)) {
+    const io::CsvTable ta = io::read_csv(sph_dir / c::cells), tb = io::read_csv(ib_dir / c::cells);
+    const auto ca = ta.column(std::string(c::col::cell)), cb = tb.column(std::string(c::col::cell));
+    const int count = static_cast<int>(*std::max_element(ca.begin(), ca.end())) + 1;
+    if (count != static_cast<int>(*std::max_element(cb.begin(), cb.end())) + 1)
+      throw std::runtime_error("the two runs hold different numbers of cells");
+    nlohmann::json per = nlohmann::json::array();
+    double worst_peak = 0.0, worst_rms_x = 0.0;
+    for (int k = 0; k < count; ++k) {
+      nlohmann::json one = compare_series(load_cell(sph_dir, ta, k), load_cell(ib_dir, tb, k), g, nullptr);
+      worst_peak = std::max(worst_peak, one["peak_di_relative_difference"].get<double>());
+      if (one.contains("di_of_x_rms_difference"))
+        worst_rms_x = std::max(worst_rms_x, one["di_of_x_rms_difference"].get<double>());
+      per.push_back(std::move(one));
+    }
+    j["cells"] = {{"count", count},
+                  {"per_cell", per},
+                  {"peak_di_relative_difference_max", worst_peak},
+                  {"di_of_x_rms_difference_max", worst_rms_x},
+                  {"sph", a.summary.value("cells", nlohmann::json::object())},
+                  {"ib", b.summary.value("cells", nlohmann::json::object())}};
+  }
   return j;
 }
 

@@ -43,8 +43,10 @@ cases::Estimate estimate(const cases::Scene& scene) {
     double hc = g.inlet_height() / ny / std::pow(2.0, ib.refinement);
     for (int l = 0; l < ib.membrane_refinement; ++l, hc *= 0.5) {
       const double w = ib.membrane_band + 0.5 * std::sqrt(2.0) * hc;
+      // Several cells: one band each, at most the whole channel.
       const double area =
-          std::min(m.area_target() + perimeter * w + std::numbers::pi * w * w, g.length() * g.inlet_height());
+          std::min(cases::cell_count(scene) * (m.area_target() + perimeter * w + std::numbers::pi * w * w),
+                   g.length() * g.inlet_height());
       cells += 3.0 * area / (hc * hc) * squeeze;
     }
   }

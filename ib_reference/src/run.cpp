@@ -92,7 +92,12 @@ class IbMethod final : public run::Method {
     return {solver_.numbers().dt, d.u_max, d.u_mean, d.kinetic_energy, {d.divergence_l2}};
   }
   const membrane::Nodes* cell() const override { return solver_.cell(); }
-  double cell_velocity() const override { return membrane::mean_velocity(solver_.node_velocity()).x(); }
+  double cell_velocity() const override {
+    if (solver_.cells().size() > 1) return solver_.cell_velocities().front();
+    return membrane::mean_velocity(solver_.node_velocity()).x();
+  }
+  std::vector<const membrane::Nodes*> cells() const override { return solver_.cells(); }
+  std::vector<double> cell_velocities() const override { return solver_.cell_velocities(); }
   Eigen::Vector2d probe_velocity(const Eigen::Vector2d& q) const override { return solver_.probe_velocity(q); }
 
   void open_fields(const std::filesystem::path& dir, const io::Record* resumed) override {
@@ -185,7 +190,17 @@ class IbMethod final : public run::Method {
       char vtp[64];
       std::snprintf(vtp, sizeof vtp, "%s_membrane_%05u.vtp", series.name().c_str(), index);
       e.vtp = vtp;
-      if (root_) {
+      if (root_ && solver_.cells().size() > 1) {
+        // Every cell's ring, one polyline each, with its nodes' velocities.
+        std::vector<Eigen::Matrix2Xd> rings, velocities;
+        Eigen::Index col = 0;
+        for (const membrane::Nodes* c : solver_.cells()) {
+          rings.push_back(cases::drawn_in_period(*c, solver_.channel().length()));
+          velocities.emplace_back(solver_.node_velocity().middleCols(col, c->cols()));
+          col += c->cols();
+        }
+        io::write_polylines_vtp(series.dir() / vtp, rings, true, "velocity", velocities);
+      } else if (root_) {
         io::write_ring_vtp(series.dir() / vtp, cases::drawn_in_period(*x, solver_.channel().length()), "velocity",
                            solver_.node_velocity());
       }

@@ -6,8 +6,11 @@
 #include <rbc/ib/solver.hpp>
 #include <rbc/io/atomic_file.hpp>
 #include <rbc/io/hdf5_fields.hpp>
+#include <rbc/membrane/contact.hpp>
 #include <rbc/membrane/jacobian.hpp>
 #include <rbc/membrane/metrics.hpp>
+
+#include <Eigen/LU>
 
 #include <deal.II/base/function.h>
 #include <deal.II/base/index_set.h>
@@ -107,10 +110,16 @@ struct Solver::Impl {
   [[nodiscard]] std::optional<std::pair<typename DoFHandler<2>::active_cell_iterator, Point<2>>> locate(
       const Point<2>& p) const;
   bool locate_nodes(std::vector<Stencil>& st) const;  // collective; false when a node is in no cell
-  Eigen::MatrixXd force_jacobian(const membrane::Nodes& x) const;
-  [[nodiscard]] double area_kappa() const;
+  std::vector<Eigen::MatrixXd> force_jacobians(const membrane::Nodes& x) const;  // one per cell
+  [[nodiscard]] double area_kappa(std::size_t c) const;
   void assemble_rank_one(const std::vector<Stencil>& st, const membrane::Nodes& x);
-  void assemble_matrix(const std::vector<Stencil>* st, const Eigen::MatrixXd* h);
+  void assemble_matrix(const std::vector<Stencil>* st, const std::vector<Eigen::MatrixXd>* h);
+  // Several cells: cell c's nodes are columns first[c] .. first[c + 1] − 1 of x.
+  [[nodiscard]] std::size_t cell_of_node(Eigen::Index k) const;
+  [[nodiscard]] membrane::Nodes block(const membrane::Nodes& all, std::size_t c) const {
+    return all.middleCols(first[c], first[c + 1] - first[c]);
+  }
+  void refresh_blocks();
   void factorise();
   void assemble_rhs(const std::vector<Stencil>* st, const membrane::Nodes* f);
   void solve();
@@ -146,14 +155,20 @@ struct Solver::Impl {
   PETScWrappers::MPI::Vector w_area, z_area;  // the area term's rank-one update: A' = A + σ w wᵀ
   double sigma = 0.0;
   bool rank_one = false;
+  // Several cells: one rank-one term per cell, A' = A + Σ σ_c w_c w_cᵀ (Woodbury).
+  std::vector<PETScWrappers::MPI::Vector> w_cells, z_cells;
+  std::vector<double> sigma_cells;
   PETScWrappers::MPI::Vector ghosted;  // uⁿ with the ghost values this rank reads
   KSP ksp = nullptr;
   bool matrix_fixed = false;  // the factorisation can be reused
   double factor_s = 0.0;
   long n_factor = 0;
 
-  // membrane
-  std::optional<membrane::Membrane> mem;
+  // membranes: one per cell, their nodes side by side in x and v
+  std::vector<membrane::Membrane> mems;
+  std::vector<Eigen::Index> first{0};   // first column of each cell in x, and the total
+  std::vector<membrane::Nodes> blocks;  // several cells: each cell's nodes (refresh_blocks)
+  membrane::ContactLaw contact;
   membrane::Nodes x, v;
   membrane::Nodes x_at_adapt;              // node positions when the band was last fitted
   std::vector<membrane::Nodes> band_fits;  // x at every re-fit, for a restore to replay
@@ -188,10 +203,18 @@ Solver::Impl::Impl(const cases::Scene& s, MPI_Comm c)
   cases::Phase phase("building the IB mesh and its system");
   make_channel_mesh(tria, channel, s.ib.cells_across, s.ib.refinement, periodic);
   phase.tick(std::to_string(tria.n_global_active_cells()) + " cells after the global refinements");
+  contact = {s.contact.range, s.contact.strength};
   if (s.membrane) {
-    x = cases::placed_cell(s, channel, 0.5 * GridTools::minimal_cell_diameter(tria, mapping));
+    const std::vector<cases::PlacedCell> placed =
+        cases::place_cells(s, channel, 0.5 * GridTools::minimal_cell_diameter(tria, mapping));
+    for (const cases::PlacedCell& pc : placed) {
+      mems.emplace_back(cases::membrane_parameters(pc.spec));
+      first.push_back(first.back() + pc.nodes.cols());
+    }
+    x.resize(2, first.back());
+    for (std::size_t k = 0; k < placed.size(); ++k) x.middleCols(first[k], placed[k].nodes.cols()) = placed[k].nodes;
     v = membrane::Nodes::Zero(2, x.cols());
-    mem.emplace(cases::membrane_parameters(*s.membrane));
+    refresh_blocks();
     for (int l = 0; l < s.ib.membrane_refinement; ++l) {
       mark_for_membrane();
       tria.execute_coarsening_and_refinement();
@@ -524,16 +547,34 @@ bool Solver::Impl::locate_nodes(std::vector<Stencil>& st) const {
 // g = ∇s) couples every node to every other and is applied by the
 // Sherman–Morrison formula; the rest reaches two springs (bending) and goes
 // into the sparse matrix.
-Eigen::MatrixXd Solver::Impl::force_jacobian(const membrane::Nodes& x0) const {
-  return Eigen::MatrixXd(membrane::force_jacobian(*mem, x0).band);
+std::vector<Eigen::MatrixXd> Solver::Impl::force_jacobians(const membrane::Nodes& x0) const {
+  std::vector<Eigen::MatrixXd> h;
+  if (mems.size() == 1) {
+    h.emplace_back(membrane::force_jacobian(mems[0], x0).band);
+    return h;
+  }
+  for (std::size_t c = 0; c < mems.size(); ++c) h.emplace_back(membrane::force_jacobian(mems[c], block(x0, c)).band);
+  return h;
 }
 
-double Solver::Impl::area_kappa() const {
-  const auto& p = mem->parameters();
+double Solver::Impl::area_kappa(std::size_t c) const {
+  const auto& p = mems[c].parameters();
   return p.ks / (p.area_target * p.area_target);
 }
 
-void Solver::Impl::assemble_matrix(const std::vector<Stencil>* st, const Eigen::MatrixXd* h) {
+std::size_t Solver::Impl::cell_of_node(Eigen::Index k) const {
+  std::size_t c = 0;
+  while (first[c + 1] <= k) ++c;
+  return c;
+}
+
+void Solver::Impl::refresh_blocks() {
+  if (mems.size() < 2) return;
+  blocks.resize(mems.size());
+  for (std::size_t c = 0; c < mems.size(); ++c) blocks[c] = block(x, c);
+}
+
+void Solver::Impl::assemble_matrix(const std::vector<Stencil>* st, const std::vector<Eigen::MatrixXd>* h) {
   // The coupling −c Δt Jᵀ H J, row by row (owned rows only), once for both
   // the sparsity pattern and the values. H reaches two springs (bending).
   struct Row {
@@ -543,13 +584,17 @@ void Solver::Impl::assemble_matrix(const std::vector<Stencil>* st, const Eigen::
   };
   std::vector<Row> rows;
   if (st != nullptr && h != nullptr) {
-    const auto n = static_cast<Eigen::Index>(st->size());
     for_each_owned(*st, owned, [&](Eigen::Index k, int c, dof_t i, double a) {
       Row r{i, {}, {}};
+      // Node k is node kk of its cell's ring of n (one cell: the whole x).
+      const std::size_t cell = cell_of_node(k);
+      const Eigen::Index base = first[cell], n = first[cell + 1] - base, kk = k - base;
+      const Eigen::MatrixXd& hc = (*h)[cell];
       for (Eigen::Index o = -2; o <= 2; ++o) {
-        const Eigen::Index l = ((k + o) % n + n) % n;
+        const Eigen::Index ll = ((kk + o) % n + n) % n;
+        const Eigen::Index l = base + ll;
         for (int d = 0; d < 2; ++d) {
-          const double hkl = (*h)(2 * k + c, 2 * l + d);
+          const double hkl = hc(2 * kk + c, 2 * ll + d);
           if (hkl == 0.0) continue;
           for (const auto& [j, b] : (*st)[static_cast<std::size_t>(l)].comp[d]) {
             r.cols.push_back(j);
@@ -644,19 +689,52 @@ void Solver::Impl::assemble_rhs(const std::vector<Stencil>* st, const membrane::
 }
 
 void Solver::Impl::assemble_rank_one(const std::vector<Stencil>& st, const membrane::Nodes& x0) {
+  if (mems.size() > 1) {
+    // One term per cell: w_c = Jᵀ g_c over the cell's own nodes.
+    w_cells.resize(mems.size());
+    z_cells.resize(mems.size());
+    sigma_cells.resize(mems.size());
+    for (std::size_t c = 0; c < mems.size(); ++c) {
+      const Eigen::VectorXd g = membrane::area_gradient(block(x0, c));
+      w_cells[c].reinit(owned, comm);
+      z_cells[c].reinit(owned, comm);
+      for_each_owned(st, owned, [&](Eigen::Index k, int comp, dof_t i, double a) {
+        if (k >= first[c] && k < first[c + 1]) w_cells[c](i) += a * g(2 * (k - first[c]) + comp);
+      });
+      w_cells[c].compress(VectorOperation::add);
+      sigma_cells[c] = coupling * dt * area_kappa(c);
+    }
+    rank_one = coupling > 0.0;
+    return;
+  }
   // w = Jᵀ g, σ = Δt κ: −Δt Jᵀ(−κ g gᵀ)J = σ w wᵀ.
   const Eigen::VectorXd g = membrane::area_gradient(x0);
   w_area = 0.0;
   for_each_owned(st, owned, [&](Eigen::Index k, int c, dof_t i, double a) { w_area(i) += a * g(2 * k + c); });
   w_area.compress(VectorOperation::add);
-  sigma = coupling * dt * area_kappa();
+  sigma = coupling * dt * area_kappa(0);
   rank_one = sigma > 0.0;
 }
 
 void Solver::Impl::solve() {
   if (!matrix_fixed) factorise();
   petsc_check(KSPSolve(ksp, rhs, solution), "KSPSolve");
-  if (rank_one) {
+  if (rank_one && mems.size() > 1) {
+    // Woodbury: (A + W S Wᵀ)⁻¹ b = y − Z (S⁻¹ + Wᵀ Z)⁻¹ Wᵀ y, y = A⁻¹ b, Z = A⁻¹ W.
+    const auto k = static_cast<Eigen::Index>(mems.size());
+    Eigen::MatrixXd small(k, k);
+    Eigen::VectorXd r(k);
+    for (Eigen::Index a = 0; a < k; ++a) {
+      petsc_check(KSPSolve(ksp, w_cells[a], z_cells[a]), "KSPSolve (rank-one update)");
+    }
+    for (Eigen::Index a = 0; a < k; ++a) {
+      r(a) = w_cells[a] * solution;
+      for (Eigen::Index b = 0; b < k; ++b) small(a, b) = w_cells[a] * z_cells[b];
+      small(a, a) += 1.0 / sigma_cells[a];
+    }
+    const Eigen::VectorXd coef = small.partialPivLu().solve(r);
+    for (Eigen::Index b = 0; b < k; ++b) solution.add(-coef(b), z_cells[b]);
+  } else if (rank_one) {
     // Sherman–Morrison: (A + σ w wᵀ)⁻¹ b = y − z σ (wᵀy)/(1 + σ wᵀz), y = A⁻¹b, z = A⁻¹w.
     petsc_check(KSPSolve(ksp, w_area, z_area), "KSPSolve (rank-one update)");
     const double factor = sigma * (w_area * solution) / (1.0 + sigma * (w_area * z_area));
@@ -678,14 +756,14 @@ membrane::Nodes Solver::Impl::interpolate(const std::vector<Stencil>& st) const 
 std::optional<Failure> Solver::Impl::step() {
   auto fail = [&](const std::string& what) { return Failure{what, t, n_steps + 1, std::nullopt, {0.0, 0.0}}; };
   // The refined band follows the cell: re-fitted once a node has moved half its width.
-  if (mem && scene.ib.membrane_refinement > 0 &&
+  if (!mems.empty() && scene.ib.membrane_refinement > 0 &&
       (x - x_at_adapt).colwise().norm().maxCoeff() > 0.5 * scene.ib.membrane_band) {
     adapt_to_membrane();
   }
   const PETScWrappers::MPI::Vector before = solution;
   std::vector<Stencil> st;
   membrane::Nodes f;
-  if (mem) {
+  if (!mems.empty()) {
     if (!locate_nodes(st)) {
       int worst = 0;
       double dmin = 1e300;
@@ -701,17 +779,51 @@ std::optional<Failure> Solver::Impl::step() {
                   std::to_string(dmin * 1e6) + " um)");
     }
     f.resize(2, x.cols());
-    const membrane::ForceEvaluation ev = mem->forces(x, f);
-    if (ev.fold) {
-      return fail("the membrane folded at node " + std::to_string(ev.fold->node) + " (turning angle " +
-                  std::to_string(ev.fold->angle) + " rad)");
+    const bool several = mems.size() > 1;
+    for (std::size_t c = 0; c < mems.size(); ++c) {
+      const std::string which = several ? " of cell " + std::to_string(c) : std::string();
+      membrane::Nodes fc;
+      const membrane::Nodes& xc = several ? blocks[c] : x;
+      const membrane::ForceEvaluation ev = mems[c].forces(xc, several ? fc : f);
+      if (several) f.middleCols(first[c], fc.cols()) = fc;
+      if (ev.fold) {
+        return fail("the membrane" + which + " folded at node " + std::to_string(ev.fold->node) + " (turning angle " +
+                    std::to_string(ev.fold->angle) + " rad)");
+      }
+      if (const auto cross = membrane::self_intersection(xc)) {
+        return fail("the membrane" + which + " intersects itself: segments at nodes " + std::to_string(cross->first) +
+                    " and " + std::to_string(cross->second) + " cross");
+      }
     }
-    if (const auto cross = membrane::self_intersection(x)) {
-      return fail("the membrane intersects itself: segments at nodes " + std::to_string(cross->first) + " and " +
-                  std::to_string(cross->second) + " cross");
+    if (several) {
+      // Two cells' membranes crossing: the contact failed to keep them apart.
+      const double length = channel.length();
+      for (std::size_t a = 0; a < blocks.size(); ++a) {
+        for (std::size_t b = a + 1; b < blocks.size(); ++b) {
+          const double shift = membrane::nearest_image_shift(blocks[a], blocks[b], length);
+          for (const double sh : {shift - length, shift, shift + length}) {
+            if (const auto cross = membrane::ring_crossing(blocks[a], blocks[b], sh)) {
+              return fail("the membranes of cells " + std::to_string(a) + " and " + std::to_string(b) +
+                          " cross (segments at node " + std::to_string(cross->first) + " of cell " + std::to_string(a) +
+                          " and node " + std::to_string(cross->second) + " of cell " + std::to_string(b) + ")");
+            }
+          }
+        }
+      }
+      // The contact between cells, explicit (its stiffness, 2 strength/range, is ~1e-3 of the springs').
+      std::vector<const membrane::Nodes*> xs;
+      std::vector<membrane::Nodes> fcs;
+      for (const membrane::Nodes& b : blocks) {
+        xs.push_back(&b);
+        fcs.push_back(membrane::Nodes::Zero(2, b.cols()));
+      }
+      std::vector<membrane::Nodes*> fs;
+      for (membrane::Nodes& fc : fcs) fs.push_back(&fc);
+      (void)membrane::add_contact_forces(xs, length, contact, fs);
+      for (std::size_t c = 0; c < fcs.size(); ++c) f.middleCols(first[c], fcs[c].cols()) += fcs[c];
     }
     if (coupling > 0.0) {
-      const Eigen::MatrixXd h = force_jacobian(x);
+      const std::vector<Eigen::MatrixXd> h = force_jacobians(x);
       assemble_matrix(&st, &h);
       assemble_rank_one(st, x);
     } else if (!matrix_fixed) {
@@ -720,14 +832,14 @@ std::optional<Failure> Solver::Impl::step() {
   } else if (!matrix_fixed) {
     assemble_matrix(nullptr, nullptr);
   }
-  assemble_rhs(mem ? &st : nullptr, mem ? &f : nullptr);
+  assemble_rhs(mems.empty() ? nullptr : &st, mems.empty() ? nullptr : &f);
   solve();
   const double norm = solution.l2_norm();
   if (!std::isfinite(norm)) {
     solution = before;
     return fail("the velocity is not finite after the linear solve");
   }
-  if (mem) {
+  if (!mems.empty()) {
     const membrane::Nodes u = interpolate(st);
     const double step_max = (dt * u).colwise().norm().maxCoeff();
     if (!(step_max < num.h_min)) {
@@ -741,20 +853,26 @@ std::optional<Failure> Solver::Impl::step() {
     // completed run drifted 0.17 %), so 5 % means the coupling has failed (the
     // combined grid's run 72, G x5 at twice the step without the band, drifted
     // 5.6 % under the earlier 20 % bound, docs/STABILITY.md).
-    const double area_ratio = membrane::area(x_new) / mem->parameters().area_target;
-    if (!(std::abs(area_ratio - 1.0) < 0.05)) {
-      solution = before;
-      return fail("the cell's area would reach " + std::to_string(100 * area_ratio) +
-                  " % of s_e (bound: 95-105 %): the membrane has lost its integrity");
-    }
-    const double perimeter_ratio = membrane::perimeter(x_new) / (mem->parameters().nodes * mem->parameters().l0);
-    if (!(std::abs(perimeter_ratio - 1.0) < 0.25)) {
-      solution = before;
-      return fail("the cell's perimeter would reach " + std::to_string(100 * perimeter_ratio) +
-                  " % of N l0 (bound: 75-125 %)");
+    for (std::size_t c = 0; c < mems.size(); ++c) {
+      const membrane::Nodes xc = mems.size() > 1 ? block(x_new, c) : x_new;
+      const std::string who = mems.size() > 1 ? "cell " + std::to_string(c) + "'s" : std::string("the cell's");
+      const auto& par = mems[c].parameters();
+      const double area_ratio = membrane::area(xc) / par.area_target;
+      if (!(std::abs(area_ratio - 1.0) < 0.05)) {
+        solution = before;
+        return fail(who + " area would reach " + std::to_string(100 * area_ratio) +
+                    " % of s_e (bound: 95-105 %): the membrane has lost its integrity");
+      }
+      const double perimeter_ratio = membrane::perimeter(xc) / (par.nodes * par.l0);
+      if (!(std::abs(perimeter_ratio - 1.0) < 0.25)) {
+        solution = before;
+        return fail(who + " perimeter would reach " + std::to_string(100 * perimeter_ratio) +
+                    " % of N l0 (bound: 75-125 %)");
+      }
     }
     x = x_new;
     v = u;
+    refresh_blocks();
   }
   ghosted = solution;
   ghosted.update_ghost_values();
@@ -772,7 +890,22 @@ double Solver::time() const { return impl_->t; }
 long Solver::steps() const { return impl_->n_steps; }
 const IbNumbers& Solver::numbers() const { return impl_->num; }
 const cases::ChannelGeometry& Solver::channel() const { return impl_->channel; }
-const membrane::Nodes* Solver::cell() const { return impl_->mem ? &impl_->x : nullptr; }
+const membrane::Nodes* Solver::cell() const {
+  if (impl_->mems.empty()) return nullptr;
+  return impl_->mems.size() > 1 ? &impl_->blocks[0] : &impl_->x;
+}
+std::vector<const membrane::Nodes*> Solver::cells() const {
+  std::vector<const membrane::Nodes*> out;
+  if (impl_->mems.size() == 1) out.push_back(&impl_->x);
+  for (const membrane::Nodes& b : impl_->blocks) out.push_back(&b);
+  return out;
+}
+std::vector<double> Solver::cell_velocities() const {
+  std::vector<double> out;
+  for (std::size_t c = 0; c < impl_->mems.size(); ++c)
+    out.push_back(membrane::mean_velocity(impl_->block(impl_->v, c)).x());
+  return out;
+}
 const membrane::Nodes& Solver::node_velocity() const { return impl_->v; }
 double Solver::factorisation_seconds() const { return impl_->factor_s; }
 long Solver::factorisations() const { return impl_->n_factor; }
@@ -856,8 +989,9 @@ void Solver::set_body_force(const std::function<Eigen::Vector2d(const Eigen::Vec
 }
 
 void Solver::set_cell(const membrane::Nodes& x) {
-  if (!impl_->mem || x.cols() != impl_->x.cols()) throw std::invalid_argument("set_cell: node count differs");
+  if (impl_->mems.empty() || x.cols() != impl_->x.cols()) throw std::invalid_argument("set_cell: node count differs");
   impl_->x = x;
+  impl_->refresh_blocks();
 }
 
 double Solver::velocity_error_l2(const std::function<Eigen::Vector2d(const Eigen::Vector2d&)>& exact) const {
@@ -936,7 +1070,7 @@ SolverState Solver::state() const {
   SolverState s;
   s.time = m.t;
   s.steps = m.n_steps;
-  if (m.mem) {
+  if (!m.mems.empty()) {
     s.x = m.x;
     s.v = m.v;
     s.x_at_adapt = m.x_at_adapt;
@@ -968,7 +1102,7 @@ SolverState Solver::state() const {
 
 void Solver::restore(const SolverState& s) {
   Impl& m = *impl_;
-  if (static_cast<bool>(m.mem) != (s.x.cols() > 0) || (m.mem && s.x.cols() != m.x.cols())) {
+  if (m.mems.empty() != (s.x.cols() == 0) || (!m.mems.empty() && s.x.cols() != m.x.cols())) {
     throw std::runtime_error("the checkpoint's membrane does not match the case's");
   }
   // Replay every re-fit of the band from the initial mesh, as the run did them:
@@ -1036,10 +1170,11 @@ void Solver::restore(const SolverState& s) {
   if (s.ranks != m.ranks) m.constraints.distribute(m.solution);
   m.ghosted = m.solution;
   m.ghosted.update_ghost_values();
-  if (m.mem) {
+  if (!m.mems.empty()) {
     m.x = s.x;
     m.v = s.v;
     m.x_at_adapt = s.x_at_adapt;
+    m.refresh_blocks();
   }
   m.t = s.time;
   m.n_steps = s.steps;

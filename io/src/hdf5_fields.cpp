@@ -156,11 +156,14 @@ ParticleFieldWriter::Entry ParticleFieldWriter::write_file(const std::filesystem
                                                            const std::string& outline, const ParticleSnapshot& s) {
   const auto file = dir / name;
   // The outline first: a snapshot file under its final name always has its outline.
-  if (s.outline) write_ring_vtp(dir / outline, *s.outline, "velocity", *s.outline_velocity);
+  if (s.rings)
+    write_polylines_vtp(dir / outline, *s.rings, true, "velocity", *s.ring_velocities);
+  else if (s.outline)
+    write_ring_vtp(dir / outline, *s.outline, "velocity", *s.outline_velocity);
   // Written in memory, then as one file through a rename: a process killed mid-write
   // leaves no partial file under the final name, a full disk no crash inside HDF5.
   const auto n = static_cast<hsize_t>(s.positions->cols());
-  Entry e{s.time, name, static_cast<long>(n), {}, {}, {}, s.outline ? outline : std::string()};
+  Entry e{s.time, name, static_cast<long>(n), {}, {}, {}, s.outline || s.rings ? outline : std::string()};
   detail::write_hdf5_atomic(file, [&](hid_t f) {
     auto unit_of = [&](const std::string& label) {
       for (const auto& [field, unit] : s.units) {

@@ -95,6 +95,7 @@ RunResult drive(Method& m, const cases::Scene& scene, const RunOptions& opt) {
   const auto checkpoint_file = opt.out / "checkpoint.h5";
   const auto& g = m.channel();
   const bool has_cell = m.cell() != nullptr;
+  const bool several = m.cells().size() > 1;  // cells.csv and the ensemble columns
   OutputCursor cursor{scene.time.sample_interval, scene.time.field_interval, 0, false, !has_cell || !g.is_stenosed()};
 
   // ---- start, or continue from the checkpoint (every rank reads it)
@@ -122,19 +123,25 @@ RunResult drive(Method& m, const cases::Scene& scene, const RunOptions& opt) {
   if (has_cell) {
     for (auto& k : cell_columns()) cols.push_back(k);
   }
+  if (several) {
+    for (auto& k : EnsembleOutputs::timeseries_columns()) cols.push_back(k);
+  }
   std::optional<io::CsvWriter> ts;
   std::optional<CellOutputs> cell_out;
+  std::optional<EnsembleOutputs> ensemble;
   if (root) {
     // A resumed run drops what was written after its checkpoint, then appends.
     if (opt.resume) {
       io::truncate_csv_after(opt.out / c::timeseries, m.time() * (1 + 1e-12));
       if (has_cell) io::truncate_csv_after(opt.out / c::shapes, m.time() * (1 + 1e-12));
+      if (several) io::truncate_csv_after(opt.out / c::cells, m.time() * (1 + 1e-12));
     }
     ts.emplace(opt.out / c::timeseries, cols, opt.resume);
     if (has_cell) {
       cell_out.emplace(opt.out, g.upper_outline(901), opt.resume);
       cell_out->throat_done = cursor.throat_done;
     }
+    if (several) ensemble.emplace(opt.out, opt.resume);
   }
   if (scene.output.fields) {
     m.open_fields(opt.out, resumed ? &*resumed : nullptr);
@@ -167,6 +174,17 @@ RunResult drive(Method& m, const cases::Scene& scene, const RunOptions& opt) {
         while (k + 1 < x.cols() && g.signed_distance(x.col(k)) != cm.gap) ++k;
         film = {cm.gap, m.time(), x.col(k)};
       }
+    }
+    if (several) {
+      const std::vector<const membrane::Nodes*> xs = m.cells();
+      const std::vector<double> us = m.cell_velocities();
+      std::vector<membrane::CellMetrics> cms;
+      for (std::size_t i = 0; i < xs.size(); ++i) {
+        cms.push_back(
+            membrane::measure_cell(*xs[i], us[i], [&](const Eigen::Vector2d& q) { return g.signed_distance(q); }));
+      }
+      const auto e = ensemble->sample(m.time(), cms, nearest_cell_distances(xs, g.length()));
+      row.insert(row.end(), e.begin(), e.end());
     }
     ts->row(row);
   };
@@ -281,8 +299,11 @@ RunResult drive(Method& m, const cases::Scene& scene, const RunOptions& opt) {
                      {"profile_time_s", scene.output.profile_time}};
     stamp_version(j);
     m.summarise(j, last, {loop_s, steps_at_start, res.unknown_steps_per_s});
-    if (has_cell)
-      j["cell"] = cell_json(metrics(), scene.membrane->area_target(), scene.membrane->nodes * scene.membrane->l0);
+    if (has_cell) {
+      const cases::MembraneSpec& first = scene.cells.empty() ? *scene.membrane : scene.cells.front();
+      j["cell"] = cell_json(metrics(), first.area_target(), first.nodes * first.l0);
+    }
+    if (several && root) j["cells"] = EnsembleOutputs::summary(opt.out / c::cells);
     if (!g.is_stenosed() && scene.driving.top_wall_velocity == 0.0) {
       j["u_max_poiseuille_mps"] =
           cases::poiseuille_u_max(scene.driving.pressure_gradient, g.inlet_height(), scene.fluid.viscosity);

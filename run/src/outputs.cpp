@@ -3,13 +3,16 @@
 #include <rbc/io/atomic_file.hpp>
 #include <rbc/io/csv.hpp>
 #include <rbc/io/snapshots.hpp>
+#include <rbc/membrane/contact.hpp>
 #include <rbc/run/contract.hpp>
 #include <rbc/run/outputs.hpp>
 #include <rbc/version.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <iterator>
+#include <limits>
 #include <string_view>
 
 namespace rbc::run {
@@ -121,6 +124,111 @@ void write_profile(const std::filesystem::path& file, const cases::Scene& scene,
       if (csv) csv->row(row);
     }
   }
+}
+
+}  // namespace rbc::run
+
+namespace rbc::run {
+
+namespace {
+
+std::vector<std::string> cells_csv_columns() {
+  namespace c = contract::col;
+  std::vector<std::string> cols{std::string(c::t), std::string(c::cell)};
+  for (auto& k : cell_columns()) cols.push_back(k);
+  cols.emplace_back(c::nearest_cell);
+  return cols;
+}
+
+}  // namespace
+
+EnsembleOutputs::EnsembleOutputs(const std::filesystem::path& out, bool append)
+    : csv_(out / contract::cells, cells_csv_columns(), append) {}
+
+std::vector<std::string> EnsembleOutputs::timeseries_columns() {
+  namespace c = contract::col;
+  return {std::string(c::di_mean), std::string(c::di_max), std::string(c::nearest_cell_min)};
+}
+
+std::vector<double> EnsembleOutputs::sample(double t, const std::vector<membrane::CellMetrics>& cells,
+                                            const std::vector<double>& nearest) {
+  double sum = 0.0, most = 0.0, closest = std::numeric_limits<double>::infinity();
+  for (std::size_t i = 0; i < cells.size(); ++i) {
+    std::vector<double> row{t, static_cast<double>(i)};
+    const auto r = cell_row(cells[i]);
+    row.insert(row.end(), r.begin(), r.end());
+    row.push_back(nearest[i]);
+    csv_.row(row);
+    sum += cells[i].di;
+    most = std::max(most, cells[i].di);
+    closest = std::min(closest, nearest[i]);
+  }
+  return {sum / static_cast<double>(cells.size()), most, closest};
+}
+
+nlohmann::json EnsembleOutputs::summary(const std::filesystem::path& cells_csv) {
+  namespace c = contract::col;
+  const io::CsvTable tab = io::read_csv(cells_csv);
+  const auto t = tab.column(std::string(c::t)), cell = tab.column(std::string(c::cell));
+  const auto di = tab.column(std::string(c::di)), x = tab.column(std::string(c::centroid_x));
+  const auto nearest = tab.column(std::string(c::nearest_cell));
+  int count = 0;
+  for (const double k : cell) count = std::max(count, static_cast<int>(k) + 1);
+  std::vector<double> peak(static_cast<std::size_t>(count), -1.0), t_peak(peak.size()), x_peak(peak.size()),
+      di_end(peak.size());
+  double closest = std::numeric_limits<double>::infinity(), t_closest = 0.0, t_last = -1.0;
+  for (std::size_t r = 0; r < t.size(); ++r) {
+    const auto k = static_cast<std::size_t>(cell[r]);
+    if (di[r] > peak[k]) {
+      peak[k] = di[r];
+      t_peak[k] = t[r];
+      x_peak[k] = x[r];
+    }
+    di_end[k] = di[r];
+    if (nearest[r] < closest) {
+      closest = nearest[r];
+      t_closest = t[r];
+    }
+    t_last = std::max(t_last, t[r]);
+  }
+  nlohmann::json per = nlohmann::json::array();
+  double peak_max = 0.0, peak_mean = 0.0;
+  for (std::size_t k = 0; k < peak.size(); ++k) {
+    per.push_back(
+        {{"peak_di", peak[k]}, {"t_peak_s", t_peak[k]}, {"centroid_x_at_peak_m", x_peak[k]}, {"di_end", di_end[k]}});
+    peak_max = std::max(peak_max, peak[k]);
+    peak_mean += peak[k] / static_cast<double>(peak.size());
+  }
+  return {{"count", count},
+          {"per_cell", per},
+          {"peak_di_max", peak_max},
+          {"peak_di_mean", peak_mean},
+          {"nearest_cell_min_m", closest},
+          {"t_nearest_cell_min_s", t_closest}};
+}
+
+std::vector<double> nearest_cell_distances(const std::vector<const membrane::Nodes*>& cells, double length) {
+  const std::size_t n = cells.size();
+  std::vector<double> best(n, std::numeric_limits<double>::infinity());
+  for (std::size_t i = 0; i < n; ++i) {
+    for (std::size_t j = i + 1; j < n; ++j) {
+      const membrane::Nodes& a = *cells[i];
+      const membrane::Nodes& b = *cells[j];
+      const double shift = membrane::nearest_image_shift(a, b, length);
+      for (const double s : {shift - length, shift, shift + length}) {
+        // The boxes' distance bounds the rings': skip an image that cannot beat both bests.
+        const double gx = std::max(
+            {0.0, a.row(0).minCoeff() - (b.row(0).maxCoeff() + s), b.row(0).minCoeff() + s - a.row(0).maxCoeff()});
+        const double gy =
+            std::max({0.0, a.row(1).minCoeff() - b.row(1).maxCoeff(), b.row(1).minCoeff() - a.row(1).maxCoeff()});
+        if (std::hypot(gx, gy) >= std::max(best[i], best[j])) continue;
+        const double d = membrane::ring_distance(a, b, s);
+        best[i] = std::min(best[i], d);
+        best[j] = std::min(best[j], d);
+      }
+    }
+  }
+  return best;
 }
 
 }  // namespace rbc::run

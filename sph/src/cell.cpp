@@ -9,7 +9,8 @@ namespace rbc::sph {
 
 CellCoupling::CellCoupling(const cases::MembraneSpec& spec, membrane::Nodes nodes, double particle_mass, double length,
                            int first_id)
-    : membrane_(cases::membrane_parameters(spec)),
+    : spec_(spec),
+      membrane_(cases::membrane_parameters(spec)),
       x_(std::move(nodes)),
       mass_(particle_mass),
       length_(length),
@@ -37,36 +38,75 @@ void CellCoupling::update_forces() {
 
 void CellCoupling::map_particles(const ParticleArrays& p, int n_moving) {
   for (int i = 0; i < n_moving; ++i) {
-    if (p.kind[i] == Kind::membrane) index_[static_cast<std::size_t>(p.id[i] - first_id_)] = i;
+    const int k = p.id[i] - first_id_;  // another cell's nodes fall outside [0, N)
+    if (p.kind[i] == Kind::membrane && k >= 0 && k < node_count()) index_[static_cast<std::size_t>(k)] = i;
+  }
+}
+
+void CellCoupling::kick_drift(ParticleArrays& p, double h) {
+  const double half = 0.5 * h / mass_;
+  for (int k = 0; k < node_count(); ++k) {
+    const int i = index_[static_cast<std::size_t>(k)];
+    p.vx[i] += half * force_(0, k);
+    p.vy[i] += half * force_(1, k);
+    x_(0, k) += h * p.vx[i];
+    x_(1, k) += h * p.vy[i];
+  }
+}
+
+void CellCoupling::kick(ParticleArrays& p, double h, double& v2max) const {
+  const double half = 0.5 * h / mass_;
+  for (int k = 0; k < node_count(); ++k) {
+    const int i = index_[static_cast<std::size_t>(k)];
+    p.vx[i] += half * force_(0, k);
+    p.vy[i] += half * force_(1, k);
+    v2max = std::max(v2max, p.vx[i] * p.vx[i] + p.vy[i] * p.vy[i]);
+  }
+}
+
+void CellCoupling::place(ParticleArrays& p) const {
+  for (int k = 0; k < node_count(); ++k) {
+    const int i = index_[static_cast<std::size_t>(k)];
+    p.x[i] = cases::wrap_periodic(x_(0, k), length_);
+    p.y[i] = x_(1, k);
   }
 }
 
 double CellCoupling::advance(ParticleArrays& p, double dt, int substeps) {
   const double h = dt / substeps;
-  const double half = 0.5 * h / mass_;
-  const int n = node_count();
   double v2max = 0.0;
   for (int s = 0; s < substeps; ++s) {
-    for (int k = 0; k < n; ++k) {
-      const int i = index_[static_cast<std::size_t>(k)];
-      p.vx[i] += half * force_(0, k);
-      p.vy[i] += half * force_(1, k);
-      x_(0, k) += h * p.vx[i];
-      x_(1, k) += h * p.vy[i];
-    }
+    kick_drift(p, h);
     update_forces();
-    for (int k = 0; k < n; ++k) {
-      const int i = index_[static_cast<std::size_t>(k)];
-      p.vx[i] += half * force_(0, k);
-      p.vy[i] += half * force_(1, k);
-      v2max = std::max(v2max, p.vx[i] * p.vx[i] + p.vy[i] * p.vy[i]);
-    }
+    kick(p, h, v2max);
   }
-  for (int k = 0; k < n; ++k) {
-    const int i = index_[static_cast<std::size_t>(k)];
-    p.x[i] = cases::wrap_periodic(x_(0, k), length_);
-    p.y[i] = x_(1, k);
+  place(p);
+  return std::sqrt(v2max);
+}
+
+membrane::ContactStats CellCoupling::add_contacts(std::vector<CellCoupling>& cells, const membrane::ContactLaw& law) {
+  if (cells.size() < 2) return {};
+  std::vector<const membrane::Nodes*> x;
+  std::vector<membrane::Nodes*> f;
+  for (CellCoupling& c : cells) {
+    x.push_back(&c.x_);
+    f.push_back(&c.force_);
   }
+  return membrane::add_contact_forces(x, cells.front().length_, law, f);
+}
+
+double CellCoupling::advance_all(std::vector<CellCoupling>& cells, ParticleArrays& p, double dt, int substeps,
+                                 const membrane::ContactLaw& law) {
+  if (cells.size() == 1) return cells.front().advance(p, dt, substeps);
+  const double h = dt / substeps;
+  double v2max = 0.0;
+  for (int s = 0; s < substeps; ++s) {
+    for (CellCoupling& c : cells) c.kick_drift(p, h);
+    for (CellCoupling& c : cells) c.update_forces();
+    add_contacts(cells, law);
+    for (const CellCoupling& c : cells) c.kick(p, h, v2max);
+  }
+  for (const CellCoupling& c : cells) c.place(p);
   return std::sqrt(v2max);
 }
 

@@ -167,12 +167,17 @@ void Simulation::assemble_velocity(double dt, double alpha2, Eigen::VectorXd& rh
   const double length = channel_.length();
   const WallWeights& ww = wall_w_;
   // The membrane's rows: −Δt J/m (band and the area's rank-one part, dense over the nodes).
-  const int n_nodes = cell_ ? cell_->node_count() : 0;
-  Eigen::MatrixXd jac;  // dense over the nodes: 2N_nodes² entries
-  std::vector<int> node_of(static_cast<std::size_t>(n), -1);
-  if (cell_) {
-    jac = cell_->jacobian().dense();
-    for (int k = 0; k < n_nodes; ++k) node_of[static_cast<std::size_t>(cell_->particle_index(k))] = k;
+  // Each cell's Jacobian, dense over its nodes: 2N_nodes² entries; the
+  // contact between cells stays explicit (its stiffness 2 strength/range is
+  // ~1e-3 of the springs').
+  std::vector<Eigen::MatrixXd> jac(cells_.size());
+  std::vector<int> node_of(static_cast<std::size_t>(n), -1), cell_of(static_cast<std::size_t>(n), -1);
+  for (std::size_t c = 0; c < cells_.size(); ++c) {
+    jac[c] = cells_[c].jacobian().dense();
+    for (int k = 0; k < cells_[c].node_count(); ++k) {
+      node_of[static_cast<std::size_t>(cells_[c].particle_index(k))] = k;
+      cell_of[static_cast<std::size_t>(cells_[c].particle_index(k))] = static_cast<int>(c);
+    }
   }
   // The repulsions' stiffness, linearised like the membrane force: a wall
   // neighbour closer than dx adds βΔt k n nᵀ to the particle's own 2 × 2
@@ -210,7 +215,8 @@ void Simulation::assemble_velocity(double dt, double alpha2, Eigen::VectorXd& rh
       const int j = lists_.index[k];
       b += j < n ? 1 : ww.count[static_cast<std::size_t>(j - n)];
     }
-    if (node_of[static_cast<std::size_t>(i)] >= 0) b += 2 * n_nodes;
+    if (node_of[static_cast<std::size_t>(i)] >= 0)
+      b += 2 * cells_[static_cast<std::size_t>(cell_of[static_cast<std::size_t>(i)])].node_count();
     len[static_cast<std::size_t>(2 * i)] = b;  // capacity, until the rows are written
   }
   for (int i = 0; i < n; ++i) {
@@ -286,16 +292,19 @@ void Simulation::assemble_velocity(double dt, double alpha2, Eigen::VectorXd& rh
     }
     const int node = node_of[static_cast<std::size_t>(i)];
     if (node >= 0) {
-      rhs[2 * i] += cell_->forces()(0, node) * inv_m;
-      rhs[2 * i + 1] += cell_->forces()(1, node) * inv_m;
+      const auto ci = static_cast<std::size_t>(cell_of[static_cast<std::size_t>(i)]);
+      const CellCoupling& cell = cells_[ci];
+      const int n_nodes = cell.node_count();
+      rhs[2 * i] += cell.forces()(0, node) * inv_m;
+      rhs[2 * i + 1] += cell.forces()(1, node) * inv_m;
       // K = −(band − κ g gᵀ)/m, rows 2 node + d, over all nodes' columns.
       for (int d = 0; d < 2; ++d) {
         Entry*& e = d == 0 ? ex : ey;
         int& l_row = d == 0 ? lx : ly;
         const int row = 2 * node + d;
         for (int l = 0; l < n_nodes; ++l) {
-          const int pl = cell_->particle_index(l);
-          for (int dd = 0; dd < 2; ++dd) stiff(2 * i + d, e, l_row, 2 * pl + dd, -jac(row, 2 * l + dd) * inv_m);
+          const int pl = cell.particle_index(l);
+          for (int dd = 0; dd < 2; ++dd) stiff(2 * i + d, e, l_row, 2 * pl + dd, -jac[ci](row, 2 * l + dd) * inv_m);
         }
       }
     }
@@ -399,9 +408,11 @@ void Simulation::step_implicit() {
   // The membrane's nodes and the fluid particles in contact with it are tied
   // far more stiffly than anything else: their block is solved exactly.
   CoupledBlock block;
-  if (cell_) {
+  if (!cells_.empty()) {
     std::vector<int> in_block;
-    for (int k = 0; k < cell_->node_count(); ++k) in_block.push_back(cell_->particle_index(k));
+    for (const CellCoupling& c : cells_) {
+      for (int k = 0; k < c.node_count(); ++k) in_block.push_back(c.particle_index(k));
+    }
     for (const MembraneContact& q : contacts_) in_block.push_back(q.fluid);
     std::sort(in_block.begin(), in_block.end());
     in_block.erase(std::unique(in_block.begin(), in_block.end()), in_block.end());
@@ -464,7 +475,8 @@ void Simulation::step_implicit() {
     p_.x[i] = cases::wrap_periodic(p_.x[i] + p_.mx[i] + p_.sx[i], length);
     p_.y[i] += p_.my[i] + p_.sy[i];
   }
-  if (cell_) cell_->drift(p_);
+  for (CellCoupling& c : cells_) c.drift(p_);
+  CellCoupling::add_contacts(cells_, par_.contact);
   st_.displacement_bound += std::sqrt(m2max) + st_.shift_max;
   if (2.0 * st_.displacement_bound > num_.skin) rebuild_lists();
   extrapolate_walls();

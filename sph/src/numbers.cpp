@@ -96,14 +96,20 @@ SphNumbers sph_numbers(const cases::Scene& scene) {
 cases::Estimate estimate(const cases::Scene& scene) {
   const SphNumbers n = sph_numbers(scene);
   const bool implicit = scene.sph.integration == cases::SphIntegration::implicit;
-  const double nodes = scene.membrane ? scene.membrane->nodes : 0.0;
+  // Every cell's nodes ([[cells]] may differ; a layout's are the [membrane]'s).
+  double nodes = 0.0;
+  if (!scene.cells.empty()) {
+    for (const cases::MembraneSpec& c : scene.cells) nodes += c.nodes;
+  } else if (scene.membrane) {
+    nodes = static_cast<double>(cases::cell_count(scene)) * scene.membrane->nodes;
+  }
   cases::Estimate e;
   e.method = "sph";
   e.unknown = "particle";
   e.unknowns = n.fluid_count + nodes;
   const double all = n.fluid_count + n.wall_count + nodes;
   e.counts = cases::format_count(n.fluid_count) + " fluid + " + cases::format_count(n.wall_count) + " wall" +
-             (scene.membrane ? " + " + std::to_string(scene.membrane->nodes) + " membrane" : "") + " particles";
+             (scene.membrane ? " + " + std::to_string(static_cast<long>(nodes)) + " membrane" : "") + " particles";
   char buf[160];
   // Resident memory measured with /usr/bin/time on study A at dx = 0.2, 0.1,
   // 0.05 um (11 749 to 172 000 particles): 160 MiB of code and libraries,

@@ -61,6 +61,14 @@ void write_particles(const Simulation& sim, const std::string& case_text, Write&
   snap.integers = {{"kind", &kind}, {"id", &id}};
   snap.units = {{"pressure", "Pa"},        {"density", "kg/m^3"}, {"velocity", "m/s"},
                 {"ghost_velocity", "m/s"}, {"kind", "1"},         {"id", "1"}};
+  // Several cells: which cell each particle belongs to (membrane and cytoplasm; −1 plasma and walls).
+  Eigen::VectorXi owner;
+  if (sim.cells().size() > 1) {
+    owner.resize(n);
+    for (int i = 0; i < n; ++i) owner(i) = sim.owner_of_id(p.id[i]);
+    snap.integers.emplace_back("cell", &owner);
+    snap.units.emplace_back("cell", "1");
+  }
   snap.attributes = {{"method", "sph"}, {"case", case_text}};
   membrane::Nodes outline, outline_velocity;
   if (const CellCoupling* cell = sim.cell()) {
@@ -73,6 +81,20 @@ void write_particles(const Simulation& sim, const std::string& case_text, Write&
     }
     snap.outline = &outline;
     snap.outline_velocity = &outline_velocity;
+  }
+  std::vector<Eigen::Matrix2Xd> rings, ring_velocities;
+  if (sim.cells().size() > 1) {
+    for (const CellCoupling& c : sim.cells()) {
+      rings.push_back(cases::drawn_in_period(c.positions(), sim.channel().length()));
+      Eigen::Matrix2Xd v(2, c.node_count());
+      for (int k = 0; k < c.node_count(); ++k) {
+        v(0, k) = p.vx[c.particle_index(k)];
+        v(1, k) = p.vy[c.particle_index(k)];
+      }
+      ring_velocities.push_back(std::move(v));
+    }
+    snap.rings = &rings;
+    snap.ring_velocities = &ring_velocities;
   }
   write(snap);
 }
@@ -108,6 +130,16 @@ class SphMethod final : public run::Method {
   }
   const membrane::Nodes* cell() const override { return sim_->cell() ? &sim_->cell()->positions() : nullptr; }
   double cell_velocity() const override { return sim_->cell()->mean_velocity_x(sim_->particles()); }
+  std::vector<const membrane::Nodes*> cells() const override {
+    std::vector<const membrane::Nodes*> out;
+    for (const CellCoupling& c : sim_->cells()) out.push_back(&c.positions());
+    return out;
+  }
+  std::vector<double> cell_velocities() const override {
+    std::vector<double> out;
+    for (const CellCoupling& c : sim_->cells()) out.push_back(c.mean_velocity_x(sim_->particles()));
+    return out;
+  }
   Eigen::Vector2d probe_velocity(const Eigen::Vector2d& q) const override { return sim_->probe_velocity(q); }
 
   void open_fields(const std::filesystem::path& dir, const io::Record* resumed) override {

@@ -45,7 +45,7 @@ Simulation::Simulation(const cases::Scene& scene)
     : channel_(scene.channel),
       kernel_(scene.sph.smoothing_ratio * scene.sph.spacing),
       num_(derive_numbers(scene, channel_)),
-      par_{scene.sph, scene.fluid, scene.membrane},
+      par_{scene.sph, scene.fluid, scene.membrane, {scene.contact.range, scene.contact.strength}},
       lists_(channel_.length(), num_.support + num_.skin, -0.5 * channel_.inlet_height() - 2.0 * num_.support,
              0.5 * channel_.inlet_height() + 2.0 * num_.support) {
 #ifdef _OPENMP
@@ -61,21 +61,31 @@ Simulation::Simulation(const cases::Scene& scene)
   num_.wall_particles = static_cast<int>(lat.wall.size());
   w_dx_ = kernel_.w(num_.spacing);
 
-  // The cell: its relaxed rest shape placed in the channel. Lattice points
-  // closer than half a spacing to the membrane are dropped (the membrane
-  // nodes take their place); inside is cytoplasm, outside plasma.
+  // The cells: their relaxed rest shapes placed in the channel. Lattice
+  // points closer than half a spacing to a membrane are dropped (the membrane
+  // nodes take their place); inside a cell is its cytoplasm, outside plasma.
   std::vector<Eigen::Vector2d> fluid;
   std::vector<Kind> kinds;
-  membrane::Nodes nodes;
-  if (scene.membrane) {
-    nodes = cases::placed_cell(scene, channel_, num_.spacing);
+  std::vector<int> owners;  // the cell of each fluid point (−1: plasma)
+  const std::vector<cases::PlacedCell> placed = cases::place_cells(scene, channel_, num_.spacing);
+  if (!placed.empty()) {
     const double margin = 0.5 * num_.spacing;
-    const CellCoupling probe(*scene.membrane, nodes, num_.mass, channel_.length(), 0);
-    const Eigen::Vector4d box = probe.bounds();
-    const int n = static_cast<int>(nodes.cols());
+    std::vector<CellCoupling> probes;
+    std::vector<Eigen::Vector4d> boxes;
+    for (const cases::PlacedCell& c : placed) {
+      probes.emplace_back(c.spec, c.nodes, num_.mass, channel_.length(), 0);
+      boxes.push_back(probes.back().bounds());
+    }
     for (const Eigen::Vector2d& q : lat.fluid) {
-      const double xs = cases::nearest_image(q.x(), 0.5 * (box(0) + box(2)), channel_.length());
-      if (xs > box(0) - margin && xs < box(2) + margin && q.y() > box(1) - margin && q.y() < box(3) + margin) {
+      bool dropped = false;
+      int owner = -1;
+      for (std::size_t c = 0; c < placed.size() && !dropped && owner < 0; ++c) {
+        const Eigen::Vector4d& box = boxes[c];
+        const membrane::Nodes& nodes = placed[c].nodes;
+        const double xs = cases::nearest_image(q.x(), 0.5 * (box(0) + box(2)), channel_.length());
+        if (!(xs > box(0) - margin && xs < box(2) + margin && q.y() > box(1) - margin && q.y() < box(3) + margin))
+          continue;
+        const int n = static_cast<int>(nodes.cols());
         double d = std::numeric_limits<double>::infinity();
         for (int k = 0; k < n; ++k) {
           const Eigen::Vector2d a = nodes.col(k), b = nodes.col((k + 1) % n);
@@ -83,38 +93,51 @@ Simulation::Simulation(const cases::Scene& scene)
           const double t = membrane::segment_parameter(pq.x() - a.x(), pq.y() - a.y(), b.x() - a.x(), b.y() - a.y());
           d = std::min(d, (pq - (a + t * (b - a))).norm());
         }
-        if (d < margin) continue;
-        fluid.push_back(q);
-        kinds.push_back(probe.contains(q.x(), q.y()) ? Kind::cytoplasm : Kind::plasma);
-      } else {
-        fluid.push_back(q);
-        kinds.push_back(Kind::plasma);
+        if (d < margin) {
+          dropped = true;
+        } else if (probes[c].contains(q.x(), q.y())) {
+          owner = static_cast<int>(c);
+        }
       }
+      if (dropped) continue;
+      fluid.push_back(q);
+      kinds.push_back(owner >= 0 ? Kind::cytoplasm : Kind::plasma);
+      owners.push_back(owner);
     }
   } else {
     fluid = lat.fluid;
     kinds.assign(fluid.size(), Kind::plasma);
+    owners.assign(fluid.size(), -1);
   }
   num_.fluid_particles = static_cast<int>(fluid.size());
-  const int n_nodes = static_cast<int>(nodes.cols());
+  int n_nodes = 0;
+  for (const cases::PlacedCell& c : placed) n_nodes += static_cast<int>(c.nodes.cols());
   n_moving_ = num_.fluid_particles + n_nodes;
   p_.resize(n_moving_ + num_.wall_particles);
+  owner_by_id_.assign(static_cast<std::size_t>(p_.size()), -1);
   for (int i = 0; i < num_.fluid_particles; ++i) {
     p_.x[i] = fluid[i].x();
     p_.y[i] = fluid[i].y();
     p_.kind[i] = kinds[i];
     p_.id[i] = i;
+    owner_by_id_[static_cast<std::size_t>(i)] = owners[static_cast<std::size_t>(i)];
   }
-  for (int k = 0; k < n_nodes; ++k) {
-    const int i = num_.fluid_particles + k;
-    p_.x[i] = channel_.wrap_x(nodes(0, k));
-    p_.y[i] = nodes(1, k);
-    p_.kind[i] = Kind::membrane;
-    p_.id[i] = i;
+  // The nodes, cell after cell: cell c's node k has id first_c + k.
+  int first = num_.fluid_particles;
+  for (std::size_t c = 0; c < placed.size(); ++c) {
+    const membrane::Nodes& nodes = placed[c].nodes;
+    for (int k = 0; k < nodes.cols(); ++k) {
+      const int i = first + k;
+      p_.x[i] = channel_.wrap_x(nodes(0, k));
+      p_.y[i] = nodes(1, k);
+      p_.kind[i] = Kind::membrane;
+      p_.id[i] = i;
+      owner_by_id_[static_cast<std::size_t>(i)] = static_cast<int>(c);
+    }
+    cells_.emplace_back(placed[c].spec, nodes, num_.mass, channel_.length(), first);
+    first += static_cast<int>(nodes.cols());
   }
-  if (scene.membrane) {
-    cell_.emplace(*scene.membrane, nodes, num_.mass, channel_.length(), num_.fluid_particles);
-  }
+  CellCoupling::add_contacts(cells_, par_.contact);
   wall_u_ = lat.wall_velocity_x;
   for (int w = 0; w < num_.wall_particles; ++w) {
     const int i = n_moving_ + w;  // ids follow the moving particles
@@ -202,6 +225,14 @@ SimulationState SimulationState::load(const io::Record& r) {
   return s;
 }
 
+void Simulation::update_owners() {
+  owner_.resize(static_cast<std::size_t>(n_moving_));
+  for (int i = 0; i < n_moving_; ++i)
+    owner_[static_cast<std::size_t>(i)] = owner_by_id_[static_cast<std::size_t>(p_.id[i])];
+}
+
+int Simulation::owner_of_id(int id) const { return owner_by_id_[static_cast<std::size_t>(id)]; }
+
 double Simulation::viscosity_of(Kind k) const {
   return k == Kind::cytoplasm ? par_.fluid.cytoplasm_viscosity : par_.fluid.viscosity;
 }
@@ -209,7 +240,8 @@ double Simulation::viscosity_of(Kind k) const {
 void Simulation::rebuild_lists() {
   // Sorting permutes the moving particles; the shift gradients follow them.
   lists_.rebuild(p_, n_moving_);
-  if (cell_) cell_->map_particles(p_, n_moving_);
+  for (CellCoupling& c : cells_) c.map_particles(p_, n_moving_);
+  update_owners();
   st_.displacement_bound = 0.0;
   ++st_.rebuilds;
 }
@@ -393,11 +425,13 @@ void Simulation::pair_pass() {
   const double* vx = p_.vx.data();
   const double* vy = p_.vy.data();
   const Kind* kind = p_.kind.data();
+  const int* owner = owner_.data();
   const int n_moving = n_moving_;
 #pragma omp parallel for schedule(static)
   for (int i = 0; i < n_moving; ++i) {
     const double xi = x[i], yi = y[i], rhoi = rho[i], vxi = vx[i], vyi = vy[i];
     const Kind ki = kind[i];
+    const int owner_i = owner[i];
     double div = 0.0, diff = 0.0;
     for (int k = start[i]; k < start[i + 1]; ++k) {
       const int j = index[k];
@@ -416,7 +450,9 @@ void Simulation::pair_pass() {
       if constexpr (Rates) {
         const double vjf = m / rho[j] * f;
         div += vjf * ((vxi - vx[j]) * rx + (vyi - vy[j]) * ry);
-        if (j < n_moving && kind[j] == ki) diff += (rhoi - rho[j]) * vjf;
+        // One fluid body: never across a membrane, nor between two cells' cytoplasms.
+        if (j < n_moving && kind[j] == ki && (ki != Kind::cytoplasm || owner[j] == owner_i))
+          diff += (rhoi - rho[j]) * vjf;
       }
     }
     if constexpr (Rates) p_.drho[i] = rhoi * div + delta_term * diff;
@@ -443,7 +479,7 @@ void Simulation::compute_interactions() {
   } else {
     interactions_impl<false, true, true>();
   }
-  if (cell_) membrane_repulsion();
+  if (!cells_.empty()) membrane_repulsion();
 }
 
 // The membrane nodes are l0 apart, so a fluid particle could in principle slip
@@ -456,32 +492,34 @@ void Simulation::membrane_repulsion() {
   const double d0 = 0.4 * num_.spacing;
   const double d_rep = num_.c0 * num_.c0;
   const double length = channel_.length();
-  const int n = cell_->node_count();
   const int* start = lists_.start.data();
   const int* index = lists_.index.data();
   contacts_.clear();
-  for (int k = 0; k < n; ++k) {
-    const int a = cell_->particle_index(k);
-    const int b = cell_->particle_index((k + 1) % n);
-    const double ax = p_.x[a], ay = p_.y[a];
-    const double ex = min_image(p_.x[b] - ax, length), ey = p_.y[b] - ay;
-    for (int q = start[a]; q < start[a + 1]; ++q) {
-      const int j = index[q];
-      if (j >= n_moving_ || p_.kind[j] == Kind::membrane) continue;
-      const double rx = min_image(p_.x[j] - ax, length), ry = p_.y[j] - ay;
-      const double t = membrane::segment_parameter(rx, ry, ex, ey);
-      const double dx = rx - t * ex, dy = ry - t * ey;
-      const double d2 = dx * dx + dy * dy;
-      if (d2 >= d0 * d0 || d2 == 0.0) continue;
-      const double mag = repulsion::acceleration(d_rep, d0 * d0, d2);
-      const double d = std::sqrt(d2);
-      contacts_.push_back({j, a, b, t, dx / d, dy / d, repulsion::stiffness(d_rep, d0 * d0, d2)});
-      p_.ax[j] += mag * dx;
-      p_.ay[j] += mag * dy;
-      p_.ax[a] -= (1.0 - t) * mag * dx;
-      p_.ay[a] -= (1.0 - t) * mag * dy;
-      p_.ax[b] -= t * mag * dx;
-      p_.ay[b] -= t * mag * dy;
+  for (const CellCoupling& cell : cells_) {
+    const int n = cell.node_count();
+    for (int k = 0; k < n; ++k) {
+      const int a = cell.particle_index(k);
+      const int b = cell.particle_index((k + 1) % n);
+      const double ax = p_.x[a], ay = p_.y[a];
+      const double ex = min_image(p_.x[b] - ax, length), ey = p_.y[b] - ay;
+      for (int q = start[a]; q < start[a + 1]; ++q) {
+        const int j = index[q];
+        if (j >= n_moving_ || p_.kind[j] == Kind::membrane) continue;
+        const double rx = min_image(p_.x[j] - ax, length), ry = p_.y[j] - ay;
+        const double t = membrane::segment_parameter(rx, ry, ex, ey);
+        const double dx = rx - t * ex, dy = ry - t * ey;
+        const double d2 = dx * dx + dy * dy;
+        if (d2 >= d0 * d0 || d2 == 0.0) continue;
+        const double mag = repulsion::acceleration(d_rep, d0 * d0, d2);
+        const double d = std::sqrt(d2);
+        contacts_.push_back({j, a, b, t, dx / d, dy / d, repulsion::stiffness(d_rep, d0 * d0, d2)});
+        p_.ax[j] += mag * dx;
+        p_.ay[j] += mag * dy;
+        p_.ax[a] -= (1.0 - t) * mag * dx;
+        p_.ay[a] -= (1.0 - t) * mag * dy;
+        p_.ax[b] -= t * mag * dx;
+        p_.ay[b] -= t * mag * dy;
+      }
     }
   }
 }
@@ -567,8 +605,10 @@ void Simulation::choose_dt(double limit_to) {
     st_.dt.limit = StepLimit::force;
   }
   st_.dt.dt = std::min(st_.dt.dt, limit_to);
-  if (cell_) {
-    st_.dt.membrane = par_.sph.cfl_membrane * cell_->dt_limit();
+  if (!cells_.empty()) {
+    double limit = cells_.front().dt_limit();
+    for (const CellCoupling& c : cells_) limit = std::min(limit, c.dt_limit());
+    st_.dt.membrane = par_.sph.cfl_membrane * limit;
     st_.dt.substeps = std::max(1, static_cast<int>(std::ceil(st_.dt.dt / st_.dt.membrane)));
   }
 }
@@ -604,7 +644,7 @@ void Simulation::step() {
     v2max = std::max(v2max, p_.vx[i] * p_.vx[i] + p_.vy[i] * p_.vy[i]);
   }
   double vmax = std::sqrt(v2max);
-  if (cell_) vmax = std::max(vmax, cell_->advance(p_, dt, st_.dt.substeps));
+  if (!cells_.empty()) vmax = std::max(vmax, CellCoupling::advance_all(cells_, p_, dt, st_.dt.substeps, par_.contact));
   st_.displacement_bound += vmax * dt + st_.shift_max;
   if (2.0 * st_.displacement_bound > num_.skin) rebuild_lists();
   extrapolate_walls(WallFields::velocities);
@@ -668,7 +708,15 @@ SimulationState Simulation::state() const {
   s.index = lists_.index;
   s.wall_start = lists_.wall_start;
   s.wall_index = lists_.wall_index;
-  if (cell_) s.membrane = cell_->positions();
+  // Every cell's nodes side by side (one cell: its nodes, as before several).
+  int cols = 0;
+  for (const CellCoupling& c : cells_) cols += c.node_count();
+  s.membrane.resize(2, cols);
+  cols = 0;
+  for (const CellCoupling& c : cells_) {
+    s.membrane.middleCols(cols, c.node_count()) = c.positions();
+    cols += c.node_count();
+  }
   return s;
 }
 
@@ -679,7 +727,7 @@ void Simulation::validate(const SimulationState& s) const {
   auto refuse = [](const std::string& why) { throw std::invalid_argument(why); };
   if (s.particles.size() != p_.size() || static_cast<int>(s.start.size()) != n_moving_ + 1 ||
       static_cast<int>(s.wall_start.size()) != wall_count() + 1 ||
-      s.membrane.cols() != (cell_ ? cell_->node_count() : 0)) {
+      s.membrane.cols() != n_moving_ - num_.fluid_particles) {
     refuse("the state belongs to another scene (particle or membrane node counts differ)");
   }
   const ParticleArrays& q = s.particles;
@@ -705,11 +753,11 @@ void Simulation::validate(const SimulationState& s) const {
       refuse("particle ids are not a permutation");
     if (q.kind[i] == Kind::membrane) {
       ++nodes;
-      const int node = q.id[i] - (cell_ ? cell_->first_id() : 0);
-      if (!cell_ || node < 0 || node >= cell_->node_count()) refuse("a membrane particle that is no node of the cell");
+      if (q.id[i] < num_.fluid_particles || q.id[i] >= n_moving_)
+        refuse("a membrane particle that is no node of a cell");
     }
   }
-  if (nodes != (cell_ ? cell_->node_count() : 0)) refuse("the membrane particles are not the cell's nodes");
+  if (nodes != n_moving_ - num_.fluid_particles) refuse("the membrane particles are not the cells' nodes");
   if (!s.membrane.allFinite()) refuse("a membrane node position is not finite");
   // Neighbour lists in CSR form: offsets from 0 to the index length, never
   // decreasing; moving particles see any particle, walls moving ones only.
@@ -744,10 +792,14 @@ void Simulation::restore(const SimulationState& s) {
   lists_.index = s.index;
   lists_.wall_start = s.wall_start;
   lists_.wall_index = s.wall_index;
-  if (cell_) {
-    cell_->set_positions(s.membrane);
-    cell_->map_particles(p_, n_moving_);
+  int col = 0;
+  for (CellCoupling& c : cells_) {
+    c.set_positions(s.membrane.middleCols(col, c.node_count()));
+    c.map_particles(p_, n_moving_);
+    col += c.node_count();
   }
+  CellCoupling::add_contacts(cells_, par_.contact);
+  update_owners();
   // ∇C is derived data of the last interaction pass; recompute it as the
   // uninterrupted run has it (the pass is a pure function of the state). The
   // pass also sets a2max, which for the implicit scheme is the last step's
@@ -765,8 +817,8 @@ void Simulation::restore(const SimulationState& s) {
 }
 
 std::optional<CellDiagnostics> Simulation::cell_diagnostics() const {
-  if (!cell_) return std::nullopt;
-  return cell_->diagnostics(p_, channel_);
+  if (cells_.empty()) return std::nullopt;
+  return cells_.front().diagnostics(p_, channel_);
 }
 
 Eigen::Vector2d Simulation::probe_velocity(const Eigen::Vector2d& q) const {
@@ -885,15 +937,16 @@ std::optional<cases::Failure> Simulation::check() const {
       // 5 % in 0.03 ms, the cell still at its rest shape), which refining
       // cures as well as a larger c0 does.
       std::string coarse;
-      if (p_.kind[worst] == Kind::cytoplasm && par_.membrane && num_.spacing > 1.25 * par_.membrane->l0) {
+      const cases::MembraneSpec* own =
+          p_.kind[worst] == Kind::cytoplasm ? &cells_[static_cast<std::size_t>(owner(worst))].spec() : nullptr;
+      if (own != nullptr && num_.spacing > 1.25 * own->l0) {
         const auto inside = std::count(p_.kind.begin(), p_.kind.begin() + n_moving_, Kind::cytoplasm);
         char c[240];
         std::snprintf(c, sizeof c,
                       "; or, if the cell is not squeezed, the cytoplasm's own density growing at this spacing "
                       "(%.3g um, above the membrane's node spacing %.3g um; %ld particles inside): refine "
                       "sph.spacing to %.2g um or less",
-                      num_.spacing * 1e6, par_.membrane->l0 * 1e6, static_cast<long>(inside),
-                      1.25 * par_.membrane->l0 * 1e6);
+                      num_.spacing * 1e6, own->l0 * 1e6, static_cast<long>(inside), 1.25 * own->l0 * 1e6);
         coarse = c;
       }
       std::snprintf(buf, sizeof buf,
@@ -932,46 +985,81 @@ std::optional<cases::Failure> Simulation::check() const {
       return at(i, buf);
     }
   }
-  if (cell_) {
-    const auto& x = cell_->positions();
-    if (const auto& f = cell_->fold()) {
-      char buf[128];
-      std::snprintf(buf, sizeof buf, "membrane fold: turning angle %.1f deg at node %d",
+  const bool several = cells_.size() > 1;
+  for (std::size_t ci = 0; ci < cells_.size(); ++ci) {
+    const CellCoupling& cell = cells_[ci];
+    const auto& x = cell.positions();
+    const std::string which = several ? " of cell " + std::to_string(ci) : std::string();
+    if (const auto& f = cell.fold()) {
+      char buf[160];
+      std::snprintf(buf, sizeof buf, "membrane fold%s: turning angle %.1f deg at node %d", which.c_str(),
                     f->angle * 180 / std::numbers::pi, f->node);
-      return cases::Failure{buf, st_.time, st_.steps, cell_->first_id() + f->node, x.col(f->node)};
+      return cases::Failure{buf, st_.time, st_.steps, cell.first_id() + f->node, x.col(f->node)};
     }
     if (const auto cross = membrane::self_intersection(x)) {
-      char buf[128];
-      std::snprintf(buf, sizeof buf, "membrane intersects itself: segments at nodes %d and %d cross", cross->first,
-                    cross->second);
-      return cases::Failure{buf, st_.time, st_.steps, cell_->first_id() + cross->first, x.col(cross->first)};
+      char buf[160];
+      std::snprintf(buf, sizeof buf, "membrane%s intersects itself: segments at nodes %d and %d cross", which.c_str(),
+                    cross->first, cross->second);
+      return cases::Failure{buf, st_.time, st_.steps, cell.first_id() + cross->first, x.col(cross->first)};
     }
     // The cell's area is held by the incompressible cytoplasm and the area
     // term; a drift past 5 % means fluid leaks through the membrane. The
     // perimeter may stretch physically, but not by a quarter.
     const double area = membrane::area(x);
     const double perimeter = membrane::perimeter(x);
-    const double area_target = par_.membrane->area_target();
-    const double perimeter_rest = par_.membrane->nodes * par_.membrane->l0;
+    const double area_target = cell.spec().area_target();
+    const double perimeter_rest = cell.spec().nodes * cell.spec().l0;
     if (std::abs(area / area_target - 1.0) > 0.05 || std::abs(perimeter / perimeter_rest - 1.0) > 0.25 ||
         !std::isfinite(area)) {
-      char buf[160];
-      std::snprintf(buf, sizeof buf, "cell area %.4g um^2 (target %.4g) or perimeter %.4g um (rest %.4g) out of bounds",
-                    area * 1e12, area_target * 1e12, perimeter * 1e6, perimeter_rest * 1e6);
+      char buf[200];
+      std::snprintf(buf, sizeof buf,
+                    "cell%s area %.4g um^2 (target %.4g) or perimeter %.4g um (rest %.4g) out of bounds",
+                    several ? (" " + std::to_string(ci)).c_str() : "", area * 1e12, area_target * 1e12, perimeter * 1e6,
+                    perimeter_rest * 1e6);
       const Eigen::Vector2d c = membrane::centroid(x);
-      return cases::Failure{buf, st_.time, st_.steps, cell_->first_id(), c};
+      return cases::Failure{buf, st_.time, st_.steps, cell.first_id(), c};
     }
-    // Plasma inside the cell or cytoplasm outside it: a particle crossed the membrane.
-    const Eigen::Vector4d box = cell_->bounds();
-    const double cx = 0.5 * (box(0) + box(2));
+    // Two cells' membranes crossing: the contact law failed to keep them apart.
+    for (std::size_t cj = ci + 1; cj < cells_.size(); ++cj) {
+      const membrane::Nodes& y = cells_[cj].positions();
+      const double shift = membrane::nearest_image_shift(x, y, channel_.length());
+      for (const double sh : {shift - channel_.length(), shift, shift + channel_.length()}) {
+        if (const auto cross = membrane::ring_crossing(x, y, sh)) {
+          char buf[200];
+          std::snprintf(buf, sizeof buf,
+                        "the membranes of cells %zu and %zu cross (segments at node %d of cell %zu and node %d of "
+                        "cell %zu)",
+                        ci, cj, cross->first, ci, cross->second, cj);
+          return cases::Failure{buf, st_.time, st_.steps, cell.first_id() + cross->first, x.col(cross->first)};
+        }
+      }
+    }
+  }
+  if (!cells_.empty()) {
+    // Plasma inside a cell, or cytoplasm outside its own: a particle crossed a membrane.
+    std::vector<Eigen::Vector4d> boxes;
+    for (const CellCoupling& c : cells_) boxes.push_back(c.bounds());
+    auto inside_of = [&](int i, std::size_t c) {
+      const Eigen::Vector4d& box = boxes[c];
+      const double xs = cases::nearest_image(p_.x[i], 0.5 * (box(0) + box(2)), channel_.length());
+      const bool near = xs > box(0) && xs < box(2) && p_.y[i] > box(1) && p_.y[i] < box(3);
+      return near && cells_[c].contains(p_.x[i], p_.y[i]);
+    };
     for (int i = 0; i < n_moving_; ++i) {
       const Kind k = p_.kind[i];
       if (k == Kind::membrane) continue;
-      const double xs = cases::nearest_image(p_.x[i], cx, channel_.length());
-      const bool near = xs > box(0) && xs < box(2) && p_.y[i] > box(1) && p_.y[i] < box(3);
-      const bool inside = near && cell_->contains(p_.x[i], p_.y[i]);
-      if (k == Kind::plasma && inside) return at(i, "a plasma particle crossed the membrane into the cell");
-      if (k == Kind::cytoplasm && !inside) return at(i, "a cytoplasm particle crossed the membrane out of the cell");
+      if (k == Kind::cytoplasm) {
+        const auto own = static_cast<std::size_t>(owner(i));
+        if (!inside_of(i, own))
+          return at(i, several ? "a cytoplasm particle crossed the membrane out of cell " + std::to_string(own)
+                               : std::string("a cytoplasm particle crossed the membrane out of the cell"));
+        continue;
+      }
+      for (std::size_t c = 0; c < cells_.size(); ++c) {
+        if (inside_of(i, c))
+          return at(i, several ? "a plasma particle crossed the membrane into cell " + std::to_string(c)
+                               : std::string("a plasma particle crossed the membrane into the cell"));
+      }
     }
   }
   return std::nullopt;

@@ -39,4 +39,26 @@ void require_relaxable(const Scene& scene);
 [[nodiscard]] membrane::Nodes placed_cell(const Scene& scene, const ChannelGeometry& channel, double clearance,
                                           membrane::RestShapeResult* rest_out = nullptr);
 
+/// \brief One cell as placed in the channel.
+struct PlacedCell {
+  MembraneSpec spec;      ///< its membrane (x0, y0: its centroid)
+  membrane::Nodes nodes;  ///< the relaxed rest shape there (x unwrapped, x0 in [0, L))
+  double rest_height = 0.0, rest_length = 0.0;
+};
+
+/// \brief How many cells the scene holds ([[cells]], [cell_layout] or the one [membrane]; 0 without).
+[[nodiscard]] int cell_count(const Scene& scene);
+
+/// \brief Every cell of the scene relaxed (once per distinct membrane) and
+/// placed: [[cells]] where they say, a train or a seeded random placement
+/// from [cell_layout], or the single [membrane] cell. Throws CaseError, naming
+/// the key, for a cell within `wall_clearance` of a wall, two cells nearer
+/// than contact.range (in any periodic image), or a random layout whose cells
+/// do not all fit.
+[[nodiscard]] std::vector<PlacedCell> place_cells(const Scene& scene, const ChannelGeometry& channel,
+                                                  double wall_clearance);
+
+/// \brief The channel's area over one period (m² per unit depth).
+[[nodiscard]] double channel_area(const ChannelGeometry& channel);
+
 }  // namespace rbc::cases

@@ -52,6 +52,28 @@ struct MembraneSpec {
   [[nodiscard]] double area_target() const;  ///< s_e = area_ratio · π R0²
 };
 
+/// \brief How [cell_layout] generates many cells from the [membrane] values.
+enum class CellArrangement { train, random };
+struct CellLayout {
+  CellArrangement arrangement = CellArrangement::train;
+  int count = 0;               ///< number of cells; 0: from area_fraction
+  double area_fraction = 0.0;  ///< 2D haematocrit: the cells' area Σ s_e over the channel's area (count = 0)
+  double spacing = 0.0;        ///< train: centroid distance along x; 0: L / count (evenly over the period)
+  double x0 = 0.0;             ///< train: centroid x of the first cell (default: geometry.l1)
+  double y0 = 0.0;             ///< train: centroid y of every cell
+  long long seed = 1;          ///< random: seed of the placement (the same seed, the same cells)
+};
+
+/// \brief The membrane–membrane contact between different cells (the same
+/// law in both methods, shared_membrane/contact.hpp): a node closer than
+/// `range` to another cell's segment is pushed off it with the force
+/// strength · (1 − d/range)² per unit depth, the reaction shared by the
+/// segment's two nodes.
+struct ContactParams {
+  double range = 0.2e-6;   ///< m
+  double strength = 5e-4;  ///< N/m, the force at contact (d = 0)
+};
+
 /// \brief Time span and sampling.
 struct TimeParams {
   double end = 0.0;               ///< s
@@ -135,7 +157,12 @@ struct Scene {
   ChannelParams channel;
   FluidParams fluid;
   DrivingParams driving;
+  /// The cell, or with `cells` or `cell_layout` the values every cell starts from.
   std::optional<MembraneSpec> membrane;
+  /// [[cells]]: one complete spec per cell (the [membrane] values, then the cell's own keys).
+  std::vector<MembraneSpec> cells;
+  std::optional<CellLayout> cell_layout;  ///< [cell_layout]: many cells generated (cases/cell.hpp place_cells)
+  ContactParams contact;
   TimeParams time;
   OutputParams output;
   SphParams sph;

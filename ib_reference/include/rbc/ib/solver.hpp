@@ -104,6 +104,10 @@ class Solver {
   [[nodiscard]] const cases::ChannelGeometry& channel() const;
   /// \brief Membrane node positions (x unwrapped), or nullptr without a cell.
   [[nodiscard]] const membrane::Nodes* cell() const;
+  /// \brief Every cell's nodes, in the scene's order (cell() is the first).
+  [[nodiscard]] std::vector<const membrane::Nodes*> cells() const;
+  /// \brief Every cell's mean node x-velocity over the last step.
+  [[nodiscard]] std::vector<double> cell_velocities() const;
   /// \brief Velocity of the membrane nodes over the last step.
   [[nodiscard]] const membrane::Nodes& node_velocity() const;
   [[nodiscard]] double factorisation_seconds() const;  ///< wall time spent in LU so far

@@ -35,6 +35,10 @@ struct ParticleSnapshot {
   std::vector<std::pair<std::string, const Eigen::VectorXi*>> integers;  ///< written as 32-bit integers
   const Eigen::Matrix2Xd* outline = nullptr;                             ///< a closed polyline (the membrane), or none
   const Eigen::Matrix2Xd* outline_velocity = nullptr;                    ///< its nodes' velocity (with outline)
+  /// Several cells: every ring as its own closed polyline of one outline file
+  /// (instead of `outline`), each with its nodes' velocity.
+  const std::vector<Eigen::Matrix2Xd>* rings = nullptr;
+  const std::vector<Eigen::Matrix2Xd>* ring_velocities = nullptr;
   /// The unit of every scalar, vector and integer field by name ("Pa", "m/s", "1"), written
   /// as the dataset's `units` attribute (position: "m"); a field without one is an error.
   std::vector<std::pair<std::string, std::string>> units;

@@ -13,6 +13,7 @@ inline constexpr std::string_view timeseries = "timeseries.csv";
 inline constexpr std::string_view summary = "summary.json";
 inline constexpr std::string_view profile = "profile.csv";
 inline constexpr std::string_view shapes = "shapes.csv";
+inline constexpr std::string_view cells = "cells.csv";  // several cells: one row per cell per sample
 
 // ---- timeseries.csv columns (SI)
 namespace col {
@@ -30,6 +31,12 @@ inline constexpr std::string_view u_cell = "u_cell_mps";
 inline constexpr std::string_view area = "area_m2";
 inline constexpr std::string_view perimeter = "perimeter_m";
 inline constexpr std::string_view gap = "gap_m";
+// several cells: cells.csv's own, and the time series' ensemble columns
+inline constexpr std::string_view cell = "cell";
+inline constexpr std::string_view nearest_cell = "nearest_cell_m";
+inline constexpr std::string_view di_mean = "di_mean";
+inline constexpr std::string_view di_max = "di_max";
+inline constexpr std::string_view nearest_cell_min = "nearest_cell_min_m";
 }  // namespace col
 
 // ---- summary.json keys

@@ -81,6 +81,16 @@ class Method {
   /// \brief The membrane nodes (x unwrapped), or nullptr without a cell.
   [[nodiscard]] virtual const membrane::Nodes* cell() const = 0;
   [[nodiscard]] virtual double cell_velocity() const = 0;  ///< mean x-velocity of the nodes
+  /// \brief Every cell's nodes (x unwrapped), in the scene's order; cell() is the first.
+  [[nodiscard]] virtual std::vector<const membrane::Nodes*> cells() const {
+    if (const membrane::Nodes* c = cell()) return {c};
+    return {};
+  }
+  /// \brief Every cell's mean node x-velocity, in cells() order.
+  [[nodiscard]] virtual std::vector<double> cell_velocities() const {
+    if (cell() != nullptr) return {cell_velocity()};
+    return {};
+  }
   [[nodiscard]] virtual Eigen::Vector2d probe_velocity(const Eigen::Vector2d& q) const = 0;  ///< collective
 
   // ---- fields

@@ -53,6 +53,33 @@ class CellOutputs {
   std::optional<io::CsvWriter> shapes_;
 };
 
+/// \brief Several cells: cells.csv (one row per cell per sample, the
+/// timeseries cell columns plus `cell` and `nearest_cell_m`, the smallest
+/// membrane–membrane distance to another cell in any periodic image) and
+/// the ensemble columns of timeseries.csv.
+class EnsembleOutputs {
+ public:
+  EnsembleOutputs(const std::filesystem::path& out, bool append);
+  /// The time series' ensemble columns: di_mean, di_max, nearest_cell_min_m.
+  [[nodiscard]] static std::vector<std::string> timeseries_columns();
+  /// Writes one sample's rows; returns its timeseries_columns() values.
+  std::vector<double> sample(double t, const std::vector<membrane::CellMetrics>& cells,
+                             const std::vector<double>& nearest);
+  /// The "cells" block of summary.json, from the whole of cells.csv (so a
+  /// resumed run counts the samples before its checkpoint): per cell its
+  /// peak DI with time and place, and the run's smallest cell–cell distance.
+  [[nodiscard]] static nlohmann::json summary(const std::filesystem::path& cells_csv);
+
+ private:
+  io::CsvWriter csv_;
+};
+
+/// \brief Each ring's distance to the nearest other ring (nearest periodic
+/// image, period `length`); +inf for a ring alone. Pairs whose boxes are
+/// further apart than the best distance so far are skipped.
+[[nodiscard]] std::vector<double> nearest_cell_distances(const std::vector<const membrane::Nodes*>& cells,
+                                                         double length);
+
 /// \brief profile.csv: u(y) on vertical lines, 101 points each. With a cell,
 /// the lines pass through its centroid and 10 um upstream of it; without one,
 /// mid-channel (straight, with the start-up series solution as a column) or

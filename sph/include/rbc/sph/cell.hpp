@@ -13,6 +13,7 @@
 
 #include <rbc/cases/channel.hpp>
 #include <rbc/cases/scene.hpp>
+#include <rbc/membrane/contact.hpp>
 #include <rbc/membrane/jacobian.hpp>
 #include <rbc/membrane/membrane.hpp>
 #include <rbc/membrane/metrics.hpp>
@@ -36,6 +37,7 @@ class CellCoupling {
                int first_id);
 
   [[nodiscard]] int node_count() const { return static_cast<int>(x_.cols()); }
+  [[nodiscard]] const cases::MembraneSpec& spec() const { return spec_; }
   [[nodiscard]] int first_id() const { return first_id_; }
   /// \brief Unwrapped node positions.
   [[nodiscard]] const membrane::Nodes& positions() const { return x_; }
@@ -63,6 +65,16 @@ class CellCoupling {
   /// Returns the largest node speed met.
   double advance(ParticleArrays& p, double dt, int substeps);
 
+  /// \brief Several cells at once: the same inner loop, every cell's
+  /// substep taken together so that the contact forces between them
+  /// (membrane::add_contact_forces, period `length`) join each cell's
+  /// membrane force. One cell: exactly advance().
+  static double advance_all(std::vector<CellCoupling>& cells, ParticleArrays& p, double dt, int substeps,
+                            const membrane::ContactLaw& law);
+  /// \brief Adds the contact forces between the cells at their current
+  /// positions to their forces (after set_positions or drift); nothing for one cell.
+  static membrane::ContactStats add_contacts(std::vector<CellCoupling>& cells, const membrane::ContactLaw& law);
+
   /// \brief Mean x-velocity of the node particles.
   [[nodiscard]] double mean_velocity_x(const ParticleArrays& p) const;
   [[nodiscard]] CellDiagnostics diagnostics(const ParticleArrays& p, const cases::ChannelGeometry& g) const;
@@ -73,7 +85,14 @@ class CellCoupling {
 
  private:
   void update_forces();
+  /// One substep's first half kick with the force, then the drift (node positions only).
+  void kick_drift(ParticleArrays& p, double h);
+  /// The second half kick; raises v2max to the largest |v|² met.
+  void kick(ParticleArrays& p, double h, double& v2max) const;
+  /// Puts the node particles at the nodes (x wrapped into [0, L)).
+  void place(ParticleArrays& p) const;
 
+  cases::MembraneSpec spec_;
   membrane::Membrane membrane_;
   membrane::Nodes x_;      ///< unwrapped positions
   membrane::Nodes force_;  ///< membrane force at x_

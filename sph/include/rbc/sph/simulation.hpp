@@ -113,6 +113,7 @@ struct Params {
   cases::SphParams sph;
   cases::FluidParams fluid;
   std::optional<cases::MembraneSpec> membrane;
+  membrane::ContactLaw contact;  ///< between the membranes of different cells
 };
 
 /// \brief One SPH simulation of a scene.
@@ -138,9 +139,16 @@ class Simulation {
   [[nodiscard]] const std::vector<double>& wall_velocity_x() const { return wall_u_; }
   [[nodiscard]] bool implicit() const { return par_.sph.integration == cases::SphIntegration::implicit; }
   [[nodiscard]] const ImplicitStats& implicit_stats() const { return stats_; }
-  /// \brief The cell, or nullptr in a scene without one.
-  [[nodiscard]] const CellCoupling* cell() const { return cell_ ? &*cell_ : nullptr; }
+  /// \brief The cell (the first of several), or nullptr in a scene without one.
+  [[nodiscard]] const CellCoupling* cell() const { return cells_.empty() ? nullptr : &cells_.front(); }
+  /// \brief Every cell, in the scene's order (node ids follow it).
+  [[nodiscard]] const std::vector<CellCoupling>& cells() const { return cells_; }
   [[nodiscard]] std::optional<CellDiagnostics> cell_diagnostics() const;
+  /// \brief The cell a moving particle belongs to: its node's or its
+  /// cytoplasm's cell, −1 for plasma (by particle index; follows the sorting).
+  [[nodiscard]] int owner(int i) const { return owner_[static_cast<std::size_t>(i)]; }
+  /// \brief The same by particle id (walls: −1).
+  [[nodiscard]] int owner_of_id(int id) const;
 
   /// \brief The complete state, for a checkpoint.
   [[nodiscard]] SimulationState state() const;
@@ -209,7 +217,10 @@ class Simulation {
   ParticleArrays p_;
   int n_moving_ = 0;
   std::vector<double> wall_u_;  ///< prescribed wall x-velocity, by wall index
-  std::optional<CellCoupling> cell_;
+  std::vector<CellCoupling> cells_;
+  std::vector<int> owner_by_id_;  ///< by particle id: the cell of a cytoplasm or membrane particle, −1 otherwise
+  std::vector<int> owner_;        ///< the same by particle index, moving particles (set at every sort)
+  void update_owners();
   NeighbourLists lists_;
   std::vector<double> grad_cx_, grad_cy_;  ///< ∇C_i of the last interaction pass
   std::vector<double> pair_w_, pair_f_;    ///< W and (1/r) dW/dr per neighbour-list entry (pair_pass)

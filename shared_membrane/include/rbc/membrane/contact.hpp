@@ -1,0 +1,62 @@
+#pragma once
+/// \file
+/// \brief Membrane–membrane contact between different cells: one short-range
+/// repulsion, the same law in every solver, so that membranes never cross.
+///
+/// Each node p of a ring is pushed off the nearest segment of every other
+/// ring within `range`, with the force per unit depth
+///
+///   f = strength · (1 − d/range)² · r/d,   r = p − q, d = |r|,
+///
+/// q the segment's nearest point, q = (1 − t) b0 + t b1; the reaction −f is
+/// shared by b0 and b1 as (1 − t) and t. The force is the gradient of the
+/// energy strength · range/3 · (1 − d/range)³ (d the node's distance to the
+/// other ring), conserves linear momentum exactly and angular momentum
+/// wherever the foot point lies inside the segment, and vanishes with its
+/// derivative at the range. Both directions count (a's nodes off b's
+/// segments and b's off a's). Rings whose bounding boxes, grown by the
+/// range, do not meet are never compared node by node.
+
+#include <rbc/membrane/terms.hpp>
+
+#include <optional>
+#include <utility>
+#include <vector>
+
+namespace rbc::membrane {
+
+/// \brief The contact law's two constants.
+struct ContactLaw {
+  double range = 0.2e-6;   ///< m: no force beyond it
+  double strength = 5e-4;  ///< N/m: the force at d = 0
+};
+
+/// \brief What one evaluation met.
+struct ContactStats {
+  int ring_pairs = 0;          ///< pairs of rings whose boxes met (compared node by node)
+  int contacts = 0;            ///< node–ring contacts within the range
+  double min_distance = -1.0;  ///< smallest node–ring distance among compared pairs (−1: none compared)
+  double energy = 0.0;         ///< J/m
+};
+
+/// \brief The x-shift (a multiple of `period`) that brings ring b nearest to
+/// ring a (by their bounding-box centres); 0 when period ≤ 0 (not periodic).
+[[nodiscard]] double nearest_image_shift(const Nodes& a, const Nodes& b, double period);
+
+/// \brief Smallest distance from a node of either ring to the other ring
+/// (b shifted by `shift` in x). O(N_a N_b).
+[[nodiscard]] double ring_distance(const Nodes& a, const Nodes& b, double shift = 0.0);
+
+/// \brief The first segment (k, k+1) of a and (l, l+1) of b (shifted by
+/// `shift` in x) that cross, as (k, l), or none.
+[[nodiscard]] std::optional<std::pair<int, int>> ring_crossing(const Nodes& a, const Nodes& b, double shift = 0.0);
+
+/// \brief True if point (px, py) lies inside the closed ring (even–odd rule).
+[[nodiscard]] bool ring_contains(const Nodes& x, double px, double py);
+
+/// \brief Adds the contact forces between every pair of rings x[i], x[j]
+/// (nearest periodic image in x, period ≤ 0: none) to f[i], f[j] (sized as x).
+ContactStats add_contact_forces(const std::vector<const Nodes*>& x, double period, const ContactLaw& law,
+                                const std::vector<Nodes*>& f);
+
+}  // namespace rbc::membrane
