@@ -8,6 +8,7 @@
 #include <rbc/io/record.hpp>
 #include <rbc/run/contract.hpp>
 #include <rbc/run/driver.hpp>
+#include <rbc/run/outputs.hpp>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -301,3 +302,38 @@ TEST(Driver, AFilmWithFewerThanTwoPointsAcrossIsWarnedAbout) {
 }
 
 }  // namespace
+
+namespace rbc::run {
+namespace {
+
+// The cell-free layer (docs/CELLS.md): in every 0.5 um bin holding membrane,
+// wall to outermost membrane point, averaged over those bins.
+TEST(Ensemble, TheCellFreeLayerIsTheMeanWallDistanceOfTheOutermostMembrane) {
+  const cases::Scene s = cases::read_case_text(
+      "[geometry]\nshape = \"straight\"\nlength = \"20 um\"\nheight_inlet = \"10 um\"\nheight_outlet = \"10 um\"\n"
+      "[time]\nend = \"0.1 ms\"\n",
+      "cfl.toml");
+  const cases::ChannelGeometry g(s.channel);
+  // Two flat "cells": rectangles spanning whole bins, one near each wall.
+  auto rect = [](double x0, double x1, double y0, double y1) {
+    membrane::Nodes r(2, 4);
+    r << x0, x1, x1, x0, y0, y0, y1, y1;
+    return r;
+  };
+  const membrane::Nodes a = rect(2.0e-6, 3.0e-6, 1.0e-6, 3.5e-6);  // top at 3.5: 1.5 um from the upper wall
+  const membrane::Nodes b = rect(10.1e-6, 10.4e-6, -4.0e-6, 0.0);  // bottom at -4: 1 um from the lower wall
+  const auto [top, bottom] = cell_free_layer({&a, &b}, g);
+  // a's nodes fill bins 4 and 6 (x = 2, 3 um), b's bin 20: tops 3.5, 3.5, 0; bottoms 1, 1, -4.
+  EXPECT_NEAR(top, ((5 - 3.5) * 2 + 5.0) / 3 * 1e-6, 1e-15);
+  EXPECT_NEAR(bottom, ((5 + 1.0) * 2 + 1.0) / 3 * 1e-6, 1e-15);
+  // Through the periodic end: x = 20 um + 2 um is the same as 2 um.
+  membrane::Nodes c = a;
+  c.row(0).array() += 20e-6;
+  const auto [top2, bottom2] = cell_free_layer({&c, &b}, g);
+  EXPECT_NEAR(top2, top, 1e-15);
+  EXPECT_NEAR(bottom2, bottom, 1e-15);
+  EXPECT_TRUE(std::isnan(cell_free_layer({}, g).first));
+}
+
+}  // namespace
+}  // namespace rbc::run

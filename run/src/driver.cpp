@@ -183,7 +183,7 @@ RunResult drive(Method& m, const cases::Scene& scene, const RunOptions& opt) {
         cms.push_back(
             membrane::measure_cell(*xs[i], us[i], [&](const Eigen::Vector2d& q) { return g.signed_distance(q); }));
       }
-      const auto e = ensemble->sample(m.time(), cms, nearest_cell_distances(xs, g.length()));
+      const auto e = ensemble->sample(m.time(), cms, nearest_cell_distances(xs, g.length()), xs, g);
       row.insert(row.end(), e.begin(), e.end());
     }
     ts->row(row);
@@ -303,7 +303,7 @@ RunResult drive(Method& m, const cases::Scene& scene, const RunOptions& opt) {
       const cases::MembraneSpec& first = scene.cells.empty() ? *scene.membrane : scene.cells.front();
       j["cell"] = cell_json(metrics(), first.area_target(), first.nodes * first.l0);
     }
-    if (several && root) j["cells"] = EnsembleOutputs::summary(opt.out / c::cells);
+    if (several && root) j["cells"] = EnsembleOutputs::summary(opt.out, scene, g);
     if (!g.is_stenosed() && scene.driving.top_wall_velocity == 0.0) {
       j["u_max_poiseuille_mps"] =
           cases::poiseuille_u_max(scene.driving.pressure_gradient, g.inlet_height(), scene.fluid.viscosity);

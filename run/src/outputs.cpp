@@ -147,11 +147,14 @@ EnsembleOutputs::EnsembleOutputs(const std::filesystem::path& out, bool append)
 
 std::vector<std::string> EnsembleOutputs::timeseries_columns() {
   namespace c = contract::col;
-  return {std::string(c::di_mean), std::string(c::di_max), std::string(c::nearest_cell_min)};
+  return {std::string(c::di_mean), std::string(c::di_max), std::string(c::nearest_cell_min),
+          std::string(c::cell_free_top), std::string(c::cell_free_bottom)};
 }
 
 std::vector<double> EnsembleOutputs::sample(double t, const std::vector<membrane::CellMetrics>& cells,
-                                            const std::vector<double>& nearest) {
+                                            const std::vector<double>& nearest,
+                                            const std::vector<const membrane::Nodes*>& rings,
+                                            const cases::ChannelGeometry& g) {
   double sum = 0.0, most = 0.0, closest = std::numeric_limits<double>::infinity();
   for (std::size_t i = 0; i < cells.size(); ++i) {
     std::vector<double> row{t, static_cast<double>(i)};
@@ -163,12 +166,43 @@ std::vector<double> EnsembleOutputs::sample(double t, const std::vector<membrane
     most = std::max(most, cells[i].di);
     closest = std::min(closest, nearest[i]);
   }
-  return {sum / static_cast<double>(cells.size()), most, closest};
+  const auto [top, bottom] = cell_free_layer(rings, g);
+  return {sum / static_cast<double>(cells.size()), most, closest, top, bottom};
 }
 
-nlohmann::json EnsembleOutputs::summary(const std::filesystem::path& cells_csv) {
+std::pair<double, double> cell_free_layer(const std::vector<const membrane::Nodes*>& rings,
+                                          const cases::ChannelGeometry& g) {
+  const double length = g.length();
+  const int bins = std::max(1, static_cast<int>(std::lround(length / 0.5e-6)));
+  const double w = length / bins, nan = std::numeric_limits<double>::quiet_NaN();
+  std::vector<double> hi(static_cast<std::size_t>(bins), -1.0), lo(static_cast<std::size_t>(bins), 1.0);
+  std::vector<char> any(static_cast<std::size_t>(bins), 0);
+  for (const membrane::Nodes* x : rings) {
+    for (Eigen::Index k = 0; k < x->cols(); ++k) {
+      const double xs = cases::wrap_periodic((*x)(0, k), length);
+      const auto b = static_cast<std::size_t>(std::min(bins - 1, static_cast<int>(xs / w)));
+      hi[b] = std::max(hi[b], (*x)(1, k));
+      lo[b] = std::min(lo[b], (*x)(1, k));
+      any[b] = 1;
+    }
+  }
+  double top = 0.0, bottom = 0.0;
+  int n = 0;
+  for (int b = 0; b < bins; ++b) {
+    if (!any[static_cast<std::size_t>(b)]) continue;
+    const double half = g.half_height((b + 0.5) * w);
+    top += half - hi[static_cast<std::size_t>(b)];
+    bottom += half + lo[static_cast<std::size_t>(b)];
+    ++n;
+  }
+  if (n == 0) return {nan, nan};
+  return {top / n, bottom / n};
+}
+
+nlohmann::json EnsembleOutputs::summary(const std::filesystem::path& out, const cases::Scene& scene,
+                                        const cases::ChannelGeometry& g) {
   namespace c = contract::col;
-  const io::CsvTable tab = io::read_csv(cells_csv);
+  const io::CsvTable tab = io::read_csv(out / contract::cells);
   const auto t = tab.column(std::string(c::t)), cell = tab.column(std::string(c::cell));
   const auto di = tab.column(std::string(c::di)), x = tab.column(std::string(c::centroid_x));
   const auto nearest = tab.column(std::string(c::nearest_cell));
@@ -199,12 +233,36 @@ nlohmann::json EnsembleOutputs::summary(const std::filesystem::path& cells_csv) 
     peak_max = std::max(peak_max, peak[k]);
     peak_mean += peak[k] / static_cast<double>(peak.size());
   }
-  return {{"count", count},
-          {"per_cell", per},
-          {"peak_di_max", peak_max},
-          {"peak_di_mean", peak_mean},
-          {"nearest_cell_min_m", closest},
-          {"t_nearest_cell_min_s", t_closest}};
+  nlohmann::json j{{"count", count},
+                   {"per_cell", per},
+                   {"peak_di_max", peak_max},
+                   {"peak_di_mean", peak_mean},
+                   {"nearest_cell_min_m", closest},
+                   {"t_nearest_cell_min_s", t_closest}};
+  // Over the second half of the run: the cell-free layers and the flux.
+  const io::CsvTable ts = io::read_csv(out / contract::timeseries);
+  const auto tt = ts.column(std::string(c::t)), top = ts.column(std::string(c::cell_free_top));
+  const auto bottom = ts.column(std::string(c::cell_free_bottom)), um = ts.column(std::string(c::u_mean));
+  double st = 0.0, sb = 0.0, su = 0.0;
+  int n = 0;
+  for (std::size_t r = 0; r < tt.size(); ++r) {
+    if (tt[r] < 0.5 * t_last) continue;
+    st += top[r];
+    sb += bottom[r];
+    su += um[r];
+    ++n;
+  }
+  if (n > 0) {
+    j["cell_free_layer_top_m"] = st / n;
+    j["cell_free_layer_bottom_m"] = sb / n;
+    j["averaged_from_s"] = 0.5 * t_last;
+    if (!g.is_stenosed() && scene.driving.top_wall_velocity == 0.0) {
+      const double h = g.inlet_height();
+      const double u0 = scene.driving.pressure_gradient * h * h / (12.0 * scene.fluid.viscosity);
+      j["flux_relative"] = su / n / u0;
+    }
+  }
+  return j;
 }
 
 std::vector<double> nearest_cell_distances(const std::vector<const membrane::Nodes*>& cells, double length) {

@@ -37,6 +37,8 @@ inline constexpr std::string_view nearest_cell = "nearest_cell_m";
 inline constexpr std::string_view di_mean = "di_mean";
 inline constexpr std::string_view di_max = "di_max";
 inline constexpr std::string_view nearest_cell_min = "nearest_cell_min_m";
+inline constexpr std::string_view cell_free_top = "cell_free_layer_top_m";
+inline constexpr std::string_view cell_free_bottom = "cell_free_layer_bottom_m";
 }  // namespace col
 
 // ---- summary.json keys

@@ -60,19 +60,32 @@ class CellOutputs {
 class EnsembleOutputs {
  public:
   EnsembleOutputs(const std::filesystem::path& out, bool append);
-  /// The time series' ensemble columns: di_mean, di_max, nearest_cell_min_m.
+  /// The time series' ensemble columns: di_mean, di_max, nearest_cell_min_m,
+  /// cell_free_layer_top_m, cell_free_layer_bottom_m.
   [[nodiscard]] static std::vector<std::string> timeseries_columns();
   /// Writes one sample's rows; returns its timeseries_columns() values.
   std::vector<double> sample(double t, const std::vector<membrane::CellMetrics>& cells,
-                             const std::vector<double>& nearest);
-  /// The "cells" block of summary.json, from the whole of cells.csv (so a
-  /// resumed run counts the samples before its checkpoint): per cell its
-  /// peak DI with time and place, and the run's smallest cell–cell distance.
-  [[nodiscard]] static nlohmann::json summary(const std::filesystem::path& cells_csv);
+                             const std::vector<double>& nearest, const std::vector<const membrane::Nodes*>& rings,
+                             const cases::ChannelGeometry& g);
+  /// The "cells" block of summary.json, from the whole of cells.csv and
+  /// timeseries.csv (so a resumed run counts the samples before its
+  /// checkpoint): per cell its peak DI with time and place, the run's
+  /// smallest cell–cell distance, the cell-free layers averaged over the
+  /// second half of the run and, in a straight channel with fixed walls, the
+  /// flux over the same channel's without cells (G H²/(12 μ) per height).
+  [[nodiscard]] static nlohmann::json summary(const std::filesystem::path& out, const cases::Scene& scene,
+                                              const cases::ChannelGeometry& g);
 
  private:
   io::CsvWriter csv_;
 };
+
+/// \brief The cell-free layer at each wall: the channel is cut into 0.5 um
+/// bins along x; in each bin holding membrane, the distance from the upper
+/// wall to the highest membrane point (and from the lower wall to the lowest);
+/// the layer is their mean over those bins, (top, bottom). NaN without membrane.
+[[nodiscard]] std::pair<double, double> cell_free_layer(const std::vector<const membrane::Nodes*>& rings,
+                                                        const cases::ChannelGeometry& g);
 
 /// \brief Each ring's distance to the nearest other ring (nearest periodic
 /// image, period `length`); +inf for a ring alone. Pairs whose boxes are
