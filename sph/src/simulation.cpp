@@ -755,6 +755,12 @@ void Simulation::validate(const SimulationState& s) const {
       ++nodes;
       if (q.id[i] < num_.fluid_particles || q.id[i] >= n_moving_)
         refuse("a membrane particle that is no node of a cell");
+    } else if (!wall) {
+      // A fluid particle keeps the kind it was made with: cytoplasm of its cell, or plasma.
+      const int id = q.id[i];
+      if (id >= num_.fluid_particles ||
+          (q.kind[i] == Kind::cytoplasm) != (owner_by_id_[static_cast<std::size_t>(id)] >= 0))
+        refuse("a fluid particle of another kind than it was made with (plasma or its cell's cytoplasm)");
     }
   }
   if (nodes != n_moving_ - num_.fluid_particles) refuse("the membrane particles are not the cells' nodes");
@@ -1049,8 +1055,9 @@ std::optional<cases::Failure> Simulation::check() const {
       const Kind k = p_.kind[i];
       if (k == Kind::membrane) continue;
       if (k == Kind::cytoplasm) {
-        const auto own = static_cast<std::size_t>(owner(i));
-        if (!inside_of(i, own))
+        const int own_cell = owner(i);
+        const auto own = static_cast<std::size_t>(std::max(own_cell, 0));
+        if (own_cell < 0 || !inside_of(i, own))
           return at(i, several ? "a cytoplasm particle crossed the membrane out of cell " + std::to_string(own)
                                : std::string("a cytoplasm particle crossed the membrane out of the cell"));
         continue;
