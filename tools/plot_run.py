@@ -34,6 +34,8 @@ def main(folder: Path) -> None:
 
     if "di" in ts:
         plot_cell(folder, summary, ts)
+    if (folder / "cells.csv").exists():
+        plot_cells(folder, summary)
 
     if (folder / "profile.csv").exists():
         pr = read_csv(folder / "profile.csv")
@@ -107,6 +109,68 @@ def plot_cell(folder: Path, summary: dict, ts: dict) -> None:
         fig.tight_layout()
         fig.savefig(folder / "shapes.png", dpi=150, bbox_inches="tight")
         plt.close(fig)
+
+
+def last_rings(folder: Path):
+    """Every cell's ring of the last membrane snapshot (fields_membrane_*.vtp), or []."""
+    files = sorted(folder.glob("fields_membrane_*.vtp"))
+    if not files:
+        return []
+    text = files[-1].read_text()
+    pts_block = text.split("<Points>")[1].split("</DataArray>")[0].split(">", 1)[1]
+    pts = [tuple(map(float, line.split()[:2])) for line in pts_block.strip().splitlines()]
+    offsets = [int(v) for v in text.split('Name="offsets"')[1].split(">", 1)[1].split("<")[0].split()]
+    conn = [int(v) for v in text.split('Name="connectivity"')[1].split(">", 1)[1].split("<")[0].split()]
+    rings, start = [], 0
+    for end in offsets:
+        rings.append([pts[i] for i in conn[start:end]])
+        start = end
+    return rings
+
+
+def plot_cells(folder: Path, summary: dict) -> None:
+    """Several cells: every cell's DI against t and against its centroid x (cells.png),
+    and all cells at the last field snapshot (cells_snapshot.png)."""
+    tab = read_csv(folder / "cells.csv")
+    count = int(max(tab["cell"])) + 1
+    fig, (ax_t, ax_x) = plt.subplots(1, 2, figsize=(10, 4))
+    for k in range(count):
+        rows = [i for i, c in enumerate(tab["cell"]) if int(c) == k]
+        t = [tab["t_s"][i] * 1e3 for i in rows]
+        x = [tab["centroid_x_m"][i] * 1e6 for i in rows]
+        di = [tab["di"][i] for i in rows]
+        ax_t.plot(t, di, lw=1, label=f"cell {k}")
+        ax_x.plot(x, di, lw=1, label=f"cell {k}")
+    ax_t.set_xlabel("t (ms)")
+    ax_x.set_xlabel("centroid x (um, unwrapped)")
+    for ax in (ax_t, ax_x):
+        ax.set_ylabel("DI")
+        ax.grid(alpha=0.3)
+    ax_t.legend(fontsize=7, ncol=2)
+    ax_t.set_title(f"{summary.get('case', '')}: {summary['method']}, {count} cells", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(folder / "cells.png", dpi=150)
+    plt.close(fig)
+    rings = last_rings(folder)
+    if not rings or not (folder / "channel.csv").exists():
+        return
+    wall = read_csv(folder / "channel.csv")
+    fig, ax = plt.subplots(figsize=(10, 3))
+    xw = [v * 1e6 for v in wall[list(wall.keys())[0]]]
+    yw = [v * 1e6 for v in wall[list(wall.keys())[1]]]
+    ax.plot(xw, yw, "k", lw=1)
+    ax.plot(xw, [-v for v in yw], "k", lw=1)
+    for k, ring in enumerate(rings):
+        xs = [p[0] * 1e6 for p in ring]
+        ys = [p[1] * 1e6 for p in ring]
+        ax.fill(xs, ys, alpha=0.5, label=f"cell {k}")
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (um)")
+    ax.set_ylabel("y (um)")
+    ax.set_title("all cells at the last field snapshot", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(folder / "cells_snapshot.png", dpi=150)
+    plt.close(fig)
 
 
 if __name__ == "__main__":
