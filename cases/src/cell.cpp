@@ -59,16 +59,27 @@ membrane::RestShapeResult relaxed_cell(const MembraneSpec& m) {
   return membrane::relax_rest_shape(mem, m.radius, opt);
 }
 
+namespace {
+
+// Throws CaseError when the relaxation failed (naming `key`) or did not
+// converge (naming `tolerance_key`).
+void require_converged(const Scene& scene, const membrane::RestShapeResult& rest, const std::string& key,
+                       const std::string& tolerance_key) {
+  if (!rest.failure.empty()) throw CaseError(scene.source_file, 0, key, "rest shape: " + rest.failure);
+  if (!rest.converged) {
+    throw CaseError(scene.source_file, 0, tolerance_key,
+                    "rest shape did not converge in " + std::to_string(rest.iterations) +
+                        " iterations (max |F| = " + std::to_string(rest.max_force) + " N/m)");
+  }
+}
+
+}  // namespace
+
 membrane::Nodes placed_cell(const Scene& scene, const ChannelGeometry& channel, double clearance,
                             membrane::RestShapeResult* rest_out) {
   const MembraneSpec& m = scene.membrane.value();
   membrane::RestShapeResult rest = relaxed_cell(m);
-  if (!rest.failure.empty()) throw CaseError(scene.source_file, 0, "membrane", "rest shape: " + rest.failure);
-  if (!rest.converged) {
-    throw CaseError(scene.source_file, 0, "membrane.rest_force_tolerance",
-                    "rest shape did not converge in " + std::to_string(rest.iterations) +
-                        " iterations (max |F| = " + std::to_string(rest.max_force) + " N/m)");
-  }
+  require_converged(scene, rest, "membrane", "membrane.rest_force_tolerance");
   membrane::Nodes x = rest.nodes;
   x.colwise() += Eigen::Vector2d(m.x0, m.y0);
   const double gap =
@@ -105,12 +116,7 @@ class RestShapes {
       if (same_membrane(spec, m)) return nodes;
     }
     membrane::RestShapeResult rest = relaxed_cell(m);
-    if (!rest.failure.empty()) throw CaseError(scene_.source_file, 0, key, "rest shape: " + rest.failure);
-    if (!rest.converged) {
-      throw CaseError(scene_.source_file, 0, key,
-                      "rest shape did not converge in " + std::to_string(rest.iterations) +
-                          " iterations (max |F| = " + std::to_string(rest.max_force) + " N/m)");
-    }
+    require_converged(scene_, rest, key, key);
     done_.emplace_back(m, std::move(rest.nodes));
     return done_.back().second;
   }
