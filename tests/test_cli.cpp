@@ -266,8 +266,11 @@ TEST(Cli, FluxRelativeIsSetAgainstTheSameChannelWithoutCells) {
   const auto empty = out / "empty", cells = out / "cells";
   const Result e = run("run " + c + " --without-cells --out " + empty.string() + opts("0.006 ms"));
   ASSERT_EQ(e.code, 0) << e.output;
-  std::ifstream used(empty / "case.used.toml");
-  const std::string used_text((std::istreambuf_iterator<char>(used)), std::istreambuf_iterator<char>());
+  auto text = [](const std::filesystem::path& f) {
+    std::ifstream in(f);
+    return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  };
+  const std::string used_text = text(empty / "case.used.toml");
   EXPECT_EQ(used_text.find("[membrane]"), std::string::npos);
   EXPECT_EQ(used_text.find("[[cells]]"), std::string::npos);
   const Result r =
@@ -310,6 +313,23 @@ TEST(Cli, FluxRelativeIsSetAgainstTheSameChannelWithoutCells) {
     EXPECT_NE(b.output.find(says), std::string::npos) << b.output;
     EXPECT_FALSE(std::filesystem::exists(dir / "summary.json")) << "nothing is run";
   }
+  // A reference whose summary.json is not a run's summary: refused the same way (exit 2), not a crash.
+  const auto broken = out / "broken";
+  std::filesystem::copy(empty, broken, std::filesystem::copy_options::recursive);
+  std::ofstream(broken / "summary.json") << "{ \"method\": ";
+  const Result b = run("run " + c + " --out " + (out / "refused").string() + " --flux-reference " + broken.string() +
+                       opts("0.006 ms"));
+  EXPECT_EQ(b.code, 2) << b.output;
+  EXPECT_NE(b.output.find("is not a run's summary"), std::string::npos) << b.output;
+  // A study over a cell key is one run without cells: it runs once into --out, as the case without its study.
+  const auto once = out / "study_once";
+  const Result s = run("run " + c + " --without-cells --out " + once.string() + opts("0.006 ms") +
+                       " --set \"study.parameter=cells[0].kb\" --set \"study.values=['5e-9 J/m', '5e-10 J/m']\"");
+  ASSERT_EQ(s.code, 0) << s.output;
+  EXPECT_NE(s.output.find("running it once"), std::string::npos) << s.output;
+  EXPECT_FALSE(std::filesystem::exists(once / "study.json"));
+  EXPECT_EQ(text(once / "case.used.toml").find("[study]"), std::string::npos);
+  EXPECT_EQ(text(once / "timeseries.csv"), text(empty / "timeseries.csv")) << "the same empty channel";
 }
 
 }  // namespace

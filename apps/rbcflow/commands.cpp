@@ -542,10 +542,13 @@ void check_flux_reference(const cases::Scene& scene, const RunArgs& a) {
       refuse("its [" + section + "] differs from this case's (" + used.string() + "); the reference must be the same " +
              "channel, fluid, driving and numerics without cells");
   }
-  const nlohmann::json j = nlohmann::json::parse(std::ifstream(summary));
-  if (j.value("method", std::string()) != a.method)
-    refuse("it was run by " + j.value("method", std::string("?")) + ", this run by " + a.method);
-  const double end = j.value("t_end_s", 0.0);
+  const nlohmann::json j = nlohmann::json::parse(std::ifstream(summary), nullptr, false);
+  if (j.is_discarded() || !j.is_object() || !j.contains("method") || !j["method"].is_string() ||
+      !j.contains("t_end_s") || !j["t_end_s"].is_number())
+    refuse(summary.string() + " is not a run's summary (expected a JSON object with \"method\" and \"t_end_s\")");
+  if (j["method"].get<std::string>() != a.method)
+    refuse("it was run by " + j["method"].get<std::string>() + ", this run by " + a.method);
+  const double end = j["t_end_s"].get<double>();
   if (end < scene.time.end * (1.0 - 1e-9)) {
     char buf[200];
     std::snprintf(buf, sizeof buf, "it ends at %.4g ms, before this run's end (%.4g ms)", end * 1e3,
@@ -779,8 +782,6 @@ std::size_t value_index(const cases::StudyParams& st, const std::string& k, cons
   return static_cast<std::size_t>(i);
 }
 
-}  // namespace
-
 // --without-cells: the scene less its cells (nothing else changes).
 void drop_cells(cases::Scene& s) {
   s.membrane.reset();
@@ -788,25 +789,30 @@ void drop_cells(cases::Scene& s) {
   s.cell_layout.reset();
 }
 
+}  // namespace
+
 int cmd_run(const RunArgs& a) {
   auto scene = load(a.input);
   if (!scene) return bad_input;
+  bool cell_study_dropped = false;  // --value then names a value of the dropped study: ignored
   if (a.without_cells) {
     const auto varies_cells = [](const std::string& k) {
       return k.starts_with("membrane.") || k.starts_with("cells[") || k.starts_with("cell_layout.") ||
              k.starts_with("contact.");
     };
     if (scene->study && varies_cells(scene->study->parameter)) {
+      // Without cells every value of the study is the same run: it runs once, into --out itself.
       std::fprintf(stderr,
-                   "error: %s: key 'study.parameter': --without-cells drops the cells, and the study varies "
-                   "a cell key (%s)\n",
-                   scene->source_file.c_str(), scene->study->parameter.c_str());
-      return bad_input;
+                   "note: %s: the study varies a cell key (%s), so without cells its values are one run; "
+                   "running it once into %s\n",
+                   scene->source_file.c_str(), scene->study->parameter.c_str(), a.out.string().c_str());
+      scene->study.reset();
+      cell_study_dropped = true;
     }
     drop_cells(*scene);
   }
   return guarded([&]() -> int {
-    if (!a.value.empty() && !scene->study) {
+    if (!a.value.empty() && !scene->study && !cell_study_dropped) {
       std::fprintf(stderr, "error: %s: --value runs one value of a [study], and this case has none\n",
                    scene->source_file.c_str());
       return bad_input;
