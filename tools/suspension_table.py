@@ -11,9 +11,9 @@ default the second half of what the run has reached, as summary.json's
 `cells` block), the flux relative to the empty channel — to the method's own
 run of the same channel without cells when given (`rbcflow run CASE
 --without-cells`), else to G H^2/(12 mu) — the cell-free layer at each wall
-(timeseries.csv's columns, docs/CELLS.md), the peak DI (largest and mean over
-the cells) and the closest approach reached in the window's run so far, and
-the largest area drift of any cell (cells.csv). Prints a markdown table.
+(timeseries.csv's columns, docs/CELLS.md), and from the start to the window's
+end (cells.csv): the peak DI (largest and mean over the cells), the closest
+approach of two cells and the largest area drift of any cell. Prints a markdown table.
 """
 
 import argparse
@@ -105,6 +105,7 @@ def summarise(run, empty, t_from, t_to):
         by_cell.setdefault(int(r["cell"]), []).append(r)
     peaks, drift, closest = [], 0.0, float("inf")
     for rows in by_cell.values():
+        rows = [r for r in rows if float(r["t_s"]) <= hi * (1 + 1e-12)]  # what the run had reached by the window's end
         peaks.append(max(float(r["di"]) for r in rows))
         a0 = float(rows[0]["area_m2"])
         drift = max(drift, max(abs(float(r["area_m2"]) / a0 - 1.0) for r in rows))
