@@ -36,25 +36,12 @@ def case_of(run):
         return tomllib.load(f)
 
 
-def metres(text):
-    """'20 um' -> 2e-5 (the units the case files use for lengths)."""
+def quantity(text, units, key):
+    """'20 um' -> 2e-5: a case file's value in one of `units` ({name: scale to SI}); a bare number is SI."""
     value, _, unit = str(text).partition(" ")
-    scale = {"": 1.0, "m": 1.0, "mm": 1e-3, "um": 1e-6, "nm": 1e-9}[unit.strip()]
-    return float(value) * scale
-
-
-def pascal_per_metre(text):
-    value, _, unit = str(text).partition(" ")
-    if unit.strip() not in ("", "Pa/m"):
-        sys.exit(f"driving.pressure_gradient: expected Pa/m, got {text!r}")
-    return float(value)
-
-
-def pascal_seconds(text):
-    value, _, unit = str(text).partition(" ")
-    if unit.strip() not in ("", "Pa s"):
-        sys.exit(f"fluid.viscosity: expected Pa s, got {text!r}")
-    return float(value)
+    if unit.strip() not in units:
+        sys.exit(f"{key}: expected one of {sorted(units)}, got {text!r}")
+    return float(value) * units[unit.strip()]
 
 
 def window_mean(rows, column, lo, hi):
@@ -96,9 +83,11 @@ def summarise(run, empty, t_from, t_to):
         reference = "own empty run"
     else:
         g = case["geometry"]
-        h = metres(g["height_inlet"])
-        u0 = pascal_per_metre(case["driving"]["pressure_gradient"]) * h * h / (
-            12.0 * pascal_seconds(case["fluid"]["viscosity"]))
+        h = quantity(g["height_inlet"], {"": 1.0, "m": 1.0, "mm": 1e-3, "um": 1e-6, "nm": 1e-9},
+                     "geometry.height_inlet")
+        grad = quantity(case["driving"]["pressure_gradient"], {"": 1.0, "Pa/m": 1.0}, "driving.pressure_gradient")
+        mu = quantity(case["fluid"]["viscosity"], {"": 1.0, "Pa s": 1.0}, "fluid.viscosity")
+        u0 = grad * h * h / (12.0 * mu)
         reference = "G H^2/(12 mu)"
     by_cell = {}
     for r in cells:

@@ -33,6 +33,14 @@ double MembraneSpec::area_target() const { return area_ratio * std::numbers::pi 
 
 namespace {
 
+// The [cell_layout] keys that have no meaning for an arrangement: the reader
+// refuses them when given, and case.used.toml leaves them out.
+const std::vector<std::string>& layout_keys_without_meaning(CellArrangement a) {
+  static const std::vector<std::string> train{"cell_layout.seed"};
+  static const std::vector<std::string> random{"cell_layout.spacing", "cell_layout.x0", "cell_layout.y0"};
+  return a == CellArrangement::random ? random : train;
+}
+
 // ============================================================================
 // The key table: one row per case-file key. The reader checks against it, the
 // writer of case.used.toml and the docs generator iterate it; nothing else
@@ -1115,7 +1123,7 @@ class Reader {
     }
     MembraneSpec m = *s.membrane;
     if (l.arrangement == CellArrangement::train) {
-      for (const char* k : {"cell_layout.seed"}) {
+      for (const std::string& k : layout_keys_without_meaning(l.arrangement)) {
         if (given(k)) fail_at(k, "has no meaning for the \"train\" arrangement");
       }
       m.x0 = l.x0;
@@ -1126,7 +1134,7 @@ class Reader {
                                            " (the train would overlap itself)");
       }
     } else {
-      for (const char* k : {"cell_layout.spacing", "cell_layout.x0", "cell_layout.y0"}) {
+      for (const std::string& k : layout_keys_without_meaning(l.arrangement)) {
         if (given(k)) fail_at(k, "has no meaning for the \"random\" arrangement (give cell_layout.seed)");
       }
       m.x0 = 0.5 * s.channel.length;
@@ -1252,10 +1260,8 @@ std::string to_case_toml(const Scene& scene) {
     }
     // A layout's keys of the other arrangement have no meaning, and the reader refuses them.
     if (sec == "cell_layout") {
-      const bool random = scene.cell_layout->arrangement == CellArrangement::random;
-      if (random && (k.key == "cell_layout.spacing" || k.key == "cell_layout.x0" || k.key == "cell_layout.y0"))
-        continue;
-      if (!random && k.key == "cell_layout.seed") continue;
+      const auto& skip = layout_keys_without_meaning(scene.cell_layout->arrangement);
+      if (std::find(skip.begin(), skip.end(), k.key) != skip.end()) continue;
     }
     const auto v = k.get(scene);
     const std::string leaf = k.key.substr(k.key.find('.') + 1);
