@@ -89,6 +89,7 @@ endif()
 set(CPACK_DEBIAN_PACKAGE_RECOMMENDS
     "libeigen3-dev, nlohmann-json3-dev, libtomlplusplus-dev, libhdf5-openmpi-dev, libopenmpi-dev, cmake, g++")
 if(TARGET rbc_ib)
-  set(CPACK_DEBIAN_PACKAGE_RECOMMENDS "${CPACK_DEBIAN_PACKAGE_RECOMMENDS}, libdeal.ii-dev")
+  # OpenBLAS for MUMPS's factorisations (twice as fast as the reference BLAS).
+  set(CPACK_DEBIAN_PACKAGE_RECOMMENDS "${CPACK_DEBIAN_PACKAGE_RECOMMENDS}, libdeal.ii-dev, libopenblas0-serial")
 endif()
 include(CPack)

@@ -16,7 +16,10 @@ packages=(cmake ninja-build g++ pkg-config dpkg-dev file
           libhdf5-openmpi-dev libopenmpi-dev openmpi-bin
           libgtest-dev libgmock-dev libbenchmark-dev
           python3 python3-matplotlib python3-numpy python3-h5py python3-pytest python3-dev pybind11-dev
-          libdeal.ii-dev)
+          libdeal.ii-dev libopenblas0-serial)
+# libopenblas0-serial: the optimised BLAS (serial, so MPI ranks do not also spawn
+# threads) that MUMPS factorises the IB system with; with Debian's reference BLAS
+# study A's IB factorisations take twice as long (docs/BENCHMARKS.md §15b).
 # Installs those of the named Debian packages that are missing.
 ensure_packages() {
   local missing=() p sudo_cmd=""

@@ -78,6 +78,20 @@ void for_each_owned(const std::vector<Stencil>& st, const IndexSet& owned, Visit
   }
 }
 
+// A rank's rows of a sparse matrix, CSR with global column indices sorted
+// within each row (PETSc's own order), first row `first_row`.
+struct SystemRows {
+  PetscInt first_row = 0;
+  std::vector<PetscInt> start{0}, cols;
+  std::vector<PetscScalar> vals;
+  void clear() {
+    start.assign(1, 0);
+    cols.clear();
+    vals.clear();
+  }
+  [[nodiscard]] PetscInt size() const { return static_cast<PetscInt>(start.size()) - 1; }
+};
+
 // Quadrature data of one locally owned cell, kept so that the per-step loops
 // need no mapping evaluations.
 struct CellCache {
@@ -92,6 +106,7 @@ struct Solver::Impl {
   Impl(const cases::Scene& s, MPI_Comm c);
   ~Impl() {
     if (ksp != nullptr) KSPDestroy(&ksp);
+    if (system != nullptr) MatDestroy(&system);
   }
 
   // ---- set-up
@@ -148,9 +163,17 @@ struct Solver::Impl {
   std::vector<std::pair<unsigned, unsigned>> vel_dofs;  // (component, base index) per cell dof; comp 2 = pressure
   std::vector<double> base_phi;                         // [q * n_scalar + a]
   unsigned n_scalar = 0;
-  std::vector<FullMatrix<double>> cell_matrices;
+  // The constant part of the system matrix (ρ/Δt M + μ K and the pressure
+  // blocks, constraints condensed): its owned rows, assembled once per mesh.
+  SystemRows base_rows;
+  SystemRows step_rows;                                              // this step's: the constant part + the coupling
+  std::vector<std::vector<std::pair<dof_t, double>>> coupling_rows;  // [owned row]: −c Δt Jᵀ H J, in order
+  Mat system = nullptr;                                              // the matrix the factorisation is of
+  std::vector<double> scratch;                                       // assemble_matrix: one row's values by column
+  std::vector<char> in_row;                                          // assemble_matrix: columns in that row
+  std::vector<PetscInt> new_cols;
 
-  PETScWrappers::MPI::SparseMatrix matrix, mass;
+  PETScWrappers::MPI::SparseMatrix mass;
   PETScWrappers::MPI::Vector rhs, forcing, solution;
   PETScWrappers::MPI::Vector w_area, z_area;  // the area term's rank-one update: A' = A + σ w wᵀ
   double sigma = 0.0;
@@ -399,11 +422,12 @@ void Solver::Impl::assemble_constant() {
   Vector<double> cf(n);
   std::vector<dof_t> dofs(n);
   mass.reinit(owned, owned, base_dsp, comm);
+  PETScWrappers::MPI::SparseMatrix constant;
+  constant.reinit(owned, owned, base_dsp, comm);
   forcing = 0.0;
   const double g = scene.driving.pressure_gradient;
   const double body = periodic ? g : 0.0;                     // G as a force per volume along +x
   const double p_in = periodic ? 0.0 : g * channel.length();  // P_I = G L at the inlet, 0 at the outlet
-  cell_matrices.clear();
   for (const auto& cell : dof.active_cell_iterators()) {
     if (!cell->is_locally_owned()) continue;
     fv.reinit(cell);
@@ -439,10 +463,28 @@ void Solver::Impl::assemble_constant() {
     cell->get_dof_indices(dofs);
     constraints.distribute_local_to_global(mm, dofs, mass);
     constraints.distribute_local_to_global(cf, dofs, forcing);
-    cell_matrices.push_back(cm);
+    constraints.distribute_local_to_global(cm, dofs, constant);
   }
   mass.compress(VectorOperation::add);
   forcing.compress(VectorOperation::add);
+  constant.compress(VectorOperation::add);
+  // Kept as rows, entries and values exactly as PETSc stores them, for each
+  // step's matrix to start from (assemble_matrix).
+  PetscInt lo = 0, hi = 0;
+  petsc_check(MatGetOwnershipRange(constant.petsc_matrix(), &lo, &hi), "MatGetOwnershipRange");
+  base_rows.clear();
+  base_rows.first_row = lo;
+  for (PetscInt r = lo; r < hi; ++r) {
+    PetscInt n_cols = 0;
+    const PetscInt* cols = nullptr;
+    const PetscScalar* vals = nullptr;
+    petsc_check(MatGetRow(constant.petsc_matrix(), r, &n_cols, &cols, &vals), "MatGetRow");
+    base_rows.cols.insert(base_rows.cols.end(), cols, cols + n_cols);
+    base_rows.vals.insert(base_rows.vals.end(), vals, vals + n_cols);
+    base_rows.start.push_back(static_cast<PetscInt>(base_rows.cols.size()));
+    petsc_check(MatRestoreRow(constant.petsc_matrix(), r, &n_cols, &cols, &vals), "MatRestoreRow");
+  }
+  coupling_rows.assign(static_cast<std::size_t>(hi - lo), {});
 }
 
 void Solver::Impl::build_locator() {
@@ -575,17 +617,18 @@ void Solver::Impl::refresh_blocks() {
 }
 
 void Solver::Impl::assemble_matrix(const std::vector<Stencil>* st, const std::vector<Eigen::MatrixXd>* h) {
-  // The coupling −c Δt Jᵀ H J, row by row (owned rows only), once for both
-  // the sparsity pattern and the values. H reaches two springs (bending).
-  struct Row {
-    dof_t i;
-    std::vector<dof_t> cols;
-    std::vector<double> vals;
-  };
-  std::vector<Row> rows;
+  // The constant rows, plus the coupling −c Δt Jᵀ H J in the owned rows its
+  // stencils reach (H reaches two springs: bending). Each coupling value is
+  // added to its entry in the order the stencils give it, as PETSc's
+  // MatSetValues(ADD_VALUES) would add it; the rows are then handed to PETSc
+  // whole, instead of a sparsity pattern rebuilt and every cell matrix
+  // distributed again each step.
+  const PetscInt lo = base_rows.first_row;
+  std::vector<PetscInt> touched;
   if (st != nullptr && h != nullptr) {
     for_each_owned(*st, owned, [&](Eigen::Index k, int c, dof_t i, double a) {
-      Row r{i, {}, {}};
+      auto& row = coupling_rows[static_cast<std::size_t>(static_cast<PetscInt>(i) - lo)];
+      if (row.empty()) touched.push_back(static_cast<PetscInt>(i) - lo);
       // Node k is node kk of its cell's ring of n (one cell: the whole x).
       const std::size_t cell = cell_of_node(k);
       const Eigen::Index base = first[cell], n = first[cell + 1] - base, kk = k - base;
@@ -597,37 +640,70 @@ void Solver::Impl::assemble_matrix(const std::vector<Stencil>* st, const std::ve
           const double hkl = hc(2 * kk + c, 2 * ll + d);
           if (hkl == 0.0) continue;
           for (const auto& [j, b] : (*st)[static_cast<std::size_t>(l)].comp[d]) {
-            r.cols.push_back(j);
-            r.vals.push_back(-coupling * dt * a * hkl * b);
+            row.emplace_back(j, -coupling * dt * a * hkl * b);
           }
         }
       }
-      if (!r.cols.empty()) rows.push_back(std::move(r));
     });
   }
-  DynamicSparsityPattern dsp_copy;
-  const DynamicSparsityPattern* dsp = &base_dsp;
-  if (!rows.empty()) {
-    // (DynamicSparsityPattern copies only empty patterns: rebuild it row by row.)
-    dsp_copy.reinit(base_dsp.n_rows(), base_dsp.n_cols(), base_dsp.row_index_set());
-    std::vector<dof_t> row_cols;
-    for (const dof_t r : base_dsp.row_index_set()) {
-      row_cols.clear();
-      for (auto it = base_dsp.begin(r); it != base_dsp.end(r); ++it) row_cols.push_back(it->column());
-      dsp_copy.add_entries(r, row_cols.begin(), row_cols.end(), true);
+  const SystemRows* rows = &base_rows;
+  if (!touched.empty()) {
+    std::sort(touched.begin(), touched.end());
+    touched.erase(std::unique(touched.begin(), touched.end()), touched.end());
+    step_rows.clear();
+    step_rows.first_row = lo;
+    std::size_t next = 0;
+    scratch.resize(dof.n_dofs());
+    in_row.resize(dof.n_dofs(), 0);
+    for (PetscInt r = 0; r < base_rows.size(); ++r) {
+      const auto b0 = static_cast<std::size_t>(base_rows.start[static_cast<std::size_t>(r)]);
+      const auto b1 = static_cast<std::size_t>(base_rows.start[static_cast<std::size_t>(r) + 1]);
+      if (next == touched.size() || touched[next] != r) {
+        step_rows.cols.insert(step_rows.cols.end(), base_rows.cols.begin() + static_cast<std::ptrdiff_t>(b0),
+                              base_rows.cols.begin() + static_cast<std::ptrdiff_t>(b1));
+        step_rows.vals.insert(step_rows.vals.end(), base_rows.vals.begin() + static_cast<std::ptrdiff_t>(b0),
+                              base_rows.vals.begin() + static_cast<std::ptrdiff_t>(b1));
+      } else {
+        ++next;
+        // Each entry starts from its constant value (0 if new) and takes the
+        // coupling values in the order they came.
+        for (std::size_t b = b0; b < b1; ++b) {
+          const auto col = static_cast<std::size_t>(base_rows.cols[b]);
+          scratch[col] = base_rows.vals[b];
+          in_row[col] = 1;
+        }
+        new_cols.clear();
+        for (const auto& [j, value] : coupling_rows[static_cast<std::size_t>(r)]) {
+          if (in_row[j] == 0) {
+            in_row[j] = 1;
+            scratch[j] = 0.0;
+            new_cols.push_back(static_cast<PetscInt>(j));
+          }
+          scratch[j] += value;
+        }
+        coupling_rows[static_cast<std::size_t>(r)].clear();
+        std::sort(new_cols.begin(), new_cols.end());
+        const std::size_t from = step_rows.cols.size();
+        step_rows.cols.insert(step_rows.cols.end(), base_rows.cols.begin() + static_cast<std::ptrdiff_t>(b0),
+                              base_rows.cols.begin() + static_cast<std::ptrdiff_t>(b1));
+        step_rows.cols.insert(step_rows.cols.end(), new_cols.begin(), new_cols.end());
+        std::inplace_merge(step_rows.cols.begin() + static_cast<std::ptrdiff_t>(from),
+                           step_rows.cols.begin() + static_cast<std::ptrdiff_t>(from + b1 - b0), step_rows.cols.end());
+        for (std::size_t e = from; e < step_rows.cols.size(); ++e) {
+          const auto col = static_cast<std::size_t>(step_rows.cols[e]);
+          step_rows.vals.push_back(scratch[col]);
+          in_row[col] = 0;
+        }
+      }
+      step_rows.start.push_back(static_cast<PetscInt>(step_rows.cols.size()));
     }
-    for (const Row& r : rows) {
-      for (const dof_t j : r.cols) dsp_copy.add(r.i, j);
-    }
-    dsp = &dsp_copy;
+    rows = &step_rows;
   }
-  matrix.reinit(owned, owned, *dsp, comm);
-  std::size_t ci = 0;
-  for (const auto& cc : cache) constraints.distribute_local_to_global(cell_matrices[ci++], cc.dofs, matrix);
-  for (const Row& r : rows) {
-    matrix.add(r.i, static_cast<unsigned>(r.cols.size()), r.cols.data(), r.vals.data(), false, false);
-  }
-  matrix.compress(VectorOperation::add);
+  if (system != nullptr) MatDestroy(&system);
+  const PetscInt m = rows->size();
+  petsc_check(MatCreateMPIAIJWithArrays(comm, m, m, PETSC_DETERMINE, PETSC_DETERMINE, rows->start.data(),
+                                        rows->cols.data(), rows->vals.data(), &system),
+              "MatCreateMPIAIJWithArrays");
   matrix_fixed = false;
 }
 
@@ -643,7 +719,7 @@ void Solver::Impl::factorise() {
     petsc_check(PCSetType(pc, PCLU), "PCSetType");
     petsc_check(PCFactorSetMatSolverType(pc, MATSOLVERMUMPS), "PCFactorSetMatSolverType");
   }
-  petsc_check(KSPSetOperators(ksp, matrix.petsc_matrix(), matrix.petsc_matrix()), "KSPSetOperators");
+  petsc_check(KSPSetOperators(ksp, system, system), "KSPSetOperators");
   petsc_check(KSPSetUp(ksp), "KSPSetUp (MUMPS factorisation)");
   matrix_fixed = true;
   factor_s += std::chrono::duration<double>(Clock::now() - t0).count();
