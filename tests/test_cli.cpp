@@ -181,6 +181,9 @@ TEST(Cli, TheMemoryBudgetIsPrintedAndCanBeSet) {
 // A budget raised beyond what the process may have: the allocation that fails
 // is an error naming the phase (exit 1), not an abort. The limit is real: the
 // shell's ulimit -v (RLIMIT_AS) of 1.5 GB on a scene of ~2.8e7 particles.
+// Which of the set-up's phases runs out depends on the address space the
+// loaded libraries take before it (OpenBLAS reserves its buffers at start-up,
+// the reference BLAS does not): the lattice fill or the particle arrays.
 TEST(Cli, OutOfMemoryIsAnErrorThatNamesThePhase) {
   const auto out = temp_dir("oom");
   const std::string cmd =
@@ -188,8 +191,12 @@ TEST(Cli, OutOfMemoryIsAnErrorThatNamesThePhase) {
       " --set \"sph.spacing=0.004 um\" --memory-gib 100 --quiet --no-plots --out " + out.string() + "/limited";
   const Result limited = run_shell(cmd);
   EXPECT_EQ(limited.code, 1) << limited.output;
-  EXPECT_NE(limited.output.find("error: out of memory while setting up the SPH particles"), std::string::npos)
-      << limited.output;
+  const bool named =
+      limited.output.find("error: out of memory while setting up the SPH particles") != std::string::npos ||
+      limited.output.find(
+          "error: out of memory while filling the channel with 11250 x 2450 lattice "
+          "points") != std::string::npos;
+  EXPECT_TRUE(named) << limited.output;
   EXPECT_EQ(limited.output.find("terminate"), std::string::npos) << limited.output;
   EXPECT_FALSE(std::filesystem::exists(out / "limited" / "summary.json")) << "no half-written result";
 }

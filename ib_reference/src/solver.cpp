@@ -718,6 +718,16 @@ void Solver::Impl::factorise() {
     // 24.9 s against 22.0 s of factorisation over study A.)
     petsc_check(PCSetType(pc, PCLU), "PCSetType");
     petsc_check(PCFactorSetMatSolverType(pc, MATSOLVERMUMPS), "PCFactorSetMatSolverType");
+    // MUMPS's ordering: approximate minimum degree (ICNTL(7) = 0) instead of
+    // its automatic choice (METIS here). The system's pattern changes every
+    // step with a cell, so every factorisation is analysed again, and AMD's
+    // analysis is the cheaper: 8 cells, 50 steps, 3.43-3.49 s of
+    // factorisation against 5.6-6.4 s (docs/BENCHMARKS.md §15b); MUMPS reads
+    // the option at each analysis. A PETSC_OPTIONS entry of the user's wins.
+    PetscBool set = PETSC_FALSE;
+    petsc_check(PetscOptionsHasName(nullptr, nullptr, "-mat_mumps_icntl_7", &set), "PetscOptionsHasName");
+    if (set == PETSC_FALSE)
+      petsc_check(PetscOptionsSetValue(nullptr, "-mat_mumps_icntl_7", "0"), "PetscOptionsSetValue");
   }
   petsc_check(KSPSetOperators(ksp, system, system), "KSPSetOperators");
   petsc_check(KSPSetUp(ksp), "KSPSetUp (MUMPS factorisation)");
