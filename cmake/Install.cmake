@@ -89,7 +89,7 @@ endif()
 set(CPACK_DEBIAN_PACKAGE_RECOMMENDS
     "libeigen3-dev, nlohmann-json3-dev, libtomlplusplus-dev, libhdf5-openmpi-dev, libopenmpi-dev, cmake, g++")
 if(TARGET rbc_ib)
-  # OpenBLAS for MUMPS's factorisations (twice as fast as the reference BLAS).
+  # OpenBLAS for MUMPS's factorisations (1.6x faster than the reference BLAS with eight cells).
   set(CPACK_DEBIAN_PACKAGE_RECOMMENDS "${CPACK_DEBIAN_PACKAGE_RECOMMENDS}, libdeal.ii-dev, libopenblas0-serial")
 endif()
 include(CPack)

@@ -19,7 +19,7 @@ packages=(cmake ninja-build g++ pkg-config dpkg-dev file
           libdeal.ii-dev libopenblas0-serial)
 # libopenblas0-serial: the optimised BLAS (serial, so MPI ranks do not also spawn
 # threads) that MUMPS factorises the IB system with; with Debian's reference BLAS
-# study A's IB factorisations take twice as long (docs/BENCHMARKS.md §15b).
+# eight cells' IB factorisations took 1.6x as long (docs/BENCHMARKS.md §15b).
 # Installs those of the named Debian packages that are missing.
 ensure_packages() {
   local missing=() p sudo_cmd=""

@@ -65,7 +65,7 @@ cases::Estimate estimate(const cases::Scene& scene) {
   // direct factorisation's fill, 390 B x n log2 n.
   e.bytes = 189.0 * 0x1p20 + 390.0 * e.unknowns * std::log2(std::max(2.0, e.unknowns));
   e.steps = std::ceil(scene.time.end / ib.time_step);
-  constexpr double rate = 8e4;  // unknown-steps/s: study A, 850 steps in 45.3 s (BENCHMARKS 9)
+  constexpr double rate = 1.2e5;  // unknown-steps/s: study A, 850 steps x 4 176 unknowns in 28-30 s (BENCHMARKS 15b)
   e.step_seconds = e.steps * e.unknowns / rate;
   if (scene.membrane) e.setup_seconds = cases::rest_shape_cost(*scene.membrane).seconds;
   std::snprintf(buf, sizeof buf, "%.2g unknown-steps/s (study A, 1 rank of the reference machine)", rate);
