@@ -129,6 +129,7 @@ struct Solver::Impl {
   [[nodiscard]] double area_kappa(std::size_t c) const;
   void assemble_rank_one(const std::vector<Stencil>& st, const membrane::Nodes& x);
   void assemble_matrix(const std::vector<Stencil>* st, const std::vector<Eigen::MatrixXd>* h);
+  void append_step_row(PetscInt r);  // assemble_matrix: one row of the constant part plus the coupling
   // Several cells: cell c's nodes are columns first[c] .. first[c + 1] − 1 of x.
   [[nodiscard]] std::size_t cell_of_node(Eigen::Index k) const;
   [[nodiscard]] membrane::Nodes block(const membrane::Nodes& all, std::size_t c) const {
@@ -624,11 +625,10 @@ void Solver::Impl::assemble_matrix(const std::vector<Stencil>* st, const std::ve
   // whole, instead of a sparsity pattern rebuilt and every cell matrix
   // distributed again each step.
   const PetscInt lo = base_rows.first_row;
-  std::vector<PetscInt> touched;
+  bool coupled = false;
   if (st != nullptr && h != nullptr) {
     for_each_owned(*st, owned, [&](Eigen::Index k, int c, dof_t i, double a) {
       auto& row = coupling_rows[static_cast<std::size_t>(static_cast<PetscInt>(i) - lo)];
-      if (row.empty()) touched.push_back(static_cast<PetscInt>(i) - lo);
       // Node k is node kk of its cell's ring of n (one cell: the whole x).
       const std::size_t cell = cell_of_node(k);
       const Eigen::Index base = first[cell], n = first[cell + 1] - base, kk = k - base;
@@ -641,62 +641,19 @@ void Solver::Impl::assemble_matrix(const std::vector<Stencil>* st, const std::ve
           if (hkl == 0.0) continue;
           for (const auto& [j, b] : (*st)[static_cast<std::size_t>(l)].comp[d]) {
             row.emplace_back(j, -coupling * dt * a * hkl * b);
+            coupled = true;
           }
         }
       }
     });
   }
   const SystemRows* rows = &base_rows;
-  if (!touched.empty()) {
-    std::sort(touched.begin(), touched.end());
-    touched.erase(std::unique(touched.begin(), touched.end()), touched.end());
+  if (coupled) {
     step_rows.clear();
     step_rows.first_row = lo;
-    std::size_t next = 0;
     scratch.resize(dof.n_dofs());
     in_row.resize(dof.n_dofs(), 0);
-    for (PetscInt r = 0; r < base_rows.size(); ++r) {
-      const auto b0 = static_cast<std::size_t>(base_rows.start[static_cast<std::size_t>(r)]);
-      const auto b1 = static_cast<std::size_t>(base_rows.start[static_cast<std::size_t>(r) + 1]);
-      if (next == touched.size() || touched[next] != r) {
-        step_rows.cols.insert(step_rows.cols.end(), base_rows.cols.begin() + static_cast<std::ptrdiff_t>(b0),
-                              base_rows.cols.begin() + static_cast<std::ptrdiff_t>(b1));
-        step_rows.vals.insert(step_rows.vals.end(), base_rows.vals.begin() + static_cast<std::ptrdiff_t>(b0),
-                              base_rows.vals.begin() + static_cast<std::ptrdiff_t>(b1));
-      } else {
-        ++next;
-        // Each entry starts from its constant value (0 if new) and takes the
-        // coupling values in the order they came.
-        for (std::size_t b = b0; b < b1; ++b) {
-          const auto col = static_cast<std::size_t>(base_rows.cols[b]);
-          scratch[col] = base_rows.vals[b];
-          in_row[col] = 1;
-        }
-        new_cols.clear();
-        for (const auto& [j, value] : coupling_rows[static_cast<std::size_t>(r)]) {
-          if (in_row[j] == 0) {
-            in_row[j] = 1;
-            scratch[j] = 0.0;
-            new_cols.push_back(static_cast<PetscInt>(j));
-          }
-          scratch[j] += value;
-        }
-        coupling_rows[static_cast<std::size_t>(r)].clear();
-        std::sort(new_cols.begin(), new_cols.end());
-        const std::size_t from = step_rows.cols.size();
-        step_rows.cols.insert(step_rows.cols.end(), base_rows.cols.begin() + static_cast<std::ptrdiff_t>(b0),
-                              base_rows.cols.begin() + static_cast<std::ptrdiff_t>(b1));
-        step_rows.cols.insert(step_rows.cols.end(), new_cols.begin(), new_cols.end());
-        std::inplace_merge(step_rows.cols.begin() + static_cast<std::ptrdiff_t>(from),
-                           step_rows.cols.begin() + static_cast<std::ptrdiff_t>(from + b1 - b0), step_rows.cols.end());
-        for (std::size_t e = from; e < step_rows.cols.size(); ++e) {
-          const auto col = static_cast<std::size_t>(step_rows.cols[e]);
-          step_rows.vals.push_back(scratch[col]);
-          in_row[col] = 0;
-        }
-      }
-      step_rows.start.push_back(static_cast<PetscInt>(step_rows.cols.size()));
-    }
+    for (PetscInt r = 0; r < base_rows.size(); ++r) append_step_row(r);
     rows = &step_rows;
   }
   if (system != nullptr) MatDestroy(&system);
@@ -705,6 +662,47 @@ void Solver::Impl::assemble_matrix(const std::vector<Stencil>* st, const std::ve
                                         rows->cols.data(), rows->vals.data(), &system),
               "MatCreateMPIAIJWithArrays");
   matrix_fixed = false;
+}
+
+// Row r of this step's matrix: the constant row, each entry starting from its
+// constant value (0 if new) and taking the coupling values in the order they
+// came; columns sorted, as PETSc keeps them.
+void Solver::Impl::append_step_row(PetscInt r) {
+  const auto ri = static_cast<std::size_t>(r);
+  const auto b0 = static_cast<std::ptrdiff_t>(base_rows.start[ri]);
+  const auto b1 = static_cast<std::ptrdiff_t>(base_rows.start[ri + 1]);
+  const std::size_t from = step_rows.cols.size();
+  step_rows.cols.insert(step_rows.cols.end(), base_rows.cols.begin() + b0, base_rows.cols.begin() + b1);
+  auto& extra = coupling_rows[ri];
+  if (extra.empty()) {
+    step_rows.vals.insert(step_rows.vals.end(), base_rows.vals.begin() + b0, base_rows.vals.begin() + b1);
+  } else {
+    for (std::ptrdiff_t b = b0; b < b1; ++b) {
+      const auto col = static_cast<std::size_t>(base_rows.cols[static_cast<std::size_t>(b)]);
+      scratch[col] = base_rows.vals[static_cast<std::size_t>(b)];
+      in_row[col] = 1;
+    }
+    new_cols.clear();
+    for (const auto& [j, value] : extra) {
+      if (in_row[j] == 0) {
+        in_row[j] = 1;
+        scratch[j] = 0.0;
+        new_cols.push_back(static_cast<PetscInt>(j));
+      }
+      scratch[j] += value;
+    }
+    extra.clear();
+    std::sort(new_cols.begin(), new_cols.end());
+    step_rows.cols.insert(step_rows.cols.end(), new_cols.begin(), new_cols.end());
+    const auto mid = step_rows.cols.begin() + static_cast<std::ptrdiff_t>(from) + (b1 - b0);
+    std::inplace_merge(step_rows.cols.begin() + static_cast<std::ptrdiff_t>(from), mid, step_rows.cols.end());
+    for (std::size_t e = from; e < step_rows.cols.size(); ++e) {
+      const auto col = static_cast<std::size_t>(step_rows.cols[e]);
+      step_rows.vals.push_back(scratch[col]);
+      in_row[col] = 0;
+    }
+  }
+  step_rows.start.push_back(static_cast<PetscInt>(step_rows.cols.size()));
 }
 
 void Solver::Impl::factorise() {
