@@ -117,6 +117,39 @@ TEST_P(CellScheme, InAStraightChannelTheCellMovesBetweenMeanAndPeakSpeedOnTheAxi
   EXPECT_FALSE(sim.check().has_value());
 }
 
+// The two time integrations are two discretisations in time of one SPH
+// model, so as the step shrinks they must approach one answer. The explicit
+// scheme converges at first order in its step: Richardson's extrapolation of
+// its default step (the viscous bound) and half of it (2 667 and 5 334 steps
+// to 0.03 ms) estimates its Δt → 0 limit; the implicit scheme at
+// cfl_advective 0.0625 (~200 steps) is within 0.06 % of it in u_cell and
+// 0.03 % in DI. Without δ-SPH in the implicit pressure equation (before
+// 2026-12-17) it was 0.16 % below that limit in u_cell and 0.33 % in DI (by
+// 0.06 ms 0.35 % in u_cell): the schemes had different limits
+// (docs/BENCHMARKS.md 14).
+TEST(CellSchemes, BothTimeIntegrationsApproachOneLimitAsTheStepShrinks) {
+  const std::string straight =
+      "[geometry]\nshape = \"straight\"\nlength = \"20 um\"\n[time]\nend = \"0.03 ms\"\n[membrane]\nx0 = \"10 "
+      "um\"\n[sph]\n";
+  auto run = [&](const std::string& sph) {
+    Simulation sim(cases::read_case_text(straight + sph, "straight"));
+    sim.advance_to(0.03e-3);
+    EXPECT_FALSE(sim.check().has_value());
+    return sim.cell_diagnostics().value();
+  };
+  const CellDiagnostics e1 = run("");
+  const CellDiagnostics e2 = run("cfl_viscous = 0.0625\n");
+  const CellDiagnostics im = run("time_integration = \"implicit\"\ncfl_advective = 0.0625\n");
+  const double u_limit = 2.0 * e2.u_cell - e1.u_cell, di_limit = 2.0 * e2.di - e1.di;
+  std::printf("explicit dt, dt/2: u_cell %.6f %.6f DI %.6f %.6f; limit %.6f %.6f; implicit %.6f %.6f\n", e1.u_cell,
+              e2.u_cell, e1.di, e2.di, u_limit, di_limit, im.u_cell, im.di);
+  // The explicit scheme's own step error: u_cell moves by 0.5 % from dt to
+  // dt/2; the bound below is under half the gap the schemes had.
+  EXPECT_GT(e2.u_cell, e1.u_cell);
+  EXPECT_NEAR(im.u_cell / u_limit, 1.0, 1e-3);
+  EXPECT_NEAR(im.di / di_limit, 1.0, 1e-3);
+}
+
 TEST_P(CellScheme, IntoTheStenosisAreaAndPerimeterAreConservedAndNothingCrosses) {
   // Reduced study B geometry (35 um), the cell starting 4.5 um before the
   // stenosis, 0.2 ms: it enters the converging part and deforms.

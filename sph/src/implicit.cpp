@@ -19,10 +19,14 @@
 //     equation of state, δp = −ρ c0² Δt ∇·vⁿ⁺¹, and vⁿ⁺¹ = v* − βΔt ∇δp/ρ give
 //       δp/(ρ c0² Δt βΔt) − (1/ρ) ∇²δp = −(∇·v*)/(βΔt),
 //     with the SPH Laplacian of the same pair weights and ∂δp/∂n = 0 at the
-//     walls (a wall neighbour takes the particle's own δp): a symmetric
+//     walls (a wall neighbour takes the particle's own δp), plus the explicit
+//     scheme's δ-SPH density diffusion within each fluid body, implicit in δp
+//     (its bound, ~h/(δ c0), lies below the advective step): a symmetric
 //     positive definite system. pⁿ⁺¹ = pⁿ + δp and ρ = ρ0 + (p − p_b)/c0², so
 //     the density error is that of the explicit scheme at the same c0, and as
-//     Δt → 0 the step tends to the explicit one;
+//     Δt → 0 the step tends to the explicit one (without the δ-SPH term the
+//     two limits differed: the cell in a straight channel ran 0.9 % slower,
+//     docs/BENCHMARKS.md 14);
 //  3. vⁿ⁺¹ = v* − βΔt ∇δp/ρ (the explicit scheme's pressure-gradient form),
 //     xⁿ⁺¹ = xⁿ + mⁿ⁺¹ + the particle shift.
 // The projection is approximate (the SPH divergence, gradient and Laplacian
@@ -344,10 +348,18 @@ void Simulation::assemble_pressure(double dt, double dte, const Eigen::VectorXd&
   using Entry = RowBuffer::Entry;
   rhs.resize(n);
   const double* rho = p_.rho.data();
+  const double* p = p_.p.data();
+  const Kind* kind = p_.kind.data();
+  const int* owner = owner_.data();
+  // δ-SPH as in the explicit scheme, implicit in δp: D(ρ) = 2 δ h c0 Σ_j (ρ_i − ρ_j) V_j F_ij
+  // within one fluid body; with ρ − ρ0 = (p − p_b)/c0² the row gains
+  // −D(δp)/(ρ_i c0² βΔt) on the left and D(pⁿ)/(ρ_i c0² βΔt) on the right
+  // (symmetric: V_j/ρ_i = m/(ρ_i ρ_j)).
+  const double dd = 2.0 * par_.sph.density_diffusion * kernel_.h() * num_.c0 / (num_.c0 * num_.c0 * dte);
 #pragma omp parallel for schedule(static)
   for (int i = 0; i < n; ++i) {
     const double vi = m / rho[i];
-    double diag = inv_c2dt2 / rho[i], div = 0.0;
+    double diag = inv_c2dt2 / rho[i], div = 0.0, diff = 0.0;
     Entry* e = buf.data() + off[i];
     int c = 0;
     for_each_neighbour(lists_, p_, kernel_, length, i, [&](int j, double rx, double ry, double f) {
@@ -356,13 +368,18 @@ void Simulation::assemble_pressure(double dt, double dte, const Eigen::VectorXd&
       const double vyj = j < n ? v[2 * j + 1] : gy[static_cast<std::size_t>(j - n)];
       div += vj * f * ((v[2 * i] - vxj) * rx + (v[2 * i + 1] - vyj) * ry);  // −∇·v
       if (j >= n) return;  // ∂δp/∂n = 0: a wall neighbour carries δp_i, no term
-      const double kij = -(vi * vi + vj * vj) * f * inv_m;
+      double kij = -(vi * vi + vj * vj) * f * inv_m;
+      if (dd > 0.0 && one_body(kind, owner, n, i, j)) {
+        const double dij = -dd * vj * f / rho[i];
+        kij += dij;
+        diff -= dij * (p[i] - p[j]);
+      }
       diag += kij;
       e[c++] = {j, -kij};
     });
     e[c++] = {i, diag};
     len[static_cast<std::size_t>(i)] = c;
-    rhs[i] = div / dte;
+    rhs[i] = div / dte + diff;
   }
   compress_rows(n, buf, off, len, a_pre_);
 }
