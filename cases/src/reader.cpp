@@ -400,7 +400,8 @@ const std::vector<KeySpec>& key_table() {
       t.push_back(k);
       KeySpec d = RBC_Q("sph.density_diffusion", none, "",
                         "delta of the delta-SPH density diffusion (between particles of one kind, never across the "
-                        "membrane); 0 turns it off",
+                        "membrane; in both time integrations, implicit in the pressure solve of \"implicit\"); 0 "
+                        "turns it off",
                         sph.density_diffusion, 0.0, false);
       d.type = ValueType::number;
       d.max = 1.0;
