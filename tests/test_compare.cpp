@@ -111,6 +111,9 @@ TEST(Compare, SphAndIbAgreeOnTheReducedStenosisCase) {
   // before both). One refinement moves SPH's peak by 0.5 % and IB's
   // (refinement 2 -> 3) by 0.7 %. Tolerance = measured gap + both
   // uncertainties: peak 1.24 + 1.2 = 2.5 %, DI(x) RMS 0.0078 + 0.015.
+  // This is the comparison of SPH's default configuration (explicit, its
+  // default step): that step carries +3.6 % in SPH's peak, and SPH converged
+  // in the step is ~4.5 % below IB (docs/BENCHMARKS.md §14, 2026-12-17, #15).
   EXPECT_LT(j["di_of_x_rms_difference"].get<double>(), 0.023);
   EXPECT_LT(j["peak_di_relative_difference"].get<double>(), 0.025);
   EXPECT_LT(std::abs(j["sph"]["peak_di_centroid_x_m"].get<double>() - j["ib"]["peak_di_centroid_x_m"].get<double>()),
