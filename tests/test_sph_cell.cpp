@@ -74,6 +74,12 @@ TEST(SphCell, TwoCellsHalfAPeriodApartFollowTheSingleCellOfHalfThePeriod) {
   }
 }
 
+// One cell on the axis of a straight 20 um channel, run to `end`.
+std::string straight_cell_case(const std::string& end) {
+  return "[geometry]\nshape = \"straight\"\nlength = \"20 um\"\n[time]\nend = \"" + end +
+         "\"\n[membrane]\nx0 = \"10 um\"\n";
+}
+
 // The cell's dynamics for both time integrations (sph.time_integration).
 class CellScheme : public ::testing::TestWithParam<const char*> {
  protected:
@@ -96,10 +102,7 @@ TEST_P(CellScheme, CellAtRestInFluidAtRestKeepsItsShape) {
 }
 
 TEST_P(CellScheme, InAStraightChannelTheCellMovesBetweenMeanAndPeakSpeedOnTheAxis) {
-  const auto s = cases::read_case_text(
-      "[geometry]\nshape = \"straight\"\nlength = \"20 um\"\n[time]\nend = \"0.06 ms\"\n[membrane]\nx0 = \"10 um\"\n" +
-          sph(),
-      "straight");
+  const auto s = cases::read_case_text(straight_cell_case("0.06 ms") + sph(), "straight");
   Simulation sim(s);
   sim.advance_to(0.06e-3);
   const auto c = sim.cell_diagnostics().value();
@@ -128,11 +131,8 @@ TEST_P(CellScheme, InAStraightChannelTheCellMovesBetweenMeanAndPeakSpeedOnTheAxi
 // 0.06 ms 0.35 % in u_cell): the schemes had different limits
 // (docs/BENCHMARKS.md 14).
 TEST(CellSchemes, BothTimeIntegrationsApproachOneLimitAsTheStepShrinks) {
-  const std::string straight =
-      "[geometry]\nshape = \"straight\"\nlength = \"20 um\"\n[time]\nend = \"0.03 ms\"\n[membrane]\nx0 = \"10 "
-      "um\"\n[sph]\n";
-  auto run = [&](const std::string& sph) {
-    Simulation sim(cases::read_case_text(straight + sph, "straight"));
+  auto run = [](const std::string& sph) {
+    Simulation sim(cases::read_case_text(straight_cell_case("0.03 ms") + "[sph]\n" + sph, "straight"));
     sim.advance_to(0.03e-3);
     EXPECT_FALSE(sim.check().has_value());
     return sim.cell_diagnostics().value();

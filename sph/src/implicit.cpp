@@ -359,6 +359,8 @@ void Simulation::assemble_pressure(double dt, double dte, const Eigen::VectorXd&
 #pragma omp parallel for schedule(static)
   for (int i = 0; i < n; ++i) {
     const double vi = m / rho[i];
+    const Kind ki = kind[i];
+    const int owner_i = owner[i];
     double diag = inv_c2dt2 / rho[i], div = 0.0, diff = 0.0;
     Entry* e = buf.data() + off[i];
     int c = 0;
@@ -369,7 +371,7 @@ void Simulation::assemble_pressure(double dt, double dte, const Eigen::VectorXd&
       div += vj * f * ((v[2 * i] - vxj) * rx + (v[2 * i + 1] - vyj) * ry);  // −∇·v
       if (j >= n) return;  // ∂δp/∂n = 0: a wall neighbour carries δp_i, no term
       double kij = -(vi * vi + vj * vj) * f * inv_m;
-      if (dd > 0.0 && one_body(kind, owner, n, i, j)) {
+      if (dd > 0.0 && one_body(ki, owner_i, kind, owner, n, j)) {
         const double dij = -dd * vj * f / rho[i];
         kij += dij;
         diff -= dij * (p[i] - p[j]);

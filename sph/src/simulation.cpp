@@ -430,6 +430,8 @@ void Simulation::pair_pass() {
 #pragma omp parallel for schedule(static)
   for (int i = 0; i < n_moving; ++i) {
     const double xi = x[i], yi = y[i], rhoi = rho[i], vxi = vx[i], vyi = vy[i];
+    const Kind ki = kind[i];
+    const int owner_i = owner[i];
     double div = 0.0, diff = 0.0;
     for (int k = start[i]; k < start[i + 1]; ++k) {
       const int j = index[k];
@@ -448,7 +450,7 @@ void Simulation::pair_pass() {
       if constexpr (Rates) {
         const double vjf = m / rho[j] * f;
         div += vjf * ((vxi - vx[j]) * rx + (vyi - vy[j]) * ry);
-        if (one_body(kind, owner, n_moving, i, j)) diff += (rhoi - rho[j]) * vjf;
+        if (one_body(ki, owner_i, kind, owner, n_moving, j)) diff += (rhoi - rho[j]) * vjf;
       }
     }
     if constexpr (Rates) p_.drho[i] = rhoi * div + delta_term * diff;

@@ -147,13 +147,14 @@ class Simulation {
   /// \brief The cell a moving particle belongs to: its node's or its
   /// cytoplasm's cell, −1 for plasma (by particle index; follows the sorting).
   [[nodiscard]] int owner(int i) const { return owner_[static_cast<std::size_t>(i)]; }
-  /// \brief Whether moving particle i and particle j are one fluid body,
-  /// within which δ-SPH diffuses density: j moving, of i's kind, and for
-  /// cytoplasm of i's cell (never across a membrane, nor between two cells'
-  /// cytoplasms, nor into a wall). Takes the arrays so that the pair passes'
-  /// inner loops keep their raw pointers.
-  [[nodiscard]] static bool one_body(const Kind* kind, const int* owner, int n_moving, int i, int j) {
-    return j < n_moving && kind[j] == kind[i] && (kind[i] != Kind::cytoplasm || owner[j] == owner[i]);
+  /// \brief Whether a moving particle of kind ki and cell owner_i and
+  /// particle j are one fluid body, within which δ-SPH diffuses density: j
+  /// moving, of kind ki, and for cytoplasm of the same cell (never across a
+  /// membrane, nor between two cells' cytoplasms, nor into a wall). Takes i's
+  /// values and the arrays so that the pair passes' inner loops keep them in
+  /// registers and their raw pointers.
+  [[nodiscard]] static bool one_body(Kind ki, int owner_i, const Kind* kind, const int* owner, int n_moving, int j) {
+    return j < n_moving && kind[j] == ki && (ki != Kind::cytoplasm || owner[j] == owner_i);
   }
   /// \brief The same by particle id (walls: −1).
   [[nodiscard]] int owner_of_id(int id) const;
