@@ -8,6 +8,8 @@
 
 #include <gtest/gtest.h>
 
+#include <omp.h>
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <numbers>
@@ -108,6 +110,67 @@ TEST(LinearSolver, EachCellsBlockAloneSolvesAsTheirUnionDoes) {
 }
 
 // ---- kernel -------------------------------------------------------------------
+
+// ---- neighbour lists ---------------------------------------------------------------
+
+// Random moving particles in a periodic strip and a row of walls: the lists
+// hold exactly the pairs nearer than the cutoff (by brute force, minimum
+// image in x), whatever the number of threads building them, and the moving
+// particles come out sorted by cell, each keeping its identity.
+TEST(NeighbourLists, HoldExactlyThePairsWithinTheCutoffForAnyThreadCount) {
+  const double length = 10.0, cutoff = 0.9, y0 = -2.0, y1 = 2.0;
+  const int n_moving = 700, n_wall = 60;
+  ParticleArrays base;
+  base.resize(n_moving + n_wall);
+  unsigned state = 12345u;
+  auto uniform = [&] {
+    state = state * 1664525u + 1013904223u;
+    return (state >> 8) / 16777216.0;
+  };
+  for (int i = 0; i < n_moving + n_wall; ++i) {
+    const bool wall = i >= n_moving;
+    base.x[i] = wall ? (i - n_moving) * length / n_wall : length * uniform();
+    base.y[i] = wall ? y0 : y0 + (y1 - y0) * uniform();
+    base.kind[i] = wall ? Kind::wall : Kind::plasma;
+    base.id[i] = i;
+  }
+  auto near = [&](const ParticleArrays& p, int i, int j) {
+    const double rx = min_image(p.x[i] - p.x[j], length), ry = p.y[i] - p.y[j];
+    return rx * rx + ry * ry < cutoff * cutoff;
+  };
+  std::vector<int> first_index;
+  for (const int threads : {1, 2, 3}) {
+    ParticleArrays p = base;
+    NeighbourLists lists(length, cutoff, y0, y1);
+    omp_set_num_threads(threads);
+    lists.rebuild(p, n_moving);
+    omp_set_num_threads(1);
+    int pairs = 0;
+    for (int i = 0; i < n_moving; ++i) {
+      std::vector<int> got(lists.index.begin() + lists.start[i], lists.index.begin() + lists.start[i + 1]), want;
+      for (int j = 0; j < n_moving + n_wall; ++j)
+        if (j != i && near(p, i, j)) want.push_back(j);
+      std::sort(got.begin(), got.end());
+      ASSERT_EQ(got, want) << "particle " << i << ", " << threads << " threads";
+      pairs += static_cast<int>(want.size());
+      EXPECT_EQ(p.x[i], base.x[p.id[i]]);
+    }
+    for (int w = n_moving; w < n_moving + n_wall; ++w) {
+      std::vector<int> got(lists.wall_index.begin() + lists.wall_start[w - n_moving],
+                           lists.wall_index.begin() + lists.wall_start[w - n_moving + 1]),
+          want;
+      for (int j = 0; j < n_moving; ++j)
+        if (near(p, w, j)) want.push_back(j);
+      std::sort(got.begin(), got.end());
+      ASSERT_EQ(got, want) << "wall particle " << w << ", " << threads << " threads";
+    }
+    EXPECT_GT(pairs, 20 * n_moving);  // a few tens of neighbours each: the test has pairs to find
+    if (first_index.empty())
+      first_index = lists.index;
+    else
+      EXPECT_EQ(lists.index, first_index) << threads << " threads: the lists' order depends on the threads";
+  }
+}
 
 TEST(Kernel, IsNormalised) {
   const CubicSpline2D k(0.3e-6);

@@ -99,17 +99,17 @@ void compress_rows(int n, std::vector<Entry>& buf, const std::vector<int>& off, 
   }
 }
 
-// Calls visit(j, r_x, r_y, (1/r) dW/dr) for every neighbour j of moving particle i inside the kernel's support.
+// Calls visit(j, r_x, r_y, (1/r) dW/dr) for every neighbour j of moving particle i inside the kernel's support,
+// taking (1/r) dW/dr from the pair pass at these positions (`pair_f`: zero outside the support).
 template <class Visit>
-void for_each_neighbour(const NeighbourLists& l, const ParticleArrays& p, const CubicSpline2D& kernel, double length,
-                        int i, Visit&& visit) {
-  const double s2 = kernel.support() * kernel.support();
+void for_each_neighbour(const NeighbourLists& l, const ParticleArrays& p, const std::vector<double>& pair_f,
+                        double length, int i, Visit&& visit) {
+  const double xi = p.x[i], yi = p.y[i];
   for (int k = l.start[i]; k < l.start[i + 1]; ++k) {
+    const double f = pair_f[static_cast<std::size_t>(k)];
+    if (f == 0.0) continue;
     const int j = l.index[k];
-    const double rx = min_image(p.x[i] - p.x[j], length), ry = p.y[i] - p.y[j];
-    const double r2 = rx * rx + ry * ry;
-    if (r2 >= s2) continue;
-    visit(j, rx, ry, kernel.grad_factor(std::sqrt(r2)));
+    visit(j, min_image(xi - p.x[j], length), yi - p.y[j], f);
   }
 }
 
@@ -241,7 +241,7 @@ void Simulation::assemble_velocity(double dt, double alpha2, Eigen::VectorXd& rh
     Entry* ex = buf.data() + off[2 * i];
     Entry* ey = buf.data() + off[2 * i + 1];
     int c = 0;
-    for_each_neighbour(lists_, p_, kernel_, length, i, [&](int j, double rx, double ry, double f) {
+    for_each_neighbour(lists_, p_, pair_f_, length, i, [&](int j, double rx, double ry, double f) {
       const double vj = m / rho[j];
       double eta = etai;
       if (j < n) {
@@ -364,7 +364,7 @@ void Simulation::assemble_pressure(double dt, double dte, const Eigen::VectorXd&
     double diag = inv_c2dt2 / rho[i], div = 0.0, diff = 0.0;
     Entry* e = buf.data() + off[i];
     int c = 0;
-    for_each_neighbour(lists_, p_, kernel_, length, i, [&](int j, double rx, double ry, double f) {
+    for_each_neighbour(lists_, p_, pair_f_, length, i, [&](int j, double rx, double ry, double f) {
       const double vj = m / rho[j];
       const double vxj = j < n ? v[2 * j] : gx[static_cast<std::size_t>(j - n)];
       const double vyj = j < n ? v[2 * j + 1] : gy[static_cast<std::size_t>(j - n)];
@@ -473,7 +473,7 @@ void Simulation::step_implicit() {
     const double rhoi = p_.rho[i];
     const double vi = m / rhoi;
     double gx = 0.0, gy = 0.0;
-    for_each_neighbour(lists_, p_, kernel_, length, i, [&](int j, double rx, double ry, double f) {
+    for_each_neighbour(lists_, p_, pair_f_, length, i, [&](int j, double rx, double ry, double f) {
       const double rhoj = p_.rho[j];
       const double vj = m / rhoj;
       const double pij = j < n ? (rhoj * dp[i] + rhoi * dp[j]) / (rhoi + rhoj) : dp[i];

@@ -1,5 +1,6 @@
 #include <rbc/sph/neighbours.hpp>
 
+#include <omp.h>
 #include <algorithm>
 #include <cmath>
 #include <numeric>
@@ -46,7 +47,8 @@ void NeighbourLists::rebuild(ParticleArrays& p, int n_moving) {
   // Sort the moving particles by cell: neighbours then sit close in memory.
   bin(p, 0, n_moving, moving_start_, moving_items_);
   p.permute_prefix(moving_items_);
-  bin(p, 0, n_moving, moving_start_, moving_items_);
+  // Sorted, particle k of the prefix is the k-th item of the cells in order (the sort is stable).
+  std::iota(moving_items_.begin(), moving_items_.end(), 0);
   if (wall_items_.empty() && n > n_moving) bin(p, n_moving, n, wall_cstart_, wall_items_);  // walls never move
 
   const double rc2 = cutoff_ * cutoff_;
@@ -69,29 +71,38 @@ void NeighbourLists::rebuild(ParticleArrays& p, int n_moving) {
     }
   };
 
-  // Two passes (count, then fill) give CSR arrays without locks.
+  // One pass: each thread lists its contiguous share of the particles into
+  // its own buffer, then the buffers are copied, in order, into the CSR array
+  // (the same array a count-then-fill pair of passes gives, at half the
+  // distance tests).
   auto build = [&](int first, int last, bool include_walls, std::vector<int>& st, std::vector<int>& idx) {
     const int m = last - first;
     st.assign(static_cast<std::size_t>(m) + 1, 0);
-#pragma omp parallel for schedule(static)
-    for (int a = 0; a < m; ++a) {
-      const int i = first + a;
-      int count = 0;
-      visit(p.x[i], p.y[i], moving_start_, moving_items_, [&](int j) { count += (j != i); });
-      if (include_walls) visit(p.x[i], p.y[i], wall_cstart_, wall_items_, [&](int) { ++count; });
-      st[static_cast<std::size_t>(a) + 1] = count;
-    }
-    std::partial_sum(st.begin(), st.end(), st.begin());
-    idx.resize(static_cast<std::size_t>(st.back()));
-#pragma omp parallel for schedule(static)
-    for (int a = 0; a < m; ++a) {
-      const int i = first + a;
-      int k = st[static_cast<std::size_t>(a)];
-      visit(p.x[i], p.y[i], moving_start_, moving_items_, [&](int j) {
-        if (j != i) idx[static_cast<std::size_t>(k++)] = j;
-      });
-      if (include_walls)
-        visit(p.x[i], p.y[i], wall_cstart_, wall_items_, [&](int j) { idx[static_cast<std::size_t>(k++)] = j; });
+#pragma omp parallel
+    {
+      const int nt = omp_get_num_threads(), t = omp_get_thread_num();
+      const int a0 = static_cast<int>(static_cast<long>(m) * t / nt);
+      const int a1 = static_cast<int>(static_cast<long>(m) * (t + 1) / nt);
+#pragma omp single
+      scratch_.resize(static_cast<std::size_t>(nt));
+      std::vector<int>& local = scratch_[static_cast<std::size_t>(t)];
+      local.clear();
+      for (int a = a0; a < a1; ++a) {
+        const int i = first + a;
+        const std::size_t before = local.size();
+        visit(p.x[i], p.y[i], moving_start_, moving_items_, [&](int j) {
+          if (j != i) local.push_back(j);
+        });
+        if (include_walls) visit(p.x[i], p.y[i], wall_cstart_, wall_items_, [&](int j) { local.push_back(j); });
+        st[static_cast<std::size_t>(a) + 1] = static_cast<int>(local.size() - before);
+      }
+#pragma omp barrier
+#pragma omp single
+      {
+        std::partial_sum(st.begin(), st.end(), st.begin());
+        idx.resize(static_cast<std::size_t>(st.back()));
+      }
+      std::copy(local.begin(), local.end(), idx.begin() + st[static_cast<std::size_t>(a0)]);
     }
   };
   build(0, n_moving, n > n_moving, start, index);

@@ -33,6 +33,7 @@ class NeighbourLists {
   int ncx_, ncy_;
   double csx_, csy_;
   std::vector<int> moving_start_, moving_items_, wall_cstart_, wall_items_;
+  std::vector<std::vector<int>> scratch_;  ///< one list buffer per thread (rebuild)
 };
 
 /// \brief Minimum-image x difference in a periodic box of length L.
