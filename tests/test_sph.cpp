@@ -111,6 +111,72 @@ TEST(LinearSolver, EachCellsBlockAloneSolvesAsTheirUnionDoes) {
 
 // ---- kernel -------------------------------------------------------------------
 
+// A velocity system in the implicit step's form: S the strip's Laplacian
+// plus a mass term (one scalar row per particle), wall-repulsion blocks on
+// the first row, a dense symmetric block tying 30 particles 1e4 times more
+// stiffly (a membrane) and rank-one contacts of three particles each.
+VelocitySystem velocity_strip() {
+  VelocitySystem v;
+  const int nx = 40, ny = 8;
+  v.scalar = poisson_strip(nx, ny, 5.0);
+  for (int i = 0; i < nx; ++i) v.pair_blocks.push_back({i, 3.0 + 0.1 * i, 0.5 + 0.01 * i, 2.0});
+  v.pair_blocks.push_back({3, 1.0, -0.25, 1.5});  // a particle with two wall neighbours: its blocks add
+  VelocitySystem::DenseBlock& d = v.dense_blocks.emplace_back();
+  for (int k = 0; k < 30; ++k) d.particles.push_back(4 * nx + 5 + k);
+  Eigen::MatrixXd g(60, 60);
+  for (int r = 0; r < 60; ++r)
+    for (int c = 0; c < 60; ++c) g(r, c) = std::sin(0.37 * r + 0.11 * c * c);
+  d.k = 1e4 * (g * g.transpose() / 60.0 + Eigen::MatrixXd::Identity(60, 60));
+  for (int q = 0; q < 12; ++q) {
+    const double t = 0.1 + 0.07 * q, a = 0.3 * q;
+    v.rank_one.push_back(
+        {{3 * nx + 5 + q, 4 * nx + 5 + q, 4 * nx + 6 + q}, {1.0, -(1.0 - t), -t}, std::cos(a), std::sin(a), 50.0 + q});
+  }
+  return v;
+}
+
+// The structured system's product and its assembled matrix agree, and the
+// block solver's matrix-free solve finds the assembled system's solution.
+TEST(LinearSolver, StructuredVelocitySystemSolvesAsItsAssembledMatrix) {
+  const VelocitySystem v = velocity_strip();
+  const SparseMatrix a = v.assemble();
+  ASSERT_EQ(a.rows(), 2 * 320);
+  Eigen::VectorXd x(a.rows()), y, b(a.rows());
+  for (Eigen::Index k = 0; k < x.size(); ++k) {
+    x[k] = std::sin(0.05 * static_cast<double>(k)) + 0.1 * static_cast<double>(k % 7);
+    b[k] = std::cos(0.03 * static_cast<double>(k));
+  }
+  v.apply(x, y);
+  EXPECT_LT((y - a * x).norm(), 1e-13 * (a * x).norm());
+  Eigen::VectorXd y2 = a * x;
+  v.subtract_extra(1.0, x, y2);  // leaves S ⊗ I₂ x
+  for (int r = 0; r < 320; ++r) {
+    double sx = 0.0, sy = 0.0;
+    for (SparseMatrix::InnerIterator it(v.scalar, r); it; ++it) {
+      sx += it.value() * x[2 * it.col()];
+      sy += it.value() * x[2 * it.col() + 1];
+    }
+    EXPECT_NEAR(y2[2 * r], sx, 1e-9 * std::abs(sx) + 1e-9);
+    EXPECT_NEAR(y2[2 * r + 1], sy, 1e-9 * std::abs(sy) + 1e-9);
+  }
+  std::vector<int> block;
+  for (const int p : v.dense_blocks[0].particles) {
+    block.push_back(2 * p);
+    block.push_back(2 * p + 1);
+  }
+  const auto solver = make_solver(SolverKind::bicgstab_block, 1e-12, 2000);
+  Eigen::VectorXd xs = Eigen::VectorXd::Zero(a.rows()), xa = xs;
+  const SolveReport rs = solver->solve(v, b, xs, {block});
+  const SolveReport ra = solver->solve(a, b, xa, {block});
+  ASSERT_TRUE(rs.converged);
+  ASSERT_TRUE(ra.converged);
+  EXPECT_LT((a * xs - b).norm(), 1e-11 * b.norm());
+  EXPECT_LT((xs - xa).norm(), 1e-10 * xa.norm());
+  // The same iteration with the same preconditioner: the counts agree within rounding's reach.
+  EXPECT_LE(std::abs(rs.iterations - ra.iterations), 1);
+  std::printf("structured solve: %d iterations, assembled: %d\n", rs.iterations, ra.iterations);
+}
+
 // ---- neighbour lists ---------------------------------------------------------------
 
 // Random moving particles in a periodic strip and a row of walls: the lists

@@ -170,76 +170,41 @@ void Simulation::assemble_velocity(double dt, double alpha2, Eigen::VectorXd& rh
   const double m = num_.mass, inv_m = 1.0 / m;
   const double length = channel_.length();
   const WallWeights& ww = wall_w_;
-  // The membrane's rows: −Δt J/m (band and the area's rank-one part, dense over the nodes).
-  // Each cell's Jacobian, dense over its nodes: 2N_nodes² entries; the
-  // contact between cells stays explicit (its stiffness 2 strength/range is
-  // ~1e-3 of the springs').
-  std::vector<Eigen::MatrixXd> jac(cells_.size());
-  std::vector<int> node_of(static_cast<std::size_t>(n), -1), cell_of(static_cast<std::size_t>(n), -1);
-  for (std::size_t c = 0; c < cells_.size(); ++c) {
-    jac[c] = cells_[c].jacobian().dense();
-    for (int k = 0; k < cells_[c].node_count(); ++k) {
-      node_of[static_cast<std::size_t>(cells_[c].particle_index(k))] = k;
-      cell_of[static_cast<std::size_t>(cells_[c].particle_index(k))] = static_cast<int>(c);
-    }
-  }
-  // The repulsions' stiffness, linearised like the membrane force: a wall
-  // neighbour closer than dx adds βΔt k n nᵀ to the particle's own 2 × 2
-  // block; a membrane contact ties the fluid particle and the segment's nodes,
-  // −βΔt ∂a/∂x = βΔt k (w wᵀ ⊗ n nᵀ), w = (1, −(1 − t), −t) (the
-  // foot point's weights, fixed over the step; equal masses).
-  const bool wall_rep = par_.sph.wall_repulsion;
-  const double r0_sq = num_.spacing * num_.spacing, d_rep = num_.c0 * num_.c0;
-  std::vector<int> c_start(static_cast<std::size_t>(n + 1), 0), c_list;
-  for (const MembraneContact& q : contacts_) {
-    ++c_start[static_cast<std::size_t>(q.fluid) + 1];
-    ++c_start[static_cast<std::size_t>(q.a) + 1];
-    ++c_start[static_cast<std::size_t>(q.b) + 1];
-  }
-  for (int i = 0; i < n; ++i) c_start[i + 1] += c_start[i];
-  c_list.resize(static_cast<std::size_t>(c_start[n]));
-  {
-    std::vector<int> fill(c_start.begin(), c_start.end() - 1);
-    for (int q = 0; q < static_cast<int>(contacts_.size()); ++q) {
-      const MembraneContact& c = contacts_[static_cast<std::size_t>(q)];
-      for (const int who : {c.fluid, c.a, c.b}) c_list[static_cast<std::size_t>(fill[who]++)] = q;
-    }
-  }
-  // Row bounds: scalar row i has its moving neighbours, the extrapolation
-  // columns of its wall neighbours and the diagonal; rows 2i + c copy it;
-  // a membrane row adds 2 × 2N_nodes columns, the wall repulsion 2 and each
-  // membrane contact 6.
-  rows_vel_.size_rows(2 * n);
+  VelocitySystem& sys = sys_vel_;
+  sys.pair_blocks.clear();
+  sys.dense_blocks.clear();
+  sys.rank_one.clear();
+  // Scalar row i (S, the same for both components) has its moving
+  // neighbours, the extrapolation columns of its wall neighbours and the diagonal.
+  rows_vel_.size_rows(n);
   std::vector<int>& off = rows_vel_.off;
   std::vector<int>& len = rows_vel_.len;
-#pragma omp parallel for schedule(static)
   for (int i = 0; i < n; ++i) {
-    int b = 1 + (wall_rep ? 2 : 0) + 6 * (c_start[i + 1] - c_start[i]);
+    int c = 1;
     for (int k = lists_.start[i]; k < lists_.start[i + 1]; ++k) {
       const int j = lists_.index[k];
-      b += j < n ? 1 : ww.count[static_cast<std::size_t>(j - n)];
+      c += j < n ? 1 : ww.count[static_cast<std::size_t>(j - n)];
     }
-    if (node_of[static_cast<std::size_t>(i)] >= 0)
-      b += 2 * cells_[static_cast<std::size_t>(cell_of[static_cast<std::size_t>(i)])].node_count();
-    len[static_cast<std::size_t>(2 * i)] = b;  // capacity, until the rows are written
-  }
-  for (int i = 0; i < n; ++i) {
-    off[2 * i + 1] = off[2 * i] + len[static_cast<std::size_t>(2 * i)];
-    off[2 * i + 2] = off[2 * i + 1] + len[static_cast<std::size_t>(2 * i)];
+    off[i + 1] = off[i] + c;
   }
   rows_vel_.fit_entries();
   auto& buf = rows_vel_.entries;
   using Entry = RowBuffer::Entry;
   rhs.resize(2 * n);
   const double* rho = p_.rho.data();
+  // The wall repulsion's stiffness, linearised like the membrane force: a
+  // wall neighbour closer than dx adds βΔt k n nᵀ to the particle's own 2 × 2 block.
+  const bool wall_rep = par_.sph.wall_repulsion;
+  const double r0_sq = num_.spacing * num_.spacing, d_rep = num_.c0 * num_.c0;
+  std::vector<VelocitySystem::PairBlock>& pairs = sys.pair_blocks;
+  pairs_scratch_.assign(static_cast<std::size_t>(n), {-1, 0.0, 0.0, 0.0});
 #pragma omp parallel for schedule(static)
   for (int i = 0; i < n; ++i) {
     const double vi = m / rho[i];
     const double etai = viscosity_of(p_.kind[i]);
     double diag = 1.0 / dt, bx = 0.0;
     double sxx = 0.0, sxy = 0.0, syy = 0.0;  // the wall repulsion's Σ k n nᵀ
-    Entry* ex = buf.data() + off[2 * i];
-    Entry* ey = buf.data() + off[2 * i + 1];
+    Entry* e = buf.data() + off[i];
     int c = 0;
     for_each_neighbour(lists_, p_, pair_f_, length, i, [&](int j, double rx, double ry, double f) {
       const double vj = m / rho[j];
@@ -251,8 +216,7 @@ void Simulation::assemble_velocity(double dt, double alpha2, Eigen::VectorXd& rh
       const double kij = -(vi * vi + vj * vj) * f * eta * inv_m;  // ≥ 0
       diag += kij;
       if (j < n) {
-        ex[c] = {2 * j, -kij};
-        ey[c++] = {2 * j + 1, -kij};
+        e[c++] = {j, -kij};
       } else {
         // −k v_w with v_w = 2 u_w − Σ a_wf v_f, a_wf = W_wf/Σ W: + k a_wf on v_f, 2 k u_w to the right-hand side.
         const auto a = static_cast<std::size_t>(j - n);
@@ -269,67 +233,50 @@ void Simulation::assemble_velocity(double dt, double alpha2, Eigen::VectorXd& rh
           bx += kij * wall_u_[a];
         } else {
           bx += 2.0 * kij * wall_u_[a];
-          for (std::size_t q = b; q < b + static_cast<std::size_t>(cnt); ++q) {
-            const double awf = ww.w[q] / ww.sum[a];
-            ex[c] = {2 * ww.index[q], kij * awf};
-            ey[c++] = {2 * ww.index[q] + 1, kij * awf};
-          }
+          for (std::size_t q = b; q < b + static_cast<std::size_t>(cnt); ++q)
+            e[c++] = {ww.index[q], kij * ww.w[q] / ww.sum[a]};
         }
       }
     });
-    ex[c] = {2 * i, diag};
-    ey[c++] = {2 * i + 1, diag};
-    int lx = c, ly = c;
+    e[c++] = {i, diag};
+    len[static_cast<std::size_t>(i)] = c;
     rhs[2 * i] = p_.vx[i] / dt + p_.ax[i] + bx;
     rhs[2 * i + 1] = p_.vy[i] / dt + p_.ay[i];
-    // The stiff forces are linearised about xⁿ over the displacement α2 mⁿ + βΔt v (BDF2):
-    // their entries K (in the matrix as βΔt K) also take −K α2 mⁿ to the right-hand side.
-    auto stiff = [&](int row, Entry*& e_row, int& l_row, int col, double k) {
-      e_row[l_row++] = {col, dt * k};
-      rhs[row] -= k * alpha2 * (col % 2 == 0 ? p_.mx[col / 2] : p_.my[col / 2]);
-    };
-    if (wall_rep) {
-      stiff(2 * i, ex, lx, 2 * i, sxx);
-      stiff(2 * i, ex, lx, 2 * i + 1, sxy);
-      stiff(2 * i + 1, ey, ly, 2 * i, sxy);
-      stiff(2 * i + 1, ey, ly, 2 * i + 1, syy);
-    }
-    const int node = node_of[static_cast<std::size_t>(i)];
-    if (node >= 0) {
-      const auto ci = static_cast<std::size_t>(cell_of[static_cast<std::size_t>(i)]);
-      const CellCoupling& cell = cells_[ci];
-      const int n_nodes = cell.node_count();
-      rhs[2 * i] += cell.forces()(0, node) * inv_m;
-      rhs[2 * i + 1] += cell.forces()(1, node) * inv_m;
-      // K = −(band − κ g gᵀ)/m, rows 2 node + d, over all nodes' columns.
-      for (int d = 0; d < 2; ++d) {
-        Entry*& e = d == 0 ? ex : ey;
-        int& l_row = d == 0 ? lx : ly;
-        const int row = 2 * node + d;
-        for (int l = 0; l < n_nodes; ++l) {
-          const int pl = cell.particle_index(l);
-          for (int dd = 0; dd < 2; ++dd) stiff(2 * i + d, e, l_row, 2 * pl + dd, -jac[ci](row, 2 * l + dd) * inv_m);
-        }
-      }
-    }
-    for (int q = c_start[i]; q < c_start[i + 1]; ++q) {
-      const MembraneContact& mc = contacts_[static_cast<std::size_t>(c_list[static_cast<std::size_t>(q)])];
-      const int who[3] = {mc.fluid, mc.a, mc.b};
-      const double w[3] = {1.0, -(1.0 - mc.t), -mc.t};
-      const double wi = i == mc.fluid ? w[0] : i == mc.a ? w[1] : w[2];
-      const double nrm[2] = {mc.nx, mc.ny};
-      for (int r = 0; r < 3; ++r) {
-        const double k = mc.k * wi * w[r];
-        for (int dd = 0; dd < 2; ++dd) {
-          stiff(2 * i, ex, lx, 2 * who[r] + dd, k * nrm[0] * nrm[dd]);
-          stiff(2 * i + 1, ey, ly, 2 * who[r] + dd, k * nrm[1] * nrm[dd]);
-        }
-      }
-    }
-    len[static_cast<std::size_t>(2 * i)] = lx;
-    len[static_cast<std::size_t>(2 * i + 1)] = ly;
+    if (wall_rep && (sxx != 0.0 || sxy != 0.0 || syy != 0.0))
+      pairs_scratch_[static_cast<std::size_t>(i)] = {i, dt * sxx, dt * sxy, dt * syy};
   }
-  compress_rows(2 * n, buf, off, len, a_vel_);
+  compress_rows(n, buf, off, len, sys.scalar);
+  for (const VelocitySystem::PairBlock& d : pairs_scratch_)
+    if (d.particle >= 0) pairs.push_back(d);
+  // Each cell's membrane: −βΔt J/m over its nodes, dense (J's band and the
+  // area's rank-one part; the contact between cells stays explicit, its
+  // stiffness 2 strength/range being ~1e-3 of the springs'), and F(xⁿ)/m on
+  // the right-hand side.
+  for (const CellCoupling& cell : cells_) {
+    VelocitySystem::DenseBlock& d = sys.dense_blocks.emplace_back();
+    for (int k = 0; k < cell.node_count(); ++k) {
+      const int pk = cell.particle_index(k);
+      d.particles.push_back(pk);
+      rhs[2 * pk] += cell.forces()(0, k) * inv_m;
+      rhs[2 * pk + 1] += cell.forces()(1, k) * inv_m;
+    }
+    d.k = (-dt * inv_m) * cell.jacobian().dense();
+  }
+  // A membrane contact ties the fluid particle and the segment's nodes:
+  // −βΔt ∂a/∂x = βΔt k (w wᵀ ⊗ n nᵀ), w = (1, −(1 − t), −t) (the foot
+  // point's weights, fixed over the step; equal masses).
+  for (const MembraneContact& q : contacts_)
+    sys.rank_one.push_back({{q.fluid, q.a, q.b}, {1.0, -(1.0 - q.t), -q.t}, q.nx, q.ny, dt * q.k});
+  // The stiff forces are linearised about xⁿ over the displacement α2 mⁿ + βΔt v
+  // (BDF2): their terms βΔt K also take −K α2 mⁿ to the right-hand side.
+  if (alpha2 != 0.0) {
+    Eigen::VectorXd mn(2 * n);
+    for (int i = 0; i < n; ++i) {
+      mn[2 * i] = p_.mx[i];
+      mn[2 * i + 1] = p_.my[i];
+    }
+    sys.subtract_extra(alpha2 / dt, mn, rhs);
+  }
 }
 
 void Simulation::assemble_pressure(double dt, double dte, const Eigen::VectorXd& v, Eigen::VectorXd& rhs) {
@@ -447,7 +394,7 @@ void Simulation::step_implicit() {
       }
     }
   }
-  const SolveReport rv = velocity_solver_->solve(a_vel_, rhs, v, blocks);
+  const SolveReport rv = velocity_solver_->solve(sys_vel_, rhs, v, blocks);
   stats_.velocity_s += seconds_since(t0);
   stats_.velocity_iterations += rv.iterations;
   stats_.velocity_max_iterations = std::max(stats_.velocity_max_iterations, rv.iterations);

@@ -12,6 +12,36 @@ namespace rbc::sph {
 
 namespace {
 
+// Inverts a 2 × 2 block stored row-major in place: (a b; c d)⁻¹ = (d −b; −c a)/(ad − bc);
+// a singular block falls back to its diagonal.
+void invert_pair(double* e) {
+  const double a00 = e[0], a01 = e[1], a10 = e[2], a11 = e[3];
+  const double det = a00 * a11 - a01 * a10;
+  if (det != 0.0 && std::abs(det) > 1e-14 * std::abs(a00 * a11)) {
+    e[0] = a11 / det;
+    e[1] = -a01 / det;
+    e[2] = -a10 / det;
+    e[3] = a00 / det;
+  } else {
+    e[0] = a00 != 0.0 ? 1.0 / a00 : 1.0;
+    e[1] = e[2] = 0.0;
+    e[3] = a11 != 0.0 ? 1.0 / a11 : 1.0;
+  }
+}
+
+// For n unknowns: the block holding each and its place in it ({−1, −1}: none), and each block's matrix, zeroed.
+void index_blocks(const CoupledBlocks& blocks, std::size_t n, std::vector<std::pair<int, int>>& where,
+                  std::vector<Eigen::MatrixXd>& dense) {
+  where.assign(n, {-1, -1});
+  dense.resize(blocks.size());
+  for (std::size_t b = 0; b < blocks.size(); ++b) {
+    const auto nb = static_cast<Eigen::Index>(blocks[b].size());
+    dense[b] = Eigen::MatrixXd::Zero(nb, nb);
+    for (std::size_t k = 0; k < blocks[b].size(); ++k)
+      where[static_cast<std::size_t>(blocks[b][k])] = {static_cast<int>(b), static_cast<int>(k)};
+  }
+}
+
 // Eigen preconditioner for interleaved (x, y) unknowns: each pair (2q, 2q + 1)
 // is inverted as its 2 × 2 diagonal block (a wall repulsion ties a particle's
 // two components), except on disjoint blocks of unknowns whose submatrices
@@ -30,15 +60,9 @@ class BlockJacobi {
   BlockJacobi& factorize(const M& a) {
     const Eigen::Index n = a.rows();
     pairs_.assign(static_cast<std::size_t>(2 * n + 2), 0.0);  // row r: (A_r,2q, A_r,2q+1), q = r / 2
-    // where: the block holding each unknown, and its place in it (−1: none).
-    std::vector<std::pair<int, int>> where(static_cast<std::size_t>(n), {-1, -1});
-    std::vector<Eigen::MatrixXd> dense(blocks_.size());
-    for (std::size_t b = 0; b < blocks_.size(); ++b) {
-      const auto nb = static_cast<Eigen::Index>(blocks_[b].size());
-      dense[b] = Eigen::MatrixXd::Zero(nb, nb);
-      for (std::size_t k = 0; k < blocks_[b].size(); ++k)
-        where[static_cast<std::size_t>(blocks_[b][k])] = {static_cast<int>(b), static_cast<int>(k)};
-    }
+    std::vector<std::pair<int, int>> where;
+    std::vector<Eigen::MatrixXd> dense;
+    index_blocks(blocks_, static_cast<std::size_t>(n), where, dense);
     for (Eigen::Index r = 0; r < a.outerSize(); ++r) {
       for (typename M::InnerIterator it(a, r); it; ++it) {
         const auto row = it.row(), col = it.col();
@@ -58,18 +82,7 @@ class BlockJacobi {
         e[0] = d != 0.0 ? 1.0 / d : 1.0;
         continue;
       }
-      const double a00 = e[0], a01 = e[1], a10 = e[2], a11 = e[3];
-      const double det = a00 * a11 - a01 * a10;
-      if (det != 0.0 && std::abs(det) > 1e-14 * std::abs(a00 * a11)) {
-        e[0] = a11 / det;
-        e[1] = -a01 / det;
-        e[2] = -a10 / det;
-        e[3] = a00 / det;
-      } else {
-        e[0] = a00 != 0.0 ? 1.0 / a00 : 1.0;
-        e[1] = e[2] = 0.0;
-        e[3] = a11 != 0.0 ? 1.0 / a11 : 1.0;
-      }
+      invert_pair(e);
     }
     lu_.resize(blocks_.size());
     for (std::size_t b = 0; b < blocks_.size(); ++b)
@@ -245,6 +258,209 @@ class TwoLevel {
   bool ok_ = false;
 };
 
+// Calls add(row, col, value) for every stored term of `a` other than S ⊗ I₂.
+template <class Add>
+void for_each_extra(const VelocitySystem& a, Add&& add) {
+  for (const VelocitySystem::PairBlock& d : a.pair_blocks) {
+    const int u = 2 * d.particle;
+    add(u, u, d.xx);
+    add(u, u + 1, d.xy);
+    add(u + 1, u, d.xy);
+    add(u + 1, u + 1, d.yy);
+  }
+  for (const VelocitySystem::DenseBlock& c : a.dense_blocks) {
+    const auto m = static_cast<Eigen::Index>(2 * c.particles.size());
+    for (Eigen::Index col = 0; col < m; ++col) {
+      const int uc = 2 * c.particles[static_cast<std::size_t>(col / 2)] + static_cast<int>(col % 2);
+      for (Eigen::Index row = 0; row < m; ++row)
+        add(2 * c.particles[static_cast<std::size_t>(row / 2)] + static_cast<int>(row % 2), uc, c.k(row, col));
+    }
+  }
+  for (const VelocitySystem::RankOne& q : a.rank_one) {
+    const double g[2] = {q.nx, q.ny};
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c)
+        for (int dr = 0; dr < 2; ++dr)
+          for (int dc = 0; dc < 2; ++dc)
+            add(2 * q.particle[r] + dr, 2 * q.particle[c] + dc, q.k * q.w[r] * q.w[c] * g[dr] * g[dc]);
+  }
+}
+
+// y += c (A − S ⊗ I₂) x, serially (the terms are few).
+void add_extra(const VelocitySystem& a, double c, const Eigen::VectorXd& x, Eigen::VectorXd& y) {
+  for (const VelocitySystem::PairBlock& d : a.pair_blocks) {
+    const int u = 2 * d.particle;
+    y[u] += c * (d.xx * x[u] + d.xy * x[u + 1]);
+    y[u + 1] += c * (d.xy * x[u] + d.yy * x[u + 1]);
+  }
+  Eigen::VectorXd xl, yl;
+  for (const VelocitySystem::DenseBlock& b : a.dense_blocks) {
+    const auto m = static_cast<Eigen::Index>(b.particles.size());
+    xl.resize(2 * m);
+    for (Eigen::Index k = 0; k < m; ++k) {
+      xl[2 * k] = x[2 * b.particles[static_cast<std::size_t>(k)]];
+      xl[2 * k + 1] = x[2 * b.particles[static_cast<std::size_t>(k)] + 1];
+    }
+    yl.noalias() = b.k * xl;
+    for (Eigen::Index k = 0; k < m; ++k) {
+      y[2 * b.particles[static_cast<std::size_t>(k)]] += c * yl[2 * k];
+      y[2 * b.particles[static_cast<std::size_t>(k)] + 1] += c * yl[2 * k + 1];
+    }
+  }
+  for (const VelocitySystem::RankOne& q : a.rank_one) {
+    double u = 0.0;
+    for (int r = 0; r < 3; ++r) u += q.w[r] * (q.nx * x[2 * q.particle[r]] + q.ny * x[2 * q.particle[r] + 1]);
+    for (int r = 0; r < 3; ++r) {
+      y[2 * q.particle[r]] += c * q.k * q.w[r] * q.nx * u;
+      y[2 * q.particle[r] + 1] += c * q.k * q.w[r] * q.ny * u;
+    }
+  }
+}
+
+// The preconditioner of BlockJacobi above for the structured system: every
+// particle's 2 × 2 diagonal block inverted, each coupled block of unknowns
+// factorised densely, built from the system's parts without assembling it.
+class StructuredBlockJacobi {
+ public:
+  void factorize(const VelocitySystem& a, const CoupledBlocks& blocks) {
+    blocks_ = blocks;
+    const int n = static_cast<int>(a.scalar.rows());
+    const int* outer = a.scalar.outerIndexPtr();
+    const int* inner = a.scalar.innerIndexPtr();
+    const double* val = a.scalar.valuePtr();
+    pairs_.assign(static_cast<std::size_t>(4 * n), 0.0);
+#pragma omp parallel for schedule(static)
+    for (int r = 0; r < n; ++r) {
+      for (int k = outer[r]; k < outer[r + 1]; ++k) {
+        if (inner[k] != r) continue;
+        pairs_[static_cast<std::size_t>(4 * r)] += val[k];
+        pairs_[static_cast<std::size_t>(4 * r + 3)] += val[k];
+      }
+    }
+    std::vector<std::pair<int, int>> where;
+    std::vector<Eigen::MatrixXd> dense;
+    index_blocks(blocks_, static_cast<std::size_t>(2 * n), where, dense);
+    auto add = [&](int row, int col, double v) {
+      if (row / 2 == col / 2) pairs_[static_cast<std::size_t>(2 * row + col % 2)] += v;
+      const auto [br, pr] = where[static_cast<std::size_t>(row)];
+      const auto [bc, pc] = where[static_cast<std::size_t>(col)];
+      if (br >= 0 && br == bc) dense[static_cast<std::size_t>(br)](pr, pc) += v;
+    };
+    for_each_extra(a, add);
+    // S ⊗ I₂ within the blocks (its diagonal went into the pairs above).
+    for (std::size_t b = 0; b < blocks_.size(); ++b) {
+      for (std::size_t k = 0; k < blocks_[b].size(); ++k) {
+        const int u = blocks_[b][k], r = u / 2, d = u % 2;
+        for (int e = outer[r]; e < outer[r + 1]; ++e) {
+          const auto [bc, pc] = where[static_cast<std::size_t>(2 * inner[e] + d)];
+          if (bc == static_cast<int>(b)) dense[b](static_cast<Eigen::Index>(k), pc) += val[e];
+        }
+      }
+    }
+    for (int q = 0; q < n; ++q) invert_pair(pairs_.data() + 4 * q);
+    lu_.resize(blocks_.size());
+    for (std::size_t b = 0; b < blocks_.size(); ++b)
+      if (!blocks_[b].empty()) lu_[b].compute(dense[b]);
+  }
+  void solve(const Eigen::VectorXd& b, Eigen::VectorXd& x) const {
+    const auto n = static_cast<int>(b.size() / 2);
+#pragma omp parallel for schedule(static)
+    for (int q = 0; q < n; ++q) {
+      const double* e = pairs_.data() + 4 * q;
+      const double b0 = b[2 * q], b1 = b[2 * q + 1];
+      x[2 * q] = e[0] * b0 + e[1] * b1;
+      x[2 * q + 1] = e[2] * b0 + e[3] * b1;
+    }
+    Eigen::VectorXd bb;
+    for (std::size_t j = 0; j < blocks_.size(); ++j) {
+      const CoupledBlock& block = blocks_[j];
+      if (block.empty()) continue;
+      bb.resize(static_cast<Eigen::Index>(block.size()));
+      for (std::size_t k = 0; k < block.size(); ++k) bb[static_cast<Eigen::Index>(k)] = b[block[k]];
+      const Eigen::VectorXd xb = lu_[j].solve(bb);
+      for (std::size_t k = 0; k < block.size(); ++k) x[block[k]] = xb[static_cast<Eigen::Index>(k)];
+    }
+  }
+
+ private:
+  CoupledBlocks blocks_;
+  std::vector<double> pairs_;  ///< the inverted 2 × 2 blocks, row-major, 4 per particle
+  std::vector<Eigen::PartialPivLU<Eigen::MatrixXd>> lu_;
+};
+
+// BiCGSTAB (van der Vorst 1992) in the form of Eigen's bicgstab(), the
+// same iteration and stopping rule (|r|² ≤ tol² |b|², one restart when r
+// turns orthogonal to r0), on the structured system, its vector updates
+// fused and threaded.
+SolveReport bicgstab(const VelocitySystem& a, const StructuredBlockJacobi& m, const Eigen::VectorXd& b,
+                     Eigen::VectorXd& x, double tol, int max_iter) {
+  const auto n = static_cast<int>(b.size());
+  Eigen::VectorXd r(n), r0(n), v = Eigen::VectorXd::Zero(n), p = Eigen::VectorXd::Zero(n), y(n), z(n), s(n), t(n);
+  auto residual = [&] {
+    a.apply(x, t);
+    double rr = 0.0;
+#pragma omp parallel for schedule(static) reduction(+ : rr)
+    for (int k = 0; k < n; ++k) {
+      r[k] = b[k] - t[k];
+      r0[k] = r[k];
+      rr += r[k] * r[k];
+    }
+    return rr;
+  };
+  auto dot = [n](const Eigen::VectorXd& u, const Eigen::VectorXd& w) {
+    double d = 0.0;
+#pragma omp parallel for schedule(static) reduction(+ : d)
+    for (int k = 0; k < n; ++k) d += u[k] * w[k];
+    return d;
+  };
+  const double b2 = dot(b, b);
+  if (b2 == 0.0) {
+    x.setZero();
+    return {0, 0.0, true};
+  }
+  double r0_2 = residual(), r2 = r0_2;
+  double rho = 1.0, alpha = 1.0, w = 1.0;
+  const double tol2 = tol * tol * b2;
+  const double eps2 = std::numeric_limits<double>::epsilon() * std::numeric_limits<double>::epsilon();
+  int i = 0, restarts = 0;
+  while (r2 > tol2 && i < max_iter) {
+    const double rho_old = rho;
+    rho = dot(r0, r);
+    if (std::abs(rho) < eps2 * r0_2) {  // r turned orthogonal to r0: restart from the true residual
+      rho = r0_2 = r2 = residual();
+      if (restarts++ == 0) i = 0;
+    }
+    const double beta = (rho / rho_old) * (alpha / w);
+#pragma omp parallel for schedule(static)
+    for (int k = 0; k < n; ++k) p[k] = r[k] + beta * (p[k] - w * v[k]);
+    m.solve(p, y);
+    a.apply(y, v);
+    alpha = rho / dot(r0, v);
+#pragma omp parallel for schedule(static)
+    for (int k = 0; k < n; ++k) s[k] = r[k] - alpha * v[k];
+    m.solve(s, z);
+    a.apply(z, t);
+    double tt = 0.0, ts = 0.0;
+#pragma omp parallel for schedule(static) reduction(+ : tt, ts)
+    for (int k = 0; k < n; ++k) {
+      tt += t[k] * t[k];
+      ts += t[k] * s[k];
+    }
+    w = tt > 0.0 ? ts / tt : 0.0;
+    double rr = 0.0;
+#pragma omp parallel for schedule(static) reduction(+ : rr)
+    for (int k = 0; k < n; ++k) {
+      x[k] += alpha * y[k] + w * z[k];
+      r[k] = s[k] - w * t[k];
+      rr += r[k] * r[k];
+    }
+    r2 = rr;
+    ++i;
+  }
+  const double res = std::sqrt(r2 / b2);
+  return {i, res, res <= tol};
+}
+
 template <class S>
 void prepare(S&, const CoupledBlocks&) {}
 void prepare(Eigen::BiCGSTAB<SparseMatrix, BlockJacobi>& s, const CoupledBlocks& b) {
@@ -252,8 +468,9 @@ void prepare(Eigen::BiCGSTAB<SparseMatrix, BlockJacobi>& s, const CoupledBlocks&
 }
 
 template <class Solver>
-class EigenSolver final : public LinearSolver {
+class EigenSolver : public LinearSolver {
  public:
+  using LinearSolver::solve;
   EigenSolver(std::string_view name, double tol, int max_iter) : name_(name), tol_(tol), max_iter_(max_iter) {}
   SolveReport solve(const SparseMatrix& a, const Eigen::VectorXd& b, Eigen::VectorXd& x,
                     const CoupledBlocks& blocks) const override {
@@ -274,7 +491,63 @@ class EigenSolver final : public LinearSolver {
   int max_iter_;
 };
 
+// The block-Jacobi BiCGSTAB of EigenSolver on sparse matrices, matrix-free on the structured velocity system.
+class BlockSolver final : public EigenSolver<Eigen::BiCGSTAB<SparseMatrix, BlockJacobi>> {
+ public:
+  BlockSolver(double tol, int max_iter)
+      : EigenSolver("bicgstab+block-jacobi", tol, max_iter), tol_(tol), max_iter_(max_iter) {}
+  using EigenSolver::solve;
+  SolveReport solve(const VelocitySystem& a, const Eigen::VectorXd& b, Eigen::VectorXd& x,
+                    const CoupledBlocks& blocks) const override {
+    StructuredBlockJacobi m;
+    m.factorize(a, blocks);
+    return bicgstab(a, m, b, x, tol_, max_iter_);
+  }
+
+ private:
+  double tol_;
+  int max_iter_;
+};
+
 }  // namespace
+
+void VelocitySystem::apply(const Eigen::VectorXd& x, Eigen::VectorXd& y) const {
+  const int n = static_cast<int>(scalar.rows());
+  const int* outer = scalar.outerIndexPtr();
+  const int* inner = scalar.innerIndexPtr();
+  const double* val = scalar.valuePtr();
+  y.resize(2 * n);
+#pragma omp parallel for schedule(static)
+  for (int r = 0; r < n; ++r) {
+    double sx = 0.0, sy = 0.0;
+    for (int k = outer[r]; k < outer[r + 1]; ++k) {
+      const int c = inner[k];
+      sx += val[k] * x[2 * c];
+      sy += val[k] * x[2 * c + 1];
+    }
+    y[2 * r] = sx;
+    y[2 * r + 1] = sy;
+  }
+  add_extra(*this, 1.0, x, y);
+}
+
+void VelocitySystem::subtract_extra(double c, const Eigen::VectorXd& x, Eigen::VectorXd& y) const {
+  add_extra(*this, -c, x, y);
+}
+
+SparseMatrix VelocitySystem::assemble() const {
+  std::vector<Eigen::Triplet<double>> t;
+  for (int r = 0; r < scalar.outerSize(); ++r) {
+    for (SparseMatrix::InnerIterator it(scalar, r); it; ++it) {
+      t.emplace_back(2 * r, 2 * static_cast<int>(it.col()), it.value());
+      t.emplace_back(2 * r + 1, 2 * static_cast<int>(it.col()) + 1, it.value());
+    }
+  }
+  for_each_extra(*this, [&](int row, int col, double v) { t.emplace_back(row, col, v); });
+  SparseMatrix a(unknowns(), unknowns());
+  a.setFromTriplets(t.begin(), t.end());
+  return a;
+}
 
 std::shared_ptr<const LinearSolver> make_solver(SolverKind kind, double tolerance, int max_iterations) {
   // Symmetric systems are stored whole (Lower | Upper): Eigen then threads the products.
@@ -293,8 +566,7 @@ std::shared_ptr<const LinearSolver> make_solver(SolverKind kind, double toleranc
           EigenSolver<Eigen::ConjugateGradient<SparseMatrix, Eigen::Lower | Eigen::Upper, TwoLevel>>>(
           "cg+two-level", tolerance, max_iterations);
     case SolverKind::bicgstab_block:
-      return std::make_shared<EigenSolver<Eigen::BiCGSTAB<SparseMatrix, BlockJacobi>>>("bicgstab+block-jacobi",
-                                                                                       tolerance, max_iterations);
+      return std::make_shared<BlockSolver>(tolerance, max_iterations);
     case SolverKind::bicgstab_ilut:
       return std::make_shared<EigenSolver<Eigen::BiCGSTAB<SparseMatrix, Eigen::IncompleteLUT<double>>>>(
           "bicgstab+ilut", tolerance, max_iterations);

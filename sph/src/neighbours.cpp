@@ -52,20 +52,38 @@ void NeighbourLists::rebuild(ParticleArrays& p, int n_moving) {
   if (wall_items_.empty() && n > n_moving) bin(p, n_moving, n, wall_cstart_, wall_items_);  // walls never move
 
   const double rc2 = cutoff_ * cutoff_;
-  // Visits every candidate j of a point (xi, yi) in the 3×3 cells around it.
-  auto visit = [&](double xi, double yi, const std::vector<int>& cstart, const std::vector<int>& items, auto&& fn) {
+  const double* px = p.x.data();
+  const double* py = p.y.data();
+  // Appends to out[pos ..] every j ≠ self among the items of the 3 × 3 cells
+  // around (xi, yi) nearer than the cutoff, in the cells' order. Branch-free:
+  // every candidate is written and the position advances only for a hit (a
+  // third of the candidates, in no predictable pattern). The three cells of a
+  // row are one range of items unless the row wraps around the period.
+  auto gather = [&](double xi, double yi, int self, const std::vector<int>& cstart, const std::vector<int>& items,
+                    std::vector<int>& out, std::size_t& pos) {
     const int cx = cell_x(xi), cy = cell_y(yi);
+    auto range = [&](int b, int e) {
+      if (out.size() < pos + static_cast<std::size_t>(e - b))
+        out.resize(2 * (pos + static_cast<std::size_t>(e - b)) + 64);
+      int* o = out.data();
+      for (int k = b; k < e; ++k) {
+        const int j = items[static_cast<std::size_t>(k)];
+        const double rx = min_image(xi - px[j], length_);
+        const double ry = yi - py[j];
+        o[pos] = j;
+        pos += static_cast<std::size_t>((rx * rx + ry * ry < rc2) & (j != self));
+      }
+    };
     for (int dy = -1; dy <= 1; ++dy) {
       const int yy = cy + dy;
       if (yy < 0 || yy >= ncy_) continue;
-      for (int dxc = -1; dxc <= 1; ++dxc) {
-        const int xx = (cx + dxc + ncx_) % ncx_;
-        const int c = yy * ncx_ + xx;
-        for (int k = cstart[c]; k < cstart[c + 1]; ++k) {
-          const int j = items[static_cast<std::size_t>(k)];
-          const double rx = min_image(xi - p.x[j], length_);
-          const double ry = yi - p.y[j];
-          if (rx * rx + ry * ry < rc2) fn(j);
+      const int row = yy * ncx_;
+      if (cx >= 1 && cx + 1 < ncx_) {
+        range(cstart[row + cx - 1], cstart[row + cx + 2]);
+      } else {
+        for (int dxc = -1; dxc <= 1; ++dxc) {
+          const int c = row + (cx + dxc + ncx_) % ncx_;
+          range(cstart[c], cstart[c + 1]);
         }
       }
     }
@@ -86,15 +104,13 @@ void NeighbourLists::rebuild(ParticleArrays& p, int n_moving) {
 #pragma omp single
       scratch_.resize(static_cast<std::size_t>(nt));
       std::vector<int>& local = scratch_[static_cast<std::size_t>(t)];
-      local.clear();
+      std::size_t pos = 0;
       for (int a = a0; a < a1; ++a) {
         const int i = first + a;
-        const std::size_t before = local.size();
-        visit(p.x[i], p.y[i], moving_start_, moving_items_, [&](int j) {
-          if (j != i) local.push_back(j);
-        });
-        if (include_walls) visit(p.x[i], p.y[i], wall_cstart_, wall_items_, [&](int j) { local.push_back(j); });
-        st[static_cast<std::size_t>(a) + 1] = static_cast<int>(local.size() - before);
+        const std::size_t before = pos;
+        gather(px[i], py[i], i, moving_start_, moving_items_, local, pos);
+        if (include_walls) gather(px[i], py[i], -1, wall_cstart_, wall_items_, local, pos);
+        st[static_cast<std::size_t>(a) + 1] = static_cast<int>(pos - before);
       }
 #pragma omp barrier
 #pragma omp single
@@ -102,7 +118,8 @@ void NeighbourLists::rebuild(ParticleArrays& p, int n_moving) {
         std::partial_sum(st.begin(), st.end(), st.begin());
         idx.resize(static_cast<std::size_t>(st.back()));
       }
-      std::copy(local.begin(), local.end(), idx.begin() + st[static_cast<std::size_t>(a0)]);
+      std::copy(local.begin(), local.begin() + static_cast<std::ptrdiff_t>(pos),
+                idx.begin() + st[static_cast<std::size_t>(a0)]);
     }
   };
   build(0, n_moving, n > n_moving, start, index);

@@ -49,12 +49,59 @@ using CoupledBlock = std::vector<int>;
 /// their sizes cubed, not as the cube of their sum). Empty: 2 × 2 blocks only.
 using CoupledBlocks = std::vector<CoupledBlock>;
 
+/// \brief The implicit step's velocity system in the form its physics gives
+/// it, over 2n interleaved unknowns (x, y of each of n moving particles):
+///
+///   A = S ⊗ I₂ + Σ_i D_i + Σ_c K_c + Σ_q k_q (w_q ⊗ n_q)(w_q ⊗ n_q)ᵀ,
+///
+/// S the scalar viscous operator (its diagonal carrying 1/(βΔt); the same
+/// for both components: it is most of the matrix, stored once), D_i a
+/// symmetric 2 × 2 block on particle i (the wall repulsion's stiffness), K_c
+/// a dense block over a set of particles (a cell's membrane Jacobian) and
+/// each contact q a symmetric rank-one term on three particles (a fluid
+/// particle and a membrane segment's two nodes, weights w_q, normal n_q).
+/// Stored so, a product with A reads half the memory of the assembled matrix.
+struct VelocitySystem {
+  SparseMatrix scalar;  ///< S, n × n
+  struct PairBlock {
+    int particle;
+    double xx, xy, yy;
+  };
+  std::vector<PairBlock> pair_blocks;  ///< D_i (particles may repeat: the blocks add)
+  struct DenseBlock {
+    std::vector<int> particles;  ///< K's unknowns are (x, y) of these, interleaved
+    Eigen::MatrixXd k;
+  };
+  std::vector<DenseBlock> dense_blocks;  ///< K_c
+  struct RankOne {
+    int particle[3];
+    double w[3];
+    double nx, ny, k;
+  };
+  std::vector<RankOne> rank_one;  ///< the contacts
+
+  [[nodiscard]] int unknowns() const { return 2 * static_cast<int>(scalar.rows()); }
+  /// \brief y = A x (threaded over the rows of S).
+  void apply(const Eigen::VectorXd& x, Eigen::VectorXd& y) const;
+  /// \brief y −= c (A − S ⊗ I₂) x: the terms other than S, for right-hand sides.
+  void subtract_extra(double c, const Eigen::VectorXd& x, Eigen::VectorXd& y) const;
+  /// \brief A as one sparse matrix (for the solvers without a structured
+  /// solve, and for tests).
+  [[nodiscard]] SparseMatrix assemble() const;
+};
+
 class LinearSolver {
  public:
   virtual ~LinearSolver() = default;
   /// \brief Solves A x = b; x holds the initial guess on entry.
   virtual SolveReport solve(const SparseMatrix& a, const Eigen::VectorXd& b, Eigen::VectorXd& x,
                             const CoupledBlocks& blocks = {}) const = 0;
+  /// \brief The same for the structured velocity system; by default on its
+  /// assembled matrix (`bicgstab_block` solves it matrix-free).
+  virtual SolveReport solve(const VelocitySystem& a, const Eigen::VectorXd& b, Eigen::VectorXd& x,
+                            const CoupledBlocks& blocks = {}) const {
+    return solve(a.assemble(), b, x, blocks);
+  }
   [[nodiscard]] virtual std::string_view name() const = 0;
 };
 

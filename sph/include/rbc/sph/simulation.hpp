@@ -245,7 +245,9 @@ class Simulation {
   // Implicit integration: solvers, the last systems (kept to reuse their
   // storage) and what the solves cost.
   std::shared_ptr<const LinearSolver> velocity_solver_, pressure_solver_;
-  SparseMatrix a_vel_, a_pre_;
+  VelocitySystem sys_vel_;
+  std::vector<VelocitySystem::PairBlock> pairs_scratch_;  ///< each particle's wall-repulsion block (particle −1: none)
+  SparseMatrix a_pre_;
   /// Row storage the assemblies write into before compressing (kept between
   /// steps: allocating and zeroing it each step cost more than filling it).
   struct RowBuffer {
