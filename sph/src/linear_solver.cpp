@@ -140,15 +140,7 @@ class BlockJacobi {
 // two more products with A each, and was slower.
 class TwoLevel {
  public:
-  using StorageIndex = int;
-  enum { ColsAtCompileTime = Eigen::Dynamic, MaxColsAtCompileTime = Eigen::Dynamic };
-  TwoLevel() = default;
-  template <class M>
-  TwoLevel& analyzePattern(const M&) {
-    return *this;
-  }
-  template <class M>
-  TwoLevel& factorize(const M& a) {
+  void factorize(const SparseMatrix& a) {
     n_ = static_cast<int>(a.rows());
     outer_ = a.outerIndexPtr();
     inner_ = a.innerIndexPtr();
@@ -199,50 +191,67 @@ class TwoLevel {
     // A_c = Pᵀ A P: A's entries summed by (aggregate of row, aggregate of column).
     std::vector<Eigen::Triplet<double>> t;
     t.reserve(static_cast<std::size_t>(outer_[n_]) / 4);
-    std::vector<int> first(static_cast<std::size_t>(nc) + 1, 0), members(un);
+    std::vector<int>& first = first_;
+    std::vector<int>& members = members_;
+    first.assign(static_cast<std::size_t>(nc) + 1, 0);
+    members.resize(un);
     for (int r = 0; r < n_; ++r) ++first[static_cast<std::size_t>(agg_[static_cast<std::size_t>(r)]) + 1];
     for (int c = 0; c < nc; ++c) first[static_cast<std::size_t>(c) + 1] += first[static_cast<std::size_t>(c)];
     {
       std::vector<int> fill(first.begin(), first.end() - 1);
       for (int r = 0; r < n_; ++r) members[static_cast<std::size_t>(fill[static_cast<std::size_t>(agg_[r])]++)] = r;
     }
-    std::vector<double> row(static_cast<std::size_t>(nc), 0.0);
-    std::vector<int> touched;
-    for (int c = 0; c < nc; ++c) {
-      for (int m = first[static_cast<std::size_t>(c)]; m < first[static_cast<std::size_t>(c) + 1]; ++m) {
-        const int r = members[static_cast<std::size_t>(m)];
-        for (int k = outer_[r]; k < outer_[r + 1]; ++k) {
-          const auto cc = static_cast<std::size_t>(agg_[static_cast<std::size_t>(inner_[k])]);
-          if (row[cc] == 0.0) touched.push_back(static_cast<int>(cc));
-          row[cc] += val_[k];
-          if (row[cc] == 0.0) row[cc] = std::numeric_limits<double>::min();  // stays marked as touched
+    // Each aggregate's row of A_c alone (threads take aggregates in turn,
+    // each with its own accumulator); the rows' triplets joined in order.
+    std::vector<std::vector<Eigen::Triplet<double>>> rows_of(static_cast<std::size_t>(nc));
+#pragma omp parallel
+    {
+      std::vector<double> row(static_cast<std::size_t>(nc), 0.0);
+      std::vector<int> touched;
+#pragma omp for schedule(static)
+      for (int c = 0; c < nc; ++c) {
+        for (int m = first[static_cast<std::size_t>(c)]; m < first[static_cast<std::size_t>(c) + 1]; ++m) {
+          const int r = members[static_cast<std::size_t>(m)];
+          for (int k = outer_[r]; k < outer_[r + 1]; ++k) {
+            const auto cc = static_cast<std::size_t>(agg_[static_cast<std::size_t>(inner_[k])]);
+            if (row[cc] == 0.0) touched.push_back(static_cast<int>(cc));
+            row[cc] += val_[k];
+            if (row[cc] == 0.0) row[cc] = std::numeric_limits<double>::min();  // stays marked as touched
+          }
         }
+        for (const int cc : touched) {
+          rows_of[static_cast<std::size_t>(c)].emplace_back(c, cc, row[static_cast<std::size_t>(cc)]);
+          row[static_cast<std::size_t>(cc)] = 0.0;
+        }
+        touched.clear();
       }
-      for (const int cc : touched) {
-        t.emplace_back(c, cc, row[static_cast<std::size_t>(cc)]);
-        row[static_cast<std::size_t>(cc)] = 0.0;
-      }
-      touched.clear();
     }
+    for (const auto& r : rows_of) t.insert(t.end(), r.begin(), r.end());
     Eigen::SparseMatrix<double> ac(nc, nc);
     ac.setFromTriplets(t.begin(), t.end());
     coarse_.compute(ac);
     ok_ = coarse_.info() == Eigen::Success;
-    return *this;
   }
-  template <class M>
-  TwoLevel& compute(const M& a) {
-    return factorize(a);
-  }
-  template <class Rhs>
-  Eigen::VectorXd solve(const Rhs& b) const {
-    Eigen::VectorXd z(n_), rc = Eigen::VectorXd::Zero(nc_);
-    for (int i = 0; i < n_; ++i) rc[agg_[static_cast<std::size_t>(i)]] += b[i];
-    const Eigen::VectorXd ec = coarse_.solve(rc);
+  /// \brief z = M⁻¹ b, returning b · z (conjugate gradients needs both);
+  /// `rc` is scratch. The restriction sums each aggregate's members in
+  /// their order, as solve() does.
+  double apply(const Eigen::VectorXd& b, Eigen::VectorXd& z, Eigen::VectorXd& rc) const {
+    rc.resize(nc_);
 #pragma omp parallel for schedule(static)
-    for (int i = 0; i < n_; ++i)
+    for (int c = 0; c < nc_; ++c) {
+      double sum = 0.0;
+      for (int m = first_[static_cast<std::size_t>(c)]; m < first_[static_cast<std::size_t>(c) + 1]; ++m)
+        sum += b[members_[static_cast<std::size_t>(m)]];
+      rc[c] = sum;
+    }
+    const Eigen::VectorXd ec = coarse_.solve(rc);
+    double bz = 0.0;
+#pragma omp parallel for schedule(static) reduction(+ : bz)
+    for (int i = 0; i < n_; ++i) {
       z[i] = inv_diag_[static_cast<std::size_t>(i)] * b[i] + ec[agg_[static_cast<std::size_t>(i)]];
-    return z;
+      bz += b[i] * z[i];
+    }
+    return bz;
   }
   [[nodiscard]] Eigen::ComputationInfo info() const { return ok_ ? Eigen::Success : Eigen::NumericalIssue; }
 
@@ -253,7 +262,8 @@ class TwoLevel {
   const int* inner_ = nullptr;
   const double* val_ = nullptr;
   std::vector<double> inv_diag_;
-  std::vector<int> agg_;  ///< aggregate of each unknown
+  std::vector<int> agg_;              ///< aggregate of each unknown
+  std::vector<int> first_, members_;  ///< aggregate c's unknowns: members_[first_[c] .. first_[c + 1])
   Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> coarse_;
   bool ok_ = false;
 };
@@ -461,6 +471,62 @@ SolveReport bicgstab(const VelocitySystem& a, const StructuredBlockJacobi& m, co
   return {i, res, res <= tol};
 }
 
+// Conjugate gradients in the form of Eigen's conjugate_gradient(), the same
+// iteration and stopping rule (|r|² < max(tol² |b|², DBL_MIN)), the product
+// fused with its dot product and the vector updates threaded.
+SolveReport conjugate_gradients(const SparseMatrix& a, const TwoLevel& m, const Eigen::VectorXd& b, Eigen::VectorXd& x,
+                                double tol, int max_iter) {
+  const auto n = static_cast<int>(b.size());
+  const int* outer = a.outerIndexPtr();
+  const int* inner = a.innerIndexPtr();
+  const double* val = a.valuePtr();
+  Eigen::VectorXd r(n), p(n), z(n), q(n), rc;
+  double b2 = 0.0, r2 = 0.0;
+#pragma omp parallel for schedule(static) reduction(+ : b2, r2)
+  for (int i = 0; i < n; ++i) {
+    double ax = 0.0;
+    for (int k = outer[i]; k < outer[i + 1]; ++k) ax += val[k] * x[inner[k]];
+    r[i] = b[i] - ax;
+    b2 += b[i] * b[i];
+    r2 += r[i] * r[i];
+  }
+  if (b2 == 0.0) {
+    x.setZero();
+    return {0, 0.0, true};
+  }
+  const double threshold = std::max(tol * tol * b2, std::numeric_limits<double>::min());
+  if (r2 < threshold) return {0, std::sqrt(r2 / b2), true};
+  double rz = m.apply(r, p, rc);
+  int i = 0;
+  while (i < max_iter) {
+    double pq = 0.0;
+#pragma omp parallel for schedule(static) reduction(+ : pq)
+    for (int row = 0; row < n; ++row) {
+      double s = 0.0;
+      for (int k = outer[row]; k < outer[row + 1]; ++k) s += val[k] * p[inner[k]];
+      q[row] = s;
+      pq += p[row] * s;
+    }
+    const double alpha = rz / pq;
+    r2 = 0.0;
+#pragma omp parallel for schedule(static) reduction(+ : r2)
+    for (int k = 0; k < n; ++k) {
+      x[k] += alpha * p[k];
+      r[k] -= alpha * q[k];
+      r2 += r[k] * r[k];
+    }
+    if (r2 < threshold) break;
+    const double rz_old = rz;
+    rz = m.apply(r, z, rc);
+    const double beta = rz / rz_old;
+#pragma omp parallel for schedule(static)
+    for (int k = 0; k < n; ++k) p[k] = z[k] + beta * p[k];
+    ++i;
+  }
+  const double res = std::sqrt(r2 / b2);
+  return {i, res, res <= tol};
+}
+
 template <class S>
 void prepare(S&, const CoupledBlocks&) {}
 void prepare(Eigen::BiCGSTAB<SparseMatrix, BlockJacobi>& s, const CoupledBlocks& b) {
@@ -487,6 +553,25 @@ class EigenSolver : public LinearSolver {
 
  private:
   std::string_view name_;
+  double tol_;
+  int max_iter_;
+};
+
+// Conjugate gradients with the two-level preconditioner (symmetric positive definite systems).
+class TwoLevelCg final : public LinearSolver {
+ public:
+  TwoLevelCg(double tol, int max_iter) : tol_(tol), max_iter_(max_iter) {}
+  using LinearSolver::solve;
+  SolveReport solve(const SparseMatrix& a, const Eigen::VectorXd& b, Eigen::VectorXd& x,
+                    const CoupledBlocks&) const override {
+    TwoLevel m;
+    m.factorize(a);
+    if (m.info() != Eigen::Success) return {0, 1.0, false};
+    return conjugate_gradients(a, m, b, x, tol_, max_iter_);
+  }
+  [[nodiscard]] std::string_view name() const override { return "cg+two-level"; }
+
+ private:
   double tol_;
   int max_iter_;
 };
@@ -562,9 +647,7 @@ std::shared_ptr<const LinearSolver> make_solver(SolverKind kind, double toleranc
           Eigen::ConjugateGradient<SparseMatrix, Eigen::Lower | Eigen::Upper, Eigen::IncompleteCholesky<double>>>>(
           "cg+ichol", tolerance, max_iterations);
     case SolverKind::cg_two_level:
-      return std::make_shared<
-          EigenSolver<Eigen::ConjugateGradient<SparseMatrix, Eigen::Lower | Eigen::Upper, TwoLevel>>>(
-          "cg+two-level", tolerance, max_iterations);
+      return std::make_shared<TwoLevelCg>(tolerance, max_iterations);
     case SolverKind::bicgstab_block:
       return std::make_shared<BlockSolver>(tolerance, max_iterations);
     case SolverKind::bicgstab_ilut:
