@@ -2,13 +2,18 @@
 /// \file
 /// \brief The linear solves of the implicit SPH step, behind one interface.
 ///
-/// The implicit step (simulation.hpp) assembles its systems as compressed
-/// sparse rows in the particles' order and hands them to a LinearSolver. The
-/// implementations here are Eigen's Krylov solvers (shared memory, threaded
-/// through Eigen's row-major products); a distributed solve (PETSc KSP, for
-/// particles split over ranks) would be another implementation of the same
-/// interface. Solvers hold no state between calls, so a simulation that is
-/// copied (the last good state) shares them.
+/// The implicit step (simulation.hpp) assembles its pressure system as
+/// compressed sparse rows in the particles' order, and its velocity system in
+/// structured form (VelocitySystem, below), and hands them to a LinearSolver.
+/// The implementations here run in shared memory: Eigen's Krylov solvers on
+/// sparse matrices, and the two the step uses written out in Eigen's form
+/// with fused, threaded vector updates (CG with a two-level preconditioner
+/// for the pressure, BiCGSTAB with block Jacobi, matrix-free on the
+/// structured system, for the velocity). A distributed solve (PETSc KSP, for
+/// particles split over ranks; a shell matrix for the structured system)
+/// would be another implementation of the same interface. Solvers hold no
+/// state between calls, so a simulation that is copied (the last good state)
+/// shares them.
 
 #include <Eigen/Core>
 #include <Eigen/SparseCore>
