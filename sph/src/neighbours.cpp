@@ -1,10 +1,13 @@
 #include <rbc/sph/neighbours.hpp>
 
-#include <omp.h>
 #include <algorithm>
 #include <cmath>
 #include <numeric>
 #include <stdexcept>
+
+#ifdef _OPENMP
+#include <omp.h>
+#endif
 
 namespace rbc::sph {
 
@@ -98,7 +101,11 @@ void NeighbourLists::rebuild(ParticleArrays& p, int n_moving) {
     st.assign(static_cast<std::size_t>(m) + 1, 0);
 #pragma omp parallel
     {
+#ifdef _OPENMP
       const int nt = omp_get_num_threads(), t = omp_get_thread_num();
+#else
+      const int nt = 1, t = 0;  // a build without OpenMP (the fuzz targets): one thread
+#endif
       const int a0 = static_cast<int>(static_cast<long>(m) * t / nt);
       const int a1 = static_cast<int>(static_cast<long>(m) * (t + 1) / nt);
 #pragma omp single
