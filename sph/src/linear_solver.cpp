@@ -42,6 +42,21 @@ void index_blocks(const CoupledBlocks& blocks, std::size_t n, std::vector<std::p
   }
 }
 
+// Overwrites x on each coupled block's unknowns with that block's exact solve of b.
+template <class Rhs>
+void solve_blocks(const CoupledBlocks& blocks, const std::vector<Eigen::PartialPivLU<Eigen::MatrixXd>>& lu,
+                  const Rhs& b, Eigen::VectorXd& x) {
+  Eigen::VectorXd bb;
+  for (std::size_t j = 0; j < blocks.size(); ++j) {
+    const CoupledBlock& block = blocks[j];
+    if (block.empty()) continue;
+    bb.resize(static_cast<Eigen::Index>(block.size()));
+    for (std::size_t k = 0; k < block.size(); ++k) bb[static_cast<Eigen::Index>(k)] = b[block[k]];
+    const Eigen::VectorXd xb = lu[j].solve(bb);
+    for (std::size_t k = 0; k < block.size(); ++k) x[block[k]] = xb[static_cast<Eigen::Index>(k)];
+  }
+}
+
 // Eigen preconditioner for interleaved (x, y) unknowns: each pair (2q, 2q + 1)
 // is inverted as its 2 × 2 diagonal block (a wall repulsion ties a particle's
 // two components), except on disjoint blocks of unknowns whose submatrices
@@ -106,14 +121,7 @@ class BlockJacobi {
       x[2 * q] = e[0] * b[2 * q] + e[1] * b[2 * q + 1];
       x[2 * q + 1] = e[2] * b[2 * q] + e[3] * b[2 * q + 1];
     }
-    for (std::size_t j = 0; j < blocks_.size(); ++j) {
-      const CoupledBlock& block = blocks_[j];
-      if (block.empty()) continue;
-      Eigen::VectorXd bb(static_cast<Eigen::Index>(block.size()));
-      for (std::size_t k = 0; k < block.size(); ++k) bb[static_cast<Eigen::Index>(k)] = b[block[k]];
-      const Eigen::VectorXd xb = lu_[j].solve(bb);
-      for (std::size_t k = 0; k < block.size(); ++k) x[block[k]] = xb[static_cast<Eigen::Index>(k)];
-    }
+    solve_blocks(blocks_, lu_, b, x);
     return x;
   }
   [[nodiscard]] Eigen::ComputationInfo info() const { return Eigen::Success; }
@@ -234,7 +242,7 @@ class TwoLevel {
   }
   /// \brief z = M⁻¹ b, returning b · z (conjugate gradients needs both);
   /// `rc` is scratch. The restriction sums each aggregate's members in
-  /// their order, as solve() does.
+  /// their order, one aggregate per thread at a time.
   double apply(const Eigen::VectorXd& b, Eigen::VectorXd& z, Eigen::VectorXd& rc) const {
     rc.resize(nc_);
 #pragma omp parallel for schedule(static)
@@ -381,15 +389,7 @@ class StructuredBlockJacobi {
       x[2 * q] = e[0] * b0 + e[1] * b1;
       x[2 * q + 1] = e[2] * b0 + e[3] * b1;
     }
-    Eigen::VectorXd bb;
-    for (std::size_t j = 0; j < blocks_.size(); ++j) {
-      const CoupledBlock& block = blocks_[j];
-      if (block.empty()) continue;
-      bb.resize(static_cast<Eigen::Index>(block.size()));
-      for (std::size_t k = 0; k < block.size(); ++k) bb[static_cast<Eigen::Index>(k)] = b[block[k]];
-      const Eigen::VectorXd xb = lu_[j].solve(bb);
-      for (std::size_t k = 0; k < block.size(); ++k) x[block[k]] = xb[static_cast<Eigen::Index>(k)];
-    }
+    solve_blocks(blocks_, lu_, b, x);
   }
 
  private:
@@ -551,7 +551,7 @@ class EigenSolver : public LinearSolver {
   }
   [[nodiscard]] std::string_view name() const override { return name_; }
 
- private:
+ protected:
   std::string_view name_;
   double tol_;
   int max_iter_;
@@ -579,8 +579,7 @@ class TwoLevelCg final : public LinearSolver {
 // The block-Jacobi BiCGSTAB of EigenSolver on sparse matrices, matrix-free on the structured velocity system.
 class BlockSolver final : public EigenSolver<Eigen::BiCGSTAB<SparseMatrix, BlockJacobi>> {
  public:
-  BlockSolver(double tol, int max_iter)
-      : EigenSolver("bicgstab+block-jacobi", tol, max_iter), tol_(tol), max_iter_(max_iter) {}
+  BlockSolver(double tol, int max_iter) : EigenSolver("bicgstab+block-jacobi", tol, max_iter) {}
   using EigenSolver::solve;
   SolveReport solve(const VelocitySystem& a, const Eigen::VectorXd& b, Eigen::VectorXd& x,
                     const CoupledBlocks& blocks) const override {
@@ -588,10 +587,6 @@ class BlockSolver final : public EigenSolver<Eigen::BiCGSTAB<SparseMatrix, Block
     m.factorize(a, blocks);
     return bicgstab(a, m, b, x, tol_, max_iter_);
   }
-
- private:
-  double tol_;
-  int max_iter_;
 };
 
 }  // namespace
