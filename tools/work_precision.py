@@ -9,7 +9,7 @@ wall time against error (docs/BENCHMARKS.md section 9).
   cell: cases/compare_ci.toml (study A's stenosis, 0.25 ms); error = RMS of
         DI(t) - DI_ref(t) and |peak DI - peak DI_ref| against two references:
         the method's own finest run (IB: uniform refinement 3, 0.5 us steps; SPH, both
-        schemes: the explicit scheme at dx = 0.15 um) and the other method's
+        schemes: the implicit scheme at dx = 0.1 um, cfl 0.125, step-converged) and the other method's
         (SPH against that IB run, IB against that SPH run).
 
 usage: work_precision.py RBCFLOW OUTDIR [--quick]
@@ -77,15 +77,16 @@ def main(rbcflow, outdir, quick):
     # ---- the cell against each method's finest run and the other method's
     # IB: (refinement, band levels at the membrane, time step in ms); the reference is uniform
     ib_ref = ("3", "0", "5e-4")
-    sph_ref = ("explicit", "0.15", "0.25")
+    # SPH: the finest step-converged run (implicit, dx = l0 / 2, half the default step)
+    sph_ref = ("implicit", "0.1", "0.125")
     ib_cell = [("1", "0", "2e-3"), ("1", "1", "1e-3"), ("2", "0", "1e-3"), ("2", "0", "5e-4"), ib_ref]
     # (scheme, dx in um, cfl_advective: the implicit step factor, unused by the explicit scheme)
-    sph_cell = [("explicit", dx, "0.25") for dx in ("0.3", "0.25", "0.2")] + [sph_ref]
+    sph_cell = [("explicit", dx, "0.25") for dx in ("0.3", "0.25", "0.2", "0.15")]
     sph_cell += [("implicit", dx, "0.25") for dx in ("0.3", "0.25", "0.2", "0.15")]
-    sph_cell += [("implicit", "0.2", c) for c in ("0.5", "0.125")]
+    sph_cell += [("implicit", "0.2", c) for c in ("0.5", "0.125")] + [sph_ref]
     if quick:
         ib_cell = [("2", "0", "1e-3"), ib_ref]
-        sph_cell = [("explicit", "0.3", "0.25"), sph_ref, ("implicit", "0.3", "0.25")]
+        sph_cell = [("explicit", "0.3", "0.25"), ("implicit", "0.3", "0.25"), sph_ref]
     cell_runs = []
     for ref, band, dt in ib_cell:
         d = outdir / f"cell_ib_r{ref}_b{band}_dt{dt}"
@@ -105,7 +106,7 @@ def main(rbcflow, outdir, quick):
             continue
         cell_runs.append((f"sph-{scheme}", tag, d, s, s["particles"]))
     refs = {"ib": outdir / f"cell_ib_r{ib_ref[0]}_b{ib_ref[1]}_dt{ib_ref[2]}",
-            "sph": outdir / f"cell_sph_{sph_ref[0]}_dx{sph_ref[1]}"}
+            "sph": outdir / f"cell_sph_{sph_ref[0]}_dx{sph_ref[1]}_cfl{sph_ref[2]}"}
     ref_ts = {k: read_csv(v / "timeseries.csv") for k, v in refs.items()}
     for method, setting, d, s, size in cell_runs:
         family = method.split("-")[0]
@@ -124,7 +125,7 @@ def main(rbcflow, outdir, quick):
         w.writerow(["problem", "method", "setting", "wall_time_s", "steps", "size", "error_kind", "error"])
         w.writerows(rows)
     print(f"cell references: IB uniform refinement {ib_ref[0]}, dt {ib_ref[2]} ms, peak DI {max(ref_ts['ib']['di']):.4f}; "
-          f"SPH {sph_ref[0]} dx {sph_ref[1]} um, peak DI {max(ref_ts['sph']['di']):.4f}")
+          f"SPH {sph_ref[0]} dx {sph_ref[1]} um cfl {sph_ref[2]}, peak DI {max(ref_ts['sph']['di']):.4f}")
     print("| problem | method | setting | wall time (s) | steps | particles/dofs | error | value |")
     print("|---|---|---|---|---|---|---|---|")
     for row in rows:
