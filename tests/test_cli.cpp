@@ -262,6 +262,17 @@ TEST(Cli, ParticlePressureDrivingGivesThePoiseuilleFlux) {
   EXPECT_NE(implicit.output.find("key 'sph.driving'"), std::string::npos) << implicit.output;
 }
 
+// sph.membrane_tie is solved with the implicit velocity: the explicit
+// scheme refuses it before computing, naming the key.
+TEST(Cli, MembraneTieNeedsTheImplicitScheme) {
+  const Result bad = run("check " + source("cases/compare_ci.toml") + " --set sph.membrane_tie=10");
+  EXPECT_EQ(bad.code, 2) << bad.output;
+  EXPECT_NE(bad.output.find("key 'sph.membrane_tie'"), std::string::npos) << bad.output;
+  const Result good = run("check " + source("cases/compare_ci.toml") +
+                          " --set sph.membrane_tie=10 --set sph.time_integration=implicit");
+  EXPECT_EQ(good.code, 0) << good.output;
+}
+
 TEST(Cli, FluxRelativeIsSetAgainstTheSameChannelWithoutCells) {
   const auto out = temp_dir("flux_reference");
   const std::string c = source("cases/compare_ci_two_cells.toml");

@@ -132,7 +132,50 @@ VelocitySystem velocity_strip() {
     v.rank_one.push_back(
         {{3 * nx + 5 + q, 4 * nx + 5 + q, 4 * nx + 6 + q}, {1.0, -(1.0 - t), -t}, std::cos(a), std::sin(a), 50.0 + q});
   }
+  // Membrane ties (sph.membrane_tie): a node of the dense block and five
+  // fluid particles outside it, weights 1 and −φ (Σ φ = 1).
+  for (int q = 0; q < 6; ++q) {
+    v.ties.push_back({static_cast<int>(v.tie_particles.size()), 6, 200.0 + 10.0 * q});
+    v.tie_particles.push_back(4 * nx + 5 + 4 * q);
+    v.tie_weights.push_back(1.0);
+    for (int j = 0; j < 5; ++j) {
+      v.tie_particles.push_back(5 * nx + 3 + 4 * q + j);
+      v.tie_weights.push_back(-(0.1 + 0.05 * j) / 1.5);
+    }
+  }
   return v;
+}
+
+// A membrane tie is a friction between a node and the weighted mean of the
+// fluid around it: it leaves a common velocity alone, opposes the node's
+// slip, and its forces on the node and the fluid sum to zero (momentum).
+TEST(LinearSolver, MembraneTieDampsOnlySlipAndConservesMomentum) {
+  VelocitySystem v;
+  const int n = 8;
+  v.scalar.resize(n, n);
+  v.ties.push_back({0, 4, 7.0});
+  v.tie_particles = {2, 0, 5, 7};
+  v.tie_weights = {1.0, -0.5, -0.3, -0.2};
+  Eigen::VectorXd common(2 * n), y;
+  for (int i = 0; i < n; ++i) {
+    common[2 * i] = 0.3;
+    common[2 * i + 1] = -1.1;
+  }
+  v.apply(common, y);
+  EXPECT_LT(y.norm(), 1e-14) << "moving together: no friction";
+  Eigen::VectorXd slip = Eigen::VectorXd::Zero(2 * n);
+  slip[2 * 2] = 1.0;  // the node alone moves along x
+  v.apply(slip, y);
+  EXPECT_DOUBLE_EQ(y[2 * 2], 7.0) << "the friction on the node opposes its slip";
+  EXPECT_DOUBLE_EQ(y[2 * 0], -3.5);
+  EXPECT_DOUBLE_EQ(y[2 * 5], -0.3 * 7.0);
+  double fx = 0.0, fy = 0.0;
+  for (int i = 0; i < n; ++i) {
+    fx += y[2 * i];
+    fy += y[2 * i + 1];
+  }
+  EXPECT_NEAR(fx, 0.0, 1e-14) << "the reaction on the fluid balances it";
+  EXPECT_EQ(fy, 0.0) << "the components do not mix";
 }
 
 // The structured system's product and its assembled matrix agree, and the

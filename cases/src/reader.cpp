@@ -398,6 +398,15 @@ const std::vector<KeySpec>& key_table() {
       k.type = ValueType::number;
       k.max = 10.0;
       t.push_back(k);
+      KeySpec tie = RBC_Q("sph.membrane_tie", none, "",
+                          "implicit only, a diagnostic: each membrane node tied to the Shepard mean of the fluid "
+                          "velocity around it by a friction this many times the node's own viscous coupling "
+                          "(momentum-conserving; large values approach no-slip of the nodes, at more solver "
+                          "iterations); 0 leaves the nodes free (docs/BENCHMARKS.md section 17, part 5)",
+                          sph.membrane_tie, 0.0, false);
+      tie.type = ValueType::number;
+      tie.max = 1000.0;
+      t.push_back(tie);
       KeySpec d = RBC_Q("sph.density_diffusion", none, "",
                         "delta of the delta-SPH density diffusion (between particles of one kind, never across the "
                         "membrane; in both time integrations, implicit in the pressure solve of \"implicit\"); 0 "
@@ -1036,6 +1045,9 @@ class Reader {
       fail_at("sph.driving", "\"" + sph_driving_name(s.sph.driving) +
                                  "\" needs sph.time_integration = \"explicit\" (the implicit scheme's pressure is "
                                  "its own unknown); use \"body_force\"");
+    }
+    if (s.sph.membrane_tie > 0.0 && s.sph.integration != SphIntegration::implicit) {
+      fail_at("sph.membrane_tie", "needs sph.time_integration = \"implicit\" (the tie is solved with the velocity)");
     }
     if (!s.cells.empty()) {
       if (s.cell_layout) fail_at("cell_layout.arrangement", "give either [[cells]] or [cell_layout], not both");

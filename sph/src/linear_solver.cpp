@@ -302,6 +302,13 @@ void for_each_extra(const VelocitySystem& a, Add&& add) {
           for (int dc = 0; dc < 2; ++dc)
             add(2 * q.particle[r] + dr, 2 * q.particle[c] + dc, q.k * q.w[r] * q.w[c] * g[dr] * g[dc]);
   }
+  for (const VelocitySystem::Tie& t : a.ties) {
+    const int* p = a.tie_particles.data() + t.first;
+    const double* w = a.tie_weights.data() + t.first;
+    for (int r = 0; r < t.count; ++r)
+      for (int c = 0; c < t.count; ++c)
+        for (int d = 0; d < 2; ++d) add(2 * p[r] + d, 2 * p[c] + d, t.k * w[r] * w[c]);
+  }
 }
 
 // y += c (A − S ⊗ I₂) x, serially (the terms are few).
@@ -331,6 +338,19 @@ void add_extra(const VelocitySystem& a, double c, const Eigen::VectorXd& x, Eige
     for (int r = 0; r < 3; ++r) {
       y[2 * q.particle[r]] += c * q.k * q.w[r] * q.nx * u;
       y[2 * q.particle[r] + 1] += c * q.k * q.w[r] * q.ny * u;
+    }
+  }
+  for (const VelocitySystem::Tie& t : a.ties) {
+    const int* p = a.tie_particles.data() + t.first;
+    const double* w = a.tie_weights.data() + t.first;
+    double ux = 0.0, uy = 0.0;
+    for (int r = 0; r < t.count; ++r) {
+      ux += w[r] * x[2 * p[r]];
+      uy += w[r] * x[2 * p[r] + 1];
+    }
+    for (int r = 0; r < t.count; ++r) {
+      y[2 * p[r]] += c * t.k * w[r] * ux;
+      y[2 * p[r] + 1] += c * t.k * w[r] * uy;
     }
   }
 }

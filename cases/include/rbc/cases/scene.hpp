@@ -120,6 +120,9 @@ struct SphParams {
   SphDriving driving = SphDriving::body_force;  ///< explicit integration only, but for body_force
   double cfl_advective = 0.25;                  ///< implicit: time-step factor on h/|u|max
   double solver_tolerance = 1e-6;               ///< implicit: relative residual of the linear solves
+  /// implicit: each membrane node tied to the fluid around it by a friction
+  /// this many times its own viscous coupling (0: free nodes; BENCHMARKS §17 part 5)
+  double membrane_tie = 0.0;
 };
 
 enum class IbCoupling { explicit_, semi_implicit };

@@ -84,6 +84,15 @@ struct VelocitySystem {
     double nx, ny, k;
   };
   std::vector<RankOne> rank_one;  ///< the contacts
+  /// A tie t: k_t (w_t ⊗ I₂)(w_t ⊗ I₂)ᵀ over tie_particles[first .. first + count)
+  /// with weights tie_weights[first ..] (a membrane node and the fluid around it).
+  struct Tie {
+    int first, count;
+    double k;
+  };
+  std::vector<Tie> ties;
+  std::vector<int> tie_particles;
+  std::vector<double> tie_weights;
 
   [[nodiscard]] int unknowns() const { return 2 * static_cast<int>(scalar.rows()); }
   /// \brief y = A x (threaded over the rows of S).
