@@ -249,41 +249,6 @@ void Simulation::assemble_velocity(double dt, double alpha2, Eigen::VectorXd& rh
       pairs_scratch_[static_cast<std::size_t>(i)] = {i, dt * sxx, dt * sxy, dt * syy};
   }
   compress_rows(n, buf, off, len, sys.scalar);
-  // The membrane tie (sph.membrane_tie = λ): node k and the Shepard mean of the
-  // fluid velocity around it, ū_k = Σ_j φ_kj v_j (φ ∝ W_kj V_j, Σ φ = 1), held
-  // together by a friction λ γ_k (v_k − ū_k), γ_k the node's own viscous rate
-  // (its row of S less 1/(βΔt)); the reaction goes to the fluid with the
-  // weights φ, so momentum is conserved: the term λ γ_k (w ⊗ I₂)(w ⊗ I₂)ᵀ,
-  // w = e_k − Σ φ_kj e_j. As λ grows the nodes move with the fluid and their
-  // forces are spread with the kernel, as in IB.
-  const double tie = par_.sph.membrane_tie;
-  if (tie > 0.0) {
-    const double s2 = kernel_.support() * kernel_.support();
-    for (const CellCoupling& cell : cells_) {
-      for (int k = 0; k < cell.node_count(); ++k) {
-        const int pk = cell.particle_index(k);
-        const double gamma = sys.scalar.coeff(pk, pk) - 1.0 / dt;  // the node's own viscous rate
-        VelocitySystem::Tie t{static_cast<int>(sys.tie_particles.size()), 1, tie * gamma};
-        sys.tie_particles.push_back(pk);
-        sys.tie_weights.push_back(1.0);
-        double sw = 0.0;
-        for (int q = lists_.start[pk]; q < lists_.start[pk + 1]; ++q) {
-          const int j = lists_.index[q];
-          if (j >= n || p_.kind[j] == Kind::membrane) continue;
-          const double rx = min_image(p_.x[pk] - p_.x[j], length), ry = p_.y[pk] - p_.y[j];
-          const double r2 = rx * rx + ry * ry;
-          if (r2 >= s2) continue;
-          const double w = kernel_.w(std::sqrt(r2)) * m / rho[j];
-          sys.tie_particles.push_back(j);
-          sys.tie_weights.push_back(w);
-          sw += w;
-          ++t.count;
-        }
-        for (int q = t.first + 1; q < t.first + t.count; ++q) sys.tie_weights[static_cast<std::size_t>(q)] *= -1.0 / sw;
-        sys.ties.push_back(t);
-      }
-    }
-  }
   for (const VelocitySystem::PairBlock& d : pairs_scratch_)
     if (d.particle >= 0) pairs.push_back(d);
   // Each cell's membrane: −βΔt J/m over its nodes, dense (J's band and the
@@ -314,6 +279,47 @@ void Simulation::assemble_velocity(double dt, double alpha2, Eigen::VectorXd& rh
       mn[2 * i + 1] = p_.my[i];
     }
     sys.subtract_extra(alpha2 / dt, mn, rhs);
+  }
+  // The membrane tie (sph.membrane_tie = λ): node k and the Shepard mean of the
+  // fluid velocity around it, ū_k = Σ_j φ_kj v_j (φ ∝ W_kj V_j, Σ φ = 1), held
+  // together by a friction λ γ_k (v_k − ū_k), γ_k the node's own viscous rate
+  // (its row of S less 1/(βΔt)); the reaction goes to the fluid with the
+  // weights φ, so momentum is conserved: the term λ γ_k (w ⊗ I₂)(w ⊗ I₂)ᵀ,
+  // w = e_k − Σ φ_kj e_j. As λ grows the nodes move with the fluid and their
+  // forces are spread with the kernel, as in IB. A friction, not a stiffness:
+  // added after the stiff terms' history above, which it takes no part in.
+  const double tie = par_.sph.membrane_tie;
+  if (tie > 0.0) {
+    const double s2 = kernel_.support() * kernel_.support();
+    for (const CellCoupling& cell : cells_) {
+      for (int k = 0; k < cell.node_count(); ++k) {
+        const int pk = cell.particle_index(k);
+        const double gamma = sys.scalar.coeff(pk, pk) - 1.0 / dt;  // the node's own viscous rate
+        VelocitySystem::Tie t{static_cast<int>(sys.tie_particles.size()), 1, tie * gamma};
+        sys.tie_particles.push_back(pk);
+        sys.tie_weights.push_back(1.0);
+        double sw = 0.0;
+        for (int q = lists_.start[pk]; q < lists_.start[pk + 1]; ++q) {
+          const int j = lists_.index[q];
+          if (j >= n || p_.kind[j] == Kind::membrane) continue;
+          const double rx = min_image(p_.x[pk] - p_.x[j], length), ry = p_.y[pk] - p_.y[j];
+          const double r2 = rx * rx + ry * ry;
+          if (r2 >= s2) continue;
+          const double w = kernel_.w(std::sqrt(r2)) * m / rho[j];
+          sys.tie_particles.push_back(j);
+          sys.tie_weights.push_back(w);
+          sw += w;
+          ++t.count;
+        }
+        if (t.count == 1) {  // no fluid around the node: no tie
+          sys.tie_particles.pop_back();
+          sys.tie_weights.pop_back();
+          continue;
+        }
+        for (int q = t.first + 1; q < t.first + t.count; ++q) sys.tie_weights[static_cast<std::size_t>(q)] *= -1.0 / sw;
+        sys.ties.push_back(t);
+      }
+    }
   }
 }
 

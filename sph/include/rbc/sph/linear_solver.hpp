@@ -97,7 +97,8 @@ struct VelocitySystem {
   [[nodiscard]] int unknowns() const { return 2 * static_cast<int>(scalar.rows()); }
   /// \brief y = A x (threaded over the rows of S).
   void apply(const Eigen::VectorXd& x, Eigen::VectorXd& y) const;
-  /// \brief y −= c (A − S ⊗ I₂) x: the terms other than S, for right-hand sides.
+  /// \brief y −= c (A − S ⊗ I₂) x: the terms other than S, for right-hand sides
+  /// (the ties with them, if present: the implicit step adds them after this call).
   void subtract_extra(double c, const Eigen::VectorXd& x, Eigen::VectorXd& y) const;
   /// \brief A as one sparse matrix (for the solvers without a structured
   /// solve, and for tests).
