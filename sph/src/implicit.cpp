@@ -290,7 +290,6 @@ void Simulation::assemble_velocity(double dt, double alpha2, Eigen::VectorXd& rh
   // added after the stiff terms' history above, which it takes no part in.
   const double tie = par_.sph.membrane_tie;
   if (tie > 0.0) {
-    const double s2 = kernel_.support() * kernel_.support();
     for (const CellCoupling& cell : cells_) {
       for (int k = 0; k < cell.node_count(); ++k) {
         const int pk = cell.particle_index(k);
@@ -299,21 +298,17 @@ void Simulation::assemble_velocity(double dt, double alpha2, Eigen::VectorXd& rh
         sys.tie_particles.push_back(pk);
         sys.tie_weights.push_back(1.0);
         double sw = 0.0;
-        for (int q = lists_.start[pk]; q < lists_.start[pk + 1]; ++q) {
-          const int j = lists_.index[q];
-          if (j >= n || p_.kind[j] == Kind::membrane) continue;
-          const double rx = min_image(p_.x[pk] - p_.x[j], length), ry = p_.y[pk] - p_.y[j];
-          const double r2 = rx * rx + ry * ry;
-          if (r2 >= s2) continue;
-          const double w = kernel_.w(std::sqrt(r2)) * m / rho[j];
+        for_each_neighbour(lists_, p_, pair_f_, length, pk, [&](int j, double rx, double ry, double) {
+          if (j >= n || p_.kind[j] == Kind::membrane) return;
+          const double w = kernel_.w(std::sqrt(rx * rx + ry * ry)) * m / rho[j];
           sys.tie_particles.push_back(j);
           sys.tie_weights.push_back(w);
           sw += w;
           ++t.count;
-        }
+        });
         if (t.count == 1) {  // no fluid around the node: no tie
-          sys.tie_particles.pop_back();
-          sys.tie_weights.pop_back();
+          sys.tie_particles.resize(static_cast<std::size_t>(t.first));
+          sys.tie_weights.resize(static_cast<std::size_t>(t.first));
           continue;
         }
         for (int q = t.first + 1; q < t.first + t.count; ++q) sys.tie_weights[static_cast<std::size_t>(q)] *= -1.0 / sw;
