@@ -155,7 +155,7 @@ TEST(Cli, ScenesThatCannotRunAreRefusedAtOnce) {
   const Result r = run("run " + source("cases/stenosis_45um.toml") +
                        " --set \"sph.spacing=0.001 um\" --quiet --no-plots --out " + out.string());
   EXPECT_EQ(r.code, 2) << r.output;
-  EXPECT_NE(r.output.find("662 GiB"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("1.52e+03 GiB"), std::string::npos) << r.output;  // the implicit scheme's matrices
   EXPECT_FALSE(std::filesystem::exists(out)) << "nothing written for a refused run";
 }
 
@@ -239,7 +239,8 @@ TEST(Cli, BenchListsAndRunsTheBenchmarkPrograms) {
 // implicit scheme refuses it (exit 2).
 TEST(Cli, ParticlePressureDrivingGivesThePoiseuilleFlux) {
   const auto out = temp_dir("particle_pressure");
-  const std::string opts = " --quiet --no-plots --set \"time.end=0.1 ms\" --set output.fields=false";
+  const std::string opts =
+      " --quiet --no-plots --set \"time.end=0.1 ms\" --set output.fields=false --set sph.time_integration=explicit";
   auto mean_u = [&](const std::string& driving) {
     const auto dir = out / driving;
     const Result r = run("run " + source("cases/poiseuille.toml") + " --out " + dir.string() + opts +
@@ -265,11 +266,12 @@ TEST(Cli, ParticlePressureDrivingGivesThePoiseuilleFlux) {
 // sph.membrane_tie is solved with the implicit velocity: the explicit
 // scheme refuses it before computing, naming the key.
 TEST(Cli, MembraneTieNeedsTheImplicitScheme) {
-  const Result bad = run("check " + source("cases/compare_ci.toml") + " --set sph.membrane_tie=10");
+  const Result bad = run("check " + source("cases/compare_ci.toml") +
+                         " --set sph.membrane_tie=10 --set sph.time_integration=explicit");
   EXPECT_EQ(bad.code, 2) << bad.output;
   EXPECT_NE(bad.output.find("key 'sph.membrane_tie'"), std::string::npos) << bad.output;
-  const Result good = run("check " + source("cases/compare_ci.toml") +
-                          " --set sph.membrane_tie=10 --set sph.time_integration=implicit");
+  const Result good =
+      run("check " + source("cases/compare_ci.toml") + " --set sph.membrane_tie=10");  // implicit: the default
   EXPECT_EQ(good.code, 0) << good.output;
 }
 

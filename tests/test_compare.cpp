@@ -94,9 +94,8 @@ TEST(Compare, SphAndIbAgreeOnTheReducedStenosisCase) {
   const auto out = std::filesystem::path(RBC_TEST_TMP) / "rbcflow_test_compare";
   std::filesystem::remove_all(out);
   std::string log;
-  const int code = run(
-      "compare " + std::string(RBC_SOURCE_DIR) + "/cases/compare_ci.toml --out " + out.string() + " --no-plots --quiet",
-      log);
+  const std::string ci_case = std::string(RBC_SOURCE_DIR) + "/cases/compare_ci.toml";
+  const int code = run("compare " + ci_case + " --out " + out.string() + " --no-plots --quiet", log);
   ASSERT_EQ(code, 0) << log;
   std::printf("%s", log.c_str());
   const auto csv = rbc::io::read_csv(out / "comparison.csv");
@@ -105,32 +104,56 @@ TEST(Compare, SphAndIbAgreeOnTheReducedStenosisCase) {
   EXPECT_EQ(csv.columns, cols);
   EXPECT_EQ(csv.rows.size(), 51u);
   const auto j = read_json(out / "comparison.json");
-  // Measured on this case (docs/BENCHMARKS.md §11, §17): DI(x) RMS difference
-  // 0.0078, peak DI 1.24 % apart since SPH's body-fitted fill near curved walls
-  // and its δ-SPH diffusion kept within each particle kind (0.030 and 4.1 %
-  // before both). One refinement moves SPH's peak by 0.5 % and IB's
-  // (refinement 2 -> 3) by 0.7 %. Tolerance = measured gap + both
-  // uncertainties: peak 1.24 + 1.2 = 2.5 %, DI(x) RMS 0.0078 + 0.015.
-  // This is the comparison of SPH's default configuration (explicit, its
-  // default step): that step carries +3.6 % in SPH's peak, and SPH converged
-  // in the step is ~4.5 % below IB (docs/BENCHMARKS.md §14, 2026-12-17, #15).
-  EXPECT_LT(j["di_of_x_rms_difference"].get<double>(), 0.023);
-  EXPECT_LT(j["peak_di_relative_difference"].get<double>(), 0.025);
+  // SPH's default, the implicit scheme (converged in its step: peak 1.1031 /
+  // 1.1060 / 1.1077 at cfl 0.5 / 0.25 / 0.125), measured on this case
+  // (docs/BENCHMARKS.md 9, 17): peak DI 1.1060 against IB's 1.1626, 4.86 %
+  // apart; DI(x) RMS difference 0.0377. That gap is issue #15's: SPH's
+  // membrane nodes slip against the fluid at the model's resolution (1.9-3.6 %
+  // of SPH's peak, first order in l0), and 1.0-2.8 % lies between the two
+  // methods' consistently refined answers. One consistent refinement of the
+  // membrane (N 176, l0 0.1 um) moves SPH's peak by +1.3 % and IB's by -0.3 %.
+  // Tolerance = measured gap + both: peak 4.9 + 1.6 = 6.5 %, DI(x) RMS
+  // 0.038 + 0.015 (the explicit scheme's allowance below).
+  EXPECT_LT(j["di_of_x_rms_difference"].get<double>(), 0.053);
+  EXPECT_LT(j["peak_di_relative_difference"].get<double>(), 0.065);
+  EXPECT_LT(j["sph"]["peak_di"].get<double>(), j["ib"]["peak_di"].get<double>()) << "the sign of #15's gap";
   EXPECT_LT(std::abs(j["sph"]["peak_di_centroid_x_m"].get<double>() - j["ib"]["peak_di_centroid_x_m"].get<double>()),
             0.5e-6)
       << "both peak at the same place in the throat";
   expect_own_checks(out / "sph", 1e-3);
   expect_own_checks(out / "ib", 1e-3);
+
+  // The explicit scheme against the same IB run. Measured: DI(x) RMS 0.0078,
+  // peak DI 1.24 % apart (0.030 and 4.1 % before SPH's body-fitted fill near
+  // curved walls and its δ-SPH diffusion kept within each particle kind).
+  // Its default step (the viscous bound) carries +3.6 % in SPH's peak, which
+  // cancels most of the gap above (BENCHMARKS 14). One refinement moves
+  // SPH's peak by 0.5 % and IB's (refinement 2 -> 3) by 0.7 %. Tolerance =
+  // measured gap + both: peak 1.24 + 1.2 = 2.5 %, DI(x) RMS 0.0078 + 0.015.
+  const auto out_e = std::filesystem::path(RBC_TEST_TMP) / "rbcflow_test_compare_explicit";
+  std::filesystem::remove_all(out_e);
+  std::string log_e;
+  const int code_e = run("compare " + ci_case + " --set sph.time_integration=explicit --ib " + (out / "ib").string() +
+                             " --out " + out_e.string() + " --no-plots --quiet",
+                         log_e);
+  ASSERT_EQ(code_e, 0) << log_e;
+  std::printf("%s", log_e.c_str());
+  const auto je = read_json(out_e / "comparison.json");
+  EXPECT_LT(je["di_of_x_rms_difference"].get<double>(), 0.023);
+  EXPECT_LT(je["peak_di_relative_difference"].get<double>(), 0.025);
+  EXPECT_GT(je["sph"]["peak_di"].get<double>(), j["sph"]["peak_di"].get<double>()) << "the explicit step's error";
+  expect_own_checks(out_e / "sph", 1e-3);
 }
 
 // Two cells through the same reduced stenosis (issue #13): a stiff leader
-// (K_b = 5e-9 J/m) and a healthy follower 3.4 um behind. Measured
-// (docs/CELLS.md): leader peak DI 0.8473 / 0.8384 (1.06 %), DI(x) RMS 0.0071;
-// follower 0.6676 / 0.6398 (4.35 %: its largest DI is its last, entering the
-// stenosis, where DI rises steeply with x), DI(x) RMS 0.0021; closest cells
-// 1.018 / 1.011 um. Tolerances: the single-cell case's (the same channel and
-// resolutions) for the leader and every DI(x); the issue's 5 % for the
-// follower's peak; half an SPH spacing for the closest approach.
+// (K_b = 5e-9 J/m) and a healthy follower 3.4 um behind. Measured with SPH's
+// default, the implicit scheme: leader peak DI 0.7987 / 0.8384 (4.73 %),
+// follower 0.6482 / 0.6398 (1.32 %: its largest DI is its last, entering the
+// stenosis), largest DI(x) RMS 0.0274; closest cells 0.994 / 1.011 um. (By
+// the explicit scheme, docs/CELLS.md: 1.06 % and 4.35 %, DI(x) RMS 0.0071.)
+// Tolerances: the single-cell case's (the same channel and resolutions) for
+// the leader and every DI(x); the issue's 5 % for the follower's peak; half an
+// SPH spacing for the closest approach.
 TEST(Compare, TwoCellsSphAndIbAgreeOnTheReducedStenosisCase) {
   const auto out = std::filesystem::path(RBC_TEST_TMP) / "rbcflow_test_compare_two_cells";
   std::filesystem::remove_all(out);
@@ -146,9 +169,9 @@ TEST(Compare, TwoCellsSphAndIbAgreeOnTheReducedStenosisCase) {
   ASSERT_EQ(cells["count"], 2);
   const auto& lead = cells["per_cell"][0];
   const auto& follow = cells["per_cell"][1];
-  EXPECT_LT(lead["peak_di_relative_difference"].get<double>(), 0.025);
+  EXPECT_LT(lead["peak_di_relative_difference"].get<double>(), 0.065);
   EXPECT_LT(follow["peak_di_relative_difference"].get<double>(), 0.05);
-  EXPECT_LT(cells["di_of_x_rms_difference_max"].get<double>(), 0.023);
+  EXPECT_LT(cells["di_of_x_rms_difference_max"].get<double>(), 0.053);
   EXPECT_GT(lead["sph"]["peak_di"].get<double>(), follow["sph"]["peak_di"].get<double>() + 0.1)
       << "the leader is the one in the throat";
   EXPECT_LT(

@@ -51,18 +51,22 @@ TEST(Estimate, ParticleCountsMatchTheBuiltLattice) {
 
 TEST(Estimate, SphNeedsScaleWithTheSpacingAndTheScheme) {
   const std::string text = source_text("cases/stenosis_45um.toml");
-  const cases::Estimate coarse = sph::estimate(cases::read_case_text(text, "a.toml"));
-  const cases::Estimate fine = sph::estimate(cases::read_case_text(text, "a.toml", {"sph.spacing=0.1 um"}));
-  const cases::Estimate implicit =
-      sph::estimate(cases::read_case_text(text, "a.toml", {"sph.time_integration=implicit"}));
+  const cases::Estimate coarse =
+      sph::estimate(cases::read_case_text(text, "a.toml", {"sph.time_integration=explicit"}));
+  const cases::Estimate fine =
+      sph::estimate(cases::read_case_text(text, "a.toml", {"sph.time_integration=explicit", "sph.spacing=0.1 um"}));
+  const cases::Estimate implicit = sph::estimate(cases::read_case_text(text, "a.toml"));  // the default
   EXPECT_NEAR(fine.unknowns / coarse.unknowns, 4.0, 0.1) << "four times the particles at half the spacing";
   EXPECT_NEAR(fine.steps / coarse.steps, 4.0, 0.1) << "the viscous bound goes as h^2";
   EXPECT_GT(fine.bytes, coarse.bytes);
   EXPECT_GT(implicit.bytes, coarse.bytes) << "the implicit matrices";
   EXPECT_LT(implicit.steps, coarse.steps / 10) << "the flow-limited step";
-  // Study A explicit was measured at 179 MB resident and 304.9 s (BENCHMARKS 14).
+  // Study A explicit was measured at 179 MB resident and 304.9 s, implicit in
+  // 2 392 steps and 46-49 s (BENCHMARKS 14).
   EXPECT_NEAR(coarse.bytes / 0x1p20, 179.0, 30.0);
   EXPECT_NEAR(coarse.step_seconds, 304.9, 0.3 * 304.9);
+  EXPECT_NEAR(implicit.steps, 2392.0, 0.1 * 2392.0);
+  EXPECT_NEAR(implicit.step_seconds, 48.0, 0.3 * 48.0);
 }
 
 // Every numeric key at the ends of its range (or at 1e-30 / 1e30 in SI where

@@ -137,8 +137,8 @@ TEST(CellSchemes, BothTimeIntegrationsApproachOneLimitAsTheStepShrinks) {
     EXPECT_FALSE(sim.check().has_value());
     return sim.cell_diagnostics().value();
   };
-  const CellDiagnostics e1 = run("");
-  const CellDiagnostics e2 = run("cfl_viscous = 0.0625\n");
+  const CellDiagnostics e1 = run("time_integration = \"explicit\"\n");
+  const CellDiagnostics e2 = run("time_integration = \"explicit\"\ncfl_viscous = 0.0625\n");
   const CellDiagnostics im = run("time_integration = \"implicit\"\ncfl_advective = 0.0625\n");
   const double u_limit = 2.0 * e2.u_cell - e1.u_cell, di_limit = 2.0 * e2.di - e1.di;
   std::printf("explicit dt, dt/2: u_cell %.6f %.6f DI %.6f %.6f; limit %.6f %.6f; implicit %.6f %.6f\n", e1.u_cell,
@@ -178,17 +178,18 @@ TEST_P(CellScheme, IntoTheStenosisAreaAndPerimeterAreConservedAndNothingCrosses)
   EXPECT_GT(di_max, 0.5) << "the cell should have deformed from its rest DI of 0.28";
 }
 
-// The combined stress grid's coarse cell (docs/STABILITY.md): at dx = 0.4 um,
-// twice the membrane's node spacing, a healthy cell at G = 2e6 Pa/m (the
+// The combined stress grid's coarse cell (docs/STABILITY.md), by the explicit
+// scheme: at dx = 0.4 um, twice the membrane's node spacing, a healthy cell at G = 2e6 Pa/m (the
 // default c0 then 2.65 m/s) sees its cytoplasm density grow from 0.1 % to 5 %
 // in 0.03 ms while still at its rest shape. The stop says that refining the
 // spacing is a cure, and refining to what it names does complete.
-std::optional<cases::Failure> coarse_cell(double spacing_um, double* t_stop) {
+std::optional<cases::Failure> coarse_cell(double spacing_um, double* t_stop, const char* scheme = "explicit") {
   std::ostringstream t;
   t << "[geometry]\nshape = \"stenosis\"\nlength = \"35 um\"\nheight_inlet = \"9.8 um\"\n"
     << "height_outlet = \"9.8 um\"\nl1 = \"4.9 um\"\nl2 = \"9.6 um\"\nl3 = \"0.6 um\"\nl4 = \"9.7 um\"\n"
     << "throat_height = \"9 um\"\n[driving]\npressure_gradient = \"2e6 Pa/m\"\n[membrane]\nx0 = \"9.5 um\"\n"
-    << "[time]\nend = \"0.05 ms\"\n[sph]\nthreads = 1\nspacing = \"" << spacing_um << " um\"\n";
+    << "[time]\nend = \"0.05 ms\"\n[sph]\nthreads = 1\nspacing = \"" << spacing_um << " um\"\n"
+    << "time_integration = \"" << scheme << "\"\n";
   Simulation sim(cases::read_case_text(t.str(), "coarse"));
   for (int k = 1; k <= 50; ++k) {
     sim.advance_to(k * 1e-6);
@@ -211,6 +212,11 @@ TEST(SphCell, ACoarseCytoplasmWhoseDensityGrowsIsToldToRefine) {
   const auto refined = coarse_cell(0.25, &t);
   EXPECT_FALSE(refined.has_value()) << refined->message();
   std::printf("dx 0.25 um: ran to %.4g ms\n", t * 1e3);
+  // The implicit scheme (the default) holds the same coarse cell: its
+  // pressure is solved with the velocity, so the cytoplasm is not compressed.
+  const auto implicit = coarse_cell(0.4, &t, "implicit");
+  EXPECT_FALSE(implicit.has_value()) << implicit->message();
+  EXPECT_NEAR(t, 0.05e-3, 1e-12);
 }
 
 }  // namespace

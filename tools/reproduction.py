@@ -99,6 +99,10 @@ def run(rbcflow, out, case, method, sets):
     if done.exists() and (done.name == "study.json" or json.loads(done.read_text())["status"] == "completed"):
         return
     cmd = [rbcflow, "run", str(CASES / case), "--method", method, "--out", str(out), "--quiet", "--force"]
+    # The source's SPH is explicit, and so were this table's SPH runs (docs/REPRODUCTION.md);
+    # the particle-pressure drivings need the explicit scheme.
+    if method == "sph" and not any(s.startswith("sph.time_integration=") for s in sets):
+        sets = list(sets) + ["sph.time_integration=explicit"]
     for s in sets:
         cmd += ["--set", s]
     print("running:", " ".join(cmd[1:]), flush=True)

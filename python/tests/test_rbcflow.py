@@ -59,7 +59,10 @@ def test_a_study_folder_gives_one_run_per_value(cases, tmp_path):
     text = (cases / "poiseuille.toml").read_text()
     study = tmp_path / "study.toml"
     study.write_text(text + '\n[study]\nparameter = "driving.pressure_gradient"\nvalues = ["1e7 Pa/m", "2e7 Pa/m"]\n')
-    s = rbcflow.run(rbcflow.Case(study, set={"time.end": "0.002 ms"}), out=tmp_path / "out")
+    # The explicit scheme: its step (the viscous bound) does not depend on G, so the
+    # two runs take the same steps and the start-up is linear in G to rounding.
+    s = rbcflow.run(rbcflow.Case(study, set={"time.end": "0.002 ms", "sph.time_integration": "explicit"}),
+                    out=tmp_path / "out")
     assert isinstance(s, rbcflow.Study)
     assert s.parameter == "driving.pressure_gradient" and len(s) == 2
     u1, u2 = (run.timeseries["u_max_mps"][-1] for run in s)
@@ -98,9 +101,26 @@ def test_simulation_steps_in_python_and_matches_the_command_line_run(cases, pois
     n = sim.moving_count + sim.wall_count
     x = sim.x
     assert x.shape == (n,) and not x.flags.writeable and not x.flags.owndata
-    # The run driver lands on every output time (samples, snapshots, the profile, the end): so does this.
+    # The run driver lands on every output time (samples, snapshots, the profile, the end), each
+    # interval's times summed as it sums them (the implicit scheme's variable BDF2 step carries a
+    # one-ulp difference in a landing time into the results): so does this.
     r = poiseuille_run
-    targets = set(r.timeseries["t_s"][1:]) | set(r.snapshot_times()[1:]) | {r.summary["profile_time_s"], 5e-6}
+
+    def ms(text):
+        number, unit = text.split()
+        assert unit == "ms"
+        return float(number + "e-3")  # the reader's decimal shift: the double nearest the decimal
+
+    def every(interval, end):
+        t, out = interval, []
+        while t < end * (1 + 1e-9):
+            out.append(t)
+            t += interval
+        return out
+
+    end = ms(r.case["time"]["end"])
+    targets = (set(every(ms(r.case["time"]["sample_interval"]), end)) | set(every(ms(r.case["time"]["field_interval"]), end))
+               | {r.summary["profile_time_s"], end})
     for t in sorted(targets):
         sim.advance_to(t)
     assert sim.time == pytest.approx(5e-6, rel=1e-12)

@@ -118,7 +118,9 @@ cases::Estimate estimate(const cases::Scene& scene) {
   e.bytes = 160.0 * 0x1p20 + all * (implicit ? 3.9e3 : 1.7e3);
   const double dt = implicit ? n.dt_advective0 : std::min(n.dt_viscous, n.dt_acoustic0);
   e.steps = std::ceil(scene.time.end / dt);
-  const double rate = implicit ? 1.7e5 : 2.6e6;  // particle-steps/s, study A (BENCHMARKS 14)
+  // particle-steps/s, study A on 2 threads (BENCHMARKS 14): explicit 77 495 steps
+  // of 10 369 particles in 305 s; implicit 2 392 steps in 46-49 s (a9ac250).
+  const double rate = implicit ? 5.2e5 : 2.6e6;
   e.step_seconds = e.steps * e.unknowns / rate;
   if (scene.membrane) e.setup_seconds = cases::rest_shape_cost(*scene.membrane).seconds;
   std::snprintf(buf, sizeof buf, "%.2g particle-steps/s (study A, %s, 2 threads of the reference machine)", rate,

@@ -1,5 +1,8 @@
 // Plane Poiseuille start-up with SPH: error against the series solution and
 // cost, over spacing and smoothing ratio. Prints one table row per run.
+// The explicit scheme unless the extra lines set sph.time_integration: this is
+// the particle-steps/s benchmark set beside PySPH (an explicit code, §2 of
+// docs/BENCHMARKS.md), and its figures are the explicit scheme's.
 //
 //   bench_sph_poiseuille [t_end_ms=0.1] [spacings_um=0.4,0.2,0.1] [ratios=1.5] [extra [sph] TOML lines]
 #include <rbc/cases/analytic.hpp>
@@ -51,7 +54,8 @@ int main(int argc, char** argv) {
   const double t_end = (argc > 1 ? std::stod(argv[1]) : 0.1) * 1e-3;
   const auto spacings = parse_list(argc > 2 ? argv[2] : "0.4,0.2,0.1");
   const auto ratios = parse_list(argc > 3 ? argv[3] : "1.5");
-  const std::string extra = argc > 4 ? argv[4] : "";
+  std::string extra = argc > 4 ? argv[4] : "";
+  if (extra.find("time_integration") == std::string::npos) extra += "\ntime_integration = \"explicit\"";
   std::printf("%8s %6s %9s %8s %12s %12s %12s %10s %14s\n", "dx_um", "h/dx", "particles", "steps", "umax_err_%",
               "L2_err_%", "Linf_err_%", "wall_s", "Mpart-steps/s");
   for (const double ratio : ratios) {

@@ -116,10 +116,10 @@ struct SphParams {
   double shifting = 2.0;           ///< particle-shifting coefficient A (0: off)
   double density_diffusion = 0.1;  ///< δ of the δ-SPH density diffusion (0: off)
   int threads = 0;                 ///< 0: all cores
-  SphIntegration integration = SphIntegration::explicit_;
-  SphDriving driving = SphDriving::body_force;  ///< explicit integration only, but for body_force
-  double cfl_advective = 0.25;                  ///< implicit: time-step factor on h/|u|max
-  double solver_tolerance = 1e-6;               ///< implicit: relative residual of the linear solves
+  SphIntegration integration = SphIntegration::implicit;  ///< the default since 2026-12-20 (BENCHMARKS 9, 14)
+  SphDriving driving = SphDriving::body_force;            ///< explicit integration only, but for body_force
+  double cfl_advective = 0.25;                            ///< implicit: time-step factor on h/|u|max
+  double solver_tolerance = 1e-6;                         ///< implicit: relative residual of the linear solves
   /// implicit: each membrane node tied to the fluid around it by a friction
   /// this many times its own viscous coupling (0: free nodes; BENCHMARKS §17 part 5)
   double membrane_tie = 0.0;

@@ -18,9 +18,11 @@
 /// enters the continuity equation and so resists penetration. Particles are
 /// kept evenly spread by particle shifting (Skillen et al., CMAME 265, 2013):
 /// δr_i = −A h |v_i| Δt ∇C_i with the anti-clumping weight 1 + 0.2 (W_ij/W(dx))⁴;
-/// a particle at rest is never shifted. Time integration: kick–drift–kick
-/// (Störmer–Verlet) with the density advanced as a coordinate, by the
-/// half-step velocities, before the pressure kick; adaptive step.
+/// a particle at rest is never shifted. Time integration (sph.time_integration):
+/// "implicit", the default (sph/src/implicit.cpp: viscosity, the stiff forces
+/// and the pressure solved each step, BDF2, the step bounded by the flow), or
+/// "explicit": kick–drift–kick (Störmer–Verlet) with the density advanced as a
+/// coordinate, by the half-step velocities, before the pressure kick; adaptive step.
 
 #include <rbc/cases/channel.hpp>
 #include <rbc/cases/failure.hpp>
