@@ -263,6 +263,21 @@ TEST(Cli, ParticlePressureDrivingGivesThePoiseuilleFlux) {
   EXPECT_NE(implicit.output.find("key 'sph.driving'"), std::string::npos) << implicit.output;
 }
 
+// sph.membrane_coupling = "immersed" is refused, naming the key, where it
+// cannot run: with the explicit scheme, beside a membrane tie, with a
+// cytoplasm viscosity of its own.
+TEST(Cli, ImmersedCouplingIsRefusedWhereItCannotRun) {
+  const std::string c = "check " + source("cases/compare_ci.toml") + " --set sph.membrane_coupling=immersed";
+  for (const char* set :
+       {"sph.time_integration=explicit", "sph.membrane_tie=10", "\"fluid.cytoplasm_viscosity=5e-3 Pa s\""}) {
+    const Result bad = run(c + " --set " + set);
+    EXPECT_EQ(bad.code, 2) << set << ": " << bad.output;
+    EXPECT_NE(bad.output.find("key 'sph.membrane_coupling'"), std::string::npos) << bad.output;
+  }
+  const Result good = run(c);
+  EXPECT_EQ(good.code, 0) << good.output;
+}
+
 // sph.membrane_tie is solved with the implicit velocity: the explicit
 // scheme refuses it before computing, naming the key.
 TEST(Cli, MembraneTieNeedsTheImplicitScheme) {

@@ -2,6 +2,7 @@
 // channel, and a passage into a stenosis on a reduced case.
 #include <rbc/cases/reader.hpp>
 #include <rbc/membrane/metrics.hpp>
+#include <rbc/sph/kernel.hpp>
 #include <rbc/sph/simulation.hpp>
 
 #include <gtest/gtest.h>
@@ -176,6 +177,59 @@ TEST_P(CellScheme, IntoTheStenosisAreaAndPerimeterAreConservedAndNothingCrosses)
               sim.steps(), worst_area, worst_perimeter, di_max, c.centroid.x() * 1e6);
   EXPECT_GT(c.centroid.x(), 14.5e-6) << "the cell should have reached the stenosis";
   EXPECT_GT(di_max, 0.5) << "the cell should have deformed from its rest DI of 0.28";
+}
+
+// sph.membrane_coupling = "immersed" (docs/BENCHMARKS.md 17 part 6): the
+// nodes are massless markers in an uncut fluid, tied to the Shepard mean of
+// the fluid around them. In the straight channel's cell at 0.02 ms, the
+// markers' slip against that mean is a small part of the free nodes' (measured
+// RMS 0.77 % against 5.3 % of the fluid mean's RMS speed; bounds 2 % and a
+// factor 5), the lattice is the channel's without the cell, and the cell keeps
+// its area (measured -2.9e-5).
+TEST(SphCell, ImmersedMarkersMoveWithTheFluidAroundThem) {
+  const std::string base = straight_cell_case("0.02 ms") + "[sph]\nthreads = 1\n";
+  auto slip = [](const Simulation& sim) {  // RMS |v_k − ū_k| over RMS |ū_k|
+    const ParticleArrays& p = sim.particles();
+    const double support = sim.numbers().support, length = 20e-6;
+    const CubicSpline2D kernel(sim.numbers().h);
+    double s2 = 0.0, u2 = 0.0;
+    for (int k = 0; k < sim.moving_count(); ++k) {
+      if (p.kind[k] != Kind::membrane) continue;
+      double sw = 0.0, ux = 0.0, uy = 0.0;
+      for (int j = 0; j < sim.moving_count(); ++j) {
+        if (p.kind[j] == Kind::membrane) continue;
+        double rx = std::remainder(p.x[k] - p.x[j], length);
+        const double r = std::hypot(rx, p.y[k] - p.y[j]);
+        if (r >= support) continue;
+        const double w = kernel.w(r) / p.rho[j];
+        sw += w;
+        ux += w * p.vx[j];
+        uy += w * p.vy[j];
+      }
+      ux /= sw;
+      uy /= sw;
+      s2 += (p.vx[k] - ux) * (p.vx[k] - ux) + (p.vy[k] - uy) * (p.vy[k] - uy);
+      u2 += ux * ux + uy * uy;
+    }
+    return std::sqrt(s2 / u2);
+  };
+  Simulation immersed(cases::read_case_text(base + "membrane_coupling = \"immersed\"\n", "immersed"));
+  Simulation free_nodes(cases::read_case_text(base, "free"));
+  immersed.advance_to(0.02e-3);
+  free_nodes.advance_to(0.02e-3);
+  ASSERT_FALSE(immersed.check().has_value()) << immersed.check()->message();
+  const double s_imm = slip(immersed), s_free = slip(free_nodes);
+  const CellDiagnostics d = immersed.cell_diagnostics().value();
+  std::printf("slip RMS / fluid mean RMS: immersed %.3g, free nodes %.3g; area error %.2g; DI %.4f (free %.4f)\n",
+              s_imm, s_free, d.area / kSe - 1.0, d.di, free_nodes.cell_diagnostics()->di);
+  EXPECT_LT(s_imm, 0.02);
+  EXPECT_GT(s_free, 5.0 * s_imm);
+  EXPECT_LT(std::abs(d.area / kSe - 1.0), 1e-3);
+  // The fluid is the whole lattice: the channel's particles without the cell, and the 88 markers.
+  const Simulation empty(cases::read_case_text(
+      "[geometry]\nshape = \"straight\"\nlength = \"20 um\"\n[time]\nend = \"0.02 ms\"\n", "empty"));
+  EXPECT_EQ(immersed.moving_count(), empty.moving_count() + 88);
+  EXPECT_LT(free_nodes.moving_count(), empty.moving_count() + 88) << "free nodes take lattice points' places";
 }
 
 // The combined stress grid's coarse cell (docs/STABILITY.md), by the explicit

@@ -463,6 +463,23 @@ const std::vector<KeySpec>& key_table() {
       };
       d.get = [](const Scene& s) { return some(sph_driving_name(s.sph.driving)); };
       t.push_back(d);
+      KeySpec mc{"sph.membrane_coupling",
+                 ValueType::choice,
+                 {},
+                 "",
+                 false,
+                 "how the membrane meets the fluid: \"particles\" (its nodes are SPH particles of the fluid, "
+                 "the source's model) or \"immersed\" (massless markers in an uncut fluid, moved with the "
+                 "fluid's kernel mean, their forces spread with the same kernel, as in IB; implicit integration, "
+                 "equal viscosities; docs/BENCHMARKS.md section 17, part 6)",
+                 {"particles", "immersed"}};
+      mc.set = [](Scene& s, const Value& v) {
+        s.sph.coupling = std::get<std::string>(v) == "immersed" ? SphCoupling::immersed : SphCoupling::particles;
+      };
+      mc.get = [](const Scene& s) {
+        return some(std::string(s.sph.coupling == SphCoupling::immersed ? "immersed" : "particles"));
+      };
+      t.push_back(mc);
       KeySpec a{"sph.cfl_advective",
                 ValueType::number,
                 none,
@@ -1048,6 +1065,18 @@ class Reader {
     }
     if (s.sph.membrane_tie > 0.0 && s.sph.integration != SphIntegration::implicit) {
       fail_at("sph.membrane_tie", "needs sph.time_integration = \"implicit\" (the tie is solved with the velocity)");
+    }
+    if (s.sph.coupling == SphCoupling::immersed) {
+      if (s.sph.integration != SphIntegration::implicit)
+        fail_at("sph.membrane_coupling",
+                "\"immersed\" needs sph.time_integration = \"implicit\" (the markers are tied to the fluid "
+                "in the velocity solve)");
+      if (s.sph.membrane_tie > 0.0)
+        fail_at("sph.membrane_coupling", "\"immersed\" ties the markers itself: give no sph.membrane_tie");
+      if (s.fluid.cytoplasm_viscosity != s.fluid.viscosity)
+        fail_at("sph.membrane_coupling",
+                "\"immersed\" needs fluid.cytoplasm_viscosity = fluid.viscosity (fluid may pass the markers, "
+                "so a particle's side does not decide its viscosity)");
     }
     if (!s.cells.empty()) {
       if (s.cell_layout) fail_at("cell_layout.arrangement", "give either [[cells]] or [cell_layout], not both");

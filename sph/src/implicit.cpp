@@ -48,6 +48,14 @@ namespace rbc::sph {
 namespace {
 
 using Clock = std::chrono::steady_clock;
+
+// Immersed markers (docs/BENCHMARKS.md 17 part 6): the tie's strength over
+// the neighbours' viscous rate (CI case peak DI 1.1785 at 100, 1.1823 at
+// 1000: the penalty's error 0.3 %; 1000 needs the tied particles in the
+// preconditioner's dense block, 100 converges without) and a marker row's
+// share of a particle's mass.
+constexpr double kImmersedTie = 100.0;
+constexpr double kImmersedMarkerMass = 0.01;
 double seconds_since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
 
 // Compresses rows of unsorted (col, val) entries (row r in buf[off[r] .. off[r] + len[r]))
@@ -132,6 +140,7 @@ void Simulation::wall_weights() {
     int c = 0;
     for (int k = b; k < lists_.wall_start[a + 1]; ++k) {
       const int j = lists_.wall_index[k];
+      if (immersed_ && p_.kind[j] == Kind::membrane) continue;
       const double rx = min_image(p_.x[w] - p_.x[j], length), ry = p_.y[w] - p_.y[j];
       const double r2 = rx * rx + ry * ry;
       if (r2 >= s2) continue;
@@ -241,10 +250,13 @@ void Simulation::assemble_velocity(double dt, double alpha2, Eigen::VectorXd& rh
         }
       }
     });
-    e[c++] = {i, diag};
+    // An immersed marker's row carries a hundredth of a particle's mass (its
+    // inertia is none in the model; a little keeps the row regular).
+    const double mass = immersed_ && p_.kind[i] == Kind::membrane ? kImmersedMarkerMass : 1.0;
+    e[c++] = {i, mass * diag};
     len[static_cast<std::size_t>(i)] = c;
-    rhs[2 * i] = p_.vx[i] / dt + p_.ax[i] + bx;
-    rhs[2 * i + 1] = p_.vy[i] / dt + p_.ay[i];
+    rhs[2 * i] = mass * (p_.vx[i] / dt + p_.ax[i] + bx);
+    rhs[2 * i + 1] = mass * (p_.vy[i] / dt + p_.ay[i]);
     if (wall_rep && (sxx != 0.0 || sxy != 0.0 || syy != 0.0))
       pairs_scratch_[static_cast<std::size_t>(i)] = {i, dt * sxx, dt * sxy, dt * syy};
   }
@@ -288,6 +300,46 @@ void Simulation::assemble_velocity(double dt, double alpha2, Eigen::VectorXd& rh
   // w = e_k − Σ φ_kj e_j. As λ grows the nodes move with the fluid and their
   // forces are spread with the kernel, as in IB. A friction, not a stiffness:
   // added after the stiff terms' history above, which it takes no part in.
+  // Immersed markers (sph.membrane_coupling = "immersed"): marker k is tied
+  // to the Shepard mean of the fluid around it, ū_k = Σ_j φ_kj v_j (φ ∝ W_kj V_j,
+  // Σ φ = 1), by kImmersedTie times its neighbours' mean viscous rate; the
+  // reaction goes to the fluid with the same φ (the rank-two term of the
+  // membrane tie below). So the marker moves with ū_k to 1 % of what a free node
+  // slips, and its membrane force, with its exact Jacobian, is spread to the
+  // fluid with φ: interpolation and spreading are adjoint, momentum is conserved.
+  if (immersed_) {
+    const double s2 = kernel_.support() * kernel_.support();
+    for (const CellCoupling& cell : cells_) {
+      for (int k = 0; k < cell.node_count(); ++k) {
+        const int pk = cell.particle_index(k);
+        VelocitySystem::Tie t{static_cast<int>(sys.tie_particles.size()), 1, 0.0};
+        sys.tie_particles.push_back(pk);
+        sys.tie_weights.push_back(1.0);
+        double sw = 0.0, rate = 0.0;
+        for (int q = lists_.start[pk]; q < lists_.start[pk + 1]; ++q) {
+          const int j = lists_.index[q];
+          if (j >= n || p_.kind[j] == Kind::membrane) continue;
+          const double rx = min_image(p_.x[pk] - p_.x[j], length), ry = p_.y[pk] - p_.y[j];
+          const double r2 = rx * rx + ry * ry;
+          if (r2 >= s2) continue;
+          const double w = kernel_.w(std::sqrt(r2)) * m / rho[j];
+          sys.tie_particles.push_back(j);
+          sys.tie_weights.push_back(w);
+          sw += w;
+          rate += w * (sys.scalar.coeff(j, j) - 1.0 / dt);  // the neighbour's own viscous rate
+          ++t.count;
+        }
+        if (t.count == 1) {  // no fluid around the marker (cannot happen inside a channel)
+          sys.tie_particles.resize(static_cast<std::size_t>(t.first));
+          sys.tie_weights.resize(static_cast<std::size_t>(t.first));
+          continue;
+        }
+        t.k = kImmersedTie * rate / sw;
+        for (int q = t.first + 1; q < t.first + t.count; ++q) sys.tie_weights[static_cast<std::size_t>(q)] *= -1.0 / sw;
+        sys.ties.push_back(t);
+      }
+    }
+  }
   const double tie = par_.sph.membrane_tie;
   if (tie > 0.0) {
     for (const CellCoupling& cell : cells_) {

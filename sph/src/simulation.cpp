@@ -52,6 +52,7 @@ Simulation::Simulation(const cases::Scene& scene)
   if (scene.sph.threads > 0) omp_set_num_threads(scene.sph.threads);
 #endif
   const cases::Phase phase("setting up the SPH particles");
+  immersed_ = par_.sph.coupling == cases::SphCoupling::immersed;
   const ChannelLattice lat = fill_channel(channel_, num_.spacing, num_.support, scene.driving.top_wall_velocity);
   // Particle volume V = m/ρ0 such that Σ_j V W_ij = 1 on the full lattice
   // (zeroth-order consistency; V = dx dy would leave the kernel-sum error of
@@ -69,7 +70,9 @@ Simulation::Simulation(const cases::Scene& scene)
   std::vector<int> owners;  // the cell of each fluid point (−1: plasma)
   const std::vector<cases::PlacedCell> placed = cases::place_cells(scene, channel_, num_.spacing);
   if (!placed.empty()) {
-    const double margin = 0.5 * num_.spacing;
+    // Lattice points within half a spacing of the membrane give way to its
+    // nodes; immersed markers take no volume, so the lattice stays whole.
+    const double margin = immersed_ ? 0.0 : 0.5 * num_.spacing;
     std::vector<CellCoupling> probes;
     std::vector<Eigen::Vector4d> boxes;
     for (const cases::PlacedCell& c : placed) {
@@ -275,6 +278,7 @@ void Simulation::extrapolate_walls(WallFields which) {
     double sw = 0.0, sp = 0.0, svx = 0.0, svy = 0.0;
     for (int k = start[a]; k < start[a + 1]; ++k) {
       const int j = index[k];
+      if (immersed_ && p_.kind[j] == Kind::membrane) continue;
       const double rx = min_image(p_.x[w] - p_.x[j], length);
       const double ry = p_.y[w] - p_.y[j];
       const double r2 = rx * rx + ry * ry;
@@ -443,6 +447,11 @@ void Simulation::pair_pass() {
         pf[k] = 0.0;
         continue;
       }
+      if (immersed_ && (ki == Kind::membrane || kind[j] == Kind::membrane)) {  // a marker is in no fluid sum
+        pw[k] = 0.0;
+        pf[k] = 0.0;
+        continue;
+      }
       double w, f;
       kernel_.both(std::sqrt(r2), w, f);
       pw[k] = w;
@@ -493,6 +502,7 @@ void Simulation::membrane_repulsion() {
   const int* start = lists_.start.data();
   const int* index = lists_.index.data();
   contacts_.clear();
+  if (immersed_) return;  // fluid may pass immersed markers, as in IB
   for (const CellCoupling& cell : cells_) {
     const int n = cell.node_count();
     for (int k = 0; k < n; ++k) {
@@ -1036,8 +1046,9 @@ std::optional<cases::Failure> Simulation::check() const {
       }
     }
   }
-  if (!cells_.empty()) {
-    // Plasma inside a cell, or cytoplasm outside its own: a particle crossed a membrane.
+  if (!cells_.empty() && !immersed_) {
+    // Plasma inside a cell, or cytoplasm outside its own: a particle crossed a
+    // membrane (immersed markers let fluid pass, as in IB: no check).
     std::vector<Eigen::Vector4d> boxes;
     for (const CellCoupling& c : cells_) boxes.push_back(c.bounds());
     auto inside_of = [&](int i, std::size_t c) {

@@ -103,6 +103,13 @@ enum class SphIntegration { explicit_, implicit };
 /// extrapolated from the fluid's equation of state).
 enum class SphDriving { body_force, particle_pressure, particle_pressure_fluid };
 
+/// \brief How SPH couples the membrane to the fluid: its nodes as SPH
+/// particles of the fluid (the source's model), or as massless markers
+/// immersed in an uncut fluid, moved with the fluid's kernel mean and their
+/// forces spread with the same kernel (IB with SPH's kernel; implicit only;
+/// docs/BENCHMARKS.md 17 part 6).
+enum class SphCoupling { particles, immersed };
+
 struct SphParams {
   double spacing = 0.2e-6;            ///< initial lattice spacing dx, m
   double smoothing_ratio = 1.5;       ///< h / dx (cubic spline, support 2h = 3 dx)
@@ -123,6 +130,7 @@ struct SphParams {
   /// implicit: each membrane node tied to the fluid around it by a friction
   /// this many times its own viscous coupling (0: free nodes; BENCHMARKS §17 part 5)
   double membrane_tie = 0.0;
+  SphCoupling coupling = SphCoupling::particles;  ///< sph.membrane_coupling
 };
 
 enum class IbCoupling { explicit_, semi_implicit };

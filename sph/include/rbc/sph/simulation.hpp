@@ -286,6 +286,9 @@ class Simulation {
     double t, nx, ny, k;
   };
   std::vector<MembraneContact> contacts_;
+  /// sph.membrane_coupling = "immersed": the nodes are massless markers in an
+  /// uncut fluid (no fluid sum sees them; tied to the fluid's kernel mean).
+  bool immersed_ = false;
   ImplicitStats stats_;
   std::optional<cases::Failure> solve_failure_;
 };
