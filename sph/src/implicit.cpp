@@ -292,14 +292,6 @@ void Simulation::assemble_velocity(double dt, double alpha2, Eigen::VectorXd& rh
     }
     sys.subtract_extra(alpha2 / dt, mn, rhs);
   }
-  // The membrane tie (sph.membrane_tie = λ): node k and the Shepard mean of the
-  // fluid velocity around it, ū_k = Σ_j φ_kj v_j (φ ∝ W_kj V_j, Σ φ = 1), held
-  // together by a friction λ γ_k (v_k − ū_k), γ_k the node's own viscous rate
-  // (its row of S less 1/(βΔt)); the reaction goes to the fluid with the
-  // weights φ, so momentum is conserved: the term λ γ_k (w ⊗ I₂)(w ⊗ I₂)ᵀ,
-  // w = e_k − Σ φ_kj e_j. As λ grows the nodes move with the fluid and their
-  // forces are spread with the kernel, as in IB. A friction, not a stiffness:
-  // added after the stiff terms' history above, which it takes no part in.
   // Immersed markers (sph.membrane_coupling = "immersed"): marker k is tied
   // to the Shepard mean of the fluid around it, ū_k = Σ_j φ_kj v_j (φ ∝ W_kj V_j,
   // Σ φ = 1), by kImmersedTie times its neighbours' mean viscous rate; the
@@ -340,6 +332,14 @@ void Simulation::assemble_velocity(double dt, double alpha2, Eigen::VectorXd& rh
       }
     }
   }
+  // The membrane tie (sph.membrane_tie = λ): node k and the Shepard mean of the
+  // fluid velocity around it, ū_k = Σ_j φ_kj v_j (φ ∝ W_kj V_j, Σ φ = 1), held
+  // together by a friction λ γ_k (v_k − ū_k), γ_k the node's own viscous rate
+  // (its row of S less 1/(βΔt)); the reaction goes to the fluid with the
+  // weights φ, so momentum is conserved: the term λ γ_k (w ⊗ I₂)(w ⊗ I₂)ᵀ,
+  // w = e_k − Σ φ_kj e_j. As λ grows the nodes move with the fluid and their
+  // forces are spread with the kernel, as in IB. A friction, not a stiffness:
+  // added after the stiff terms' history above, which it takes no part in.
   const double tie = par_.sph.membrane_tie;
   if (tie > 0.0) {
     for (const CellCoupling& cell : cells_) {
