@@ -143,6 +143,28 @@ TEST(Compare, SphAndIbAgreeOnTheReducedStenosisCase) {
   EXPECT_LT(je["peak_di_relative_difference"].get<double>(), 0.025);
   EXPECT_GT(je["sph"]["peak_di"].get<double>(), j["sph"]["peak_di"].get<double>()) << "the explicit step's error";
   expect_own_checks(out_e / "sph", 1e-3);
+
+  // SPH with the membrane nodes as immersed markers (sph.membrane_coupling,
+  // BENCHMARKS 17 part 6) against the same IB run. Measured: peak DI 1.1785
+  // against 1.1626, 1.37 % above; DI(x) RMS 0.0198; peaks 0.045 um apart in x.
+  // One consistent refinement (N 176, dx 0.1 um) moves its peak by -1.6 % (to
+  // 1.1593, IB's 1.1591) and IB's by -0.3 %. Tolerance = measured gap + both:
+  // peak 1.37 + 1.9 = 3.3 %, DI(x) RMS 0.0198 + 0.015.
+  const auto out_i = std::filesystem::path(RBC_TEST_TMP) / "rbcflow_test_compare_immersed";
+  std::filesystem::remove_all(out_i);
+  std::string log_i;
+  const int code_i = run("compare " + ci_case + " --set sph.membrane_coupling=immersed --ib " + (out / "ib").string() +
+                             " --out " + out_i.string() + " --no-plots --quiet",
+                         log_i);
+  ASSERT_EQ(code_i, 0) << log_i;
+  std::printf("%s", log_i.c_str());
+  const auto ji = read_json(out_i / "comparison.json");
+  EXPECT_LT(ji["di_of_x_rms_difference"].get<double>(), 0.035);
+  EXPECT_LT(ji["peak_di_relative_difference"].get<double>(), 0.033);
+  EXPECT_GT(ji["sph"]["peak_di"].get<double>(), ji["ib"]["peak_di"].get<double>()) << "the sign of its error here";
+  EXPECT_LT(std::abs(ji["sph"]["peak_di_centroid_x_m"].get<double>() - ji["ib"]["peak_di_centroid_x_m"].get<double>()),
+            0.5e-6);
+  expect_own_checks(out_i / "sph", 1e-3);
 }
 
 // Two cells through the same reduced stenosis (issue #13): a stiff leader
