@@ -122,6 +122,19 @@ TEST(Compare, SphAndIbAgreeOnTheReducedStenosisCase) {
       << "both peak at the same place in the throat";
   expect_own_checks(out / "sph", 1e-3);
   expect_own_checks(out / "ib", 1e-3);
+  // SPH again with one key set, compared with the same IB run (compare --ib reuses it).
+  auto against_the_ib_run = [&](const std::string& set, const std::string& name) {
+    const auto dir = std::filesystem::path(RBC_TEST_TMP) / name;
+    std::filesystem::remove_all(dir);
+    std::string text;
+    const int rc = run("compare " + ci_case + " --set " + set + " --ib " + (out / "ib").string() + " --out " +
+                           dir.string() + " --no-plots --quiet",
+                       text);
+    EXPECT_EQ(rc, 0) << text;
+    std::printf("%s", text.c_str());
+    expect_own_checks(dir / "sph", 1e-3);
+    return read_json(dir / "comparison.json");
+  };
 
   // The explicit scheme against the same IB run. Measured: DI(x) RMS 0.0078,
   // peak DI 1.24 % apart (0.030 and 4.1 % before SPH's body-fitted fill near
@@ -130,19 +143,10 @@ TEST(Compare, SphAndIbAgreeOnTheReducedStenosisCase) {
   // cancels most of the gap above (BENCHMARKS 14). One refinement moves
   // SPH's peak by 0.5 % and IB's (refinement 2 -> 3) by 0.7 %. Tolerance =
   // measured gap + both: peak 1.24 + 1.2 = 2.5 %, DI(x) RMS 0.0078 + 0.015.
-  const auto out_e = std::filesystem::path(RBC_TEST_TMP) / "rbcflow_test_compare_explicit";
-  std::filesystem::remove_all(out_e);
-  std::string log_e;
-  const int code_e = run("compare " + ci_case + " --set sph.time_integration=explicit --ib " + (out / "ib").string() +
-                             " --out " + out_e.string() + " --no-plots --quiet",
-                         log_e);
-  ASSERT_EQ(code_e, 0) << log_e;
-  std::printf("%s", log_e.c_str());
-  const auto je = read_json(out_e / "comparison.json");
+  const auto je = against_the_ib_run("sph.time_integration=explicit", "rbcflow_test_compare_explicit");
   EXPECT_LT(je["di_of_x_rms_difference"].get<double>(), 0.023);
   EXPECT_LT(je["peak_di_relative_difference"].get<double>(), 0.025);
   EXPECT_GT(je["sph"]["peak_di"].get<double>(), j["sph"]["peak_di"].get<double>()) << "the explicit step's error";
-  expect_own_checks(out_e / "sph", 1e-3);
 
   // SPH with the membrane nodes as immersed markers (sph.membrane_coupling,
   // BENCHMARKS 17 part 6) against the same IB run. Measured: peak DI 1.1785
@@ -150,21 +154,12 @@ TEST(Compare, SphAndIbAgreeOnTheReducedStenosisCase) {
   // One consistent refinement (N 176, dx 0.1 um) moves its peak by -1.6 % (to
   // 1.1593, IB's 1.1591) and IB's by -0.3 %. Tolerance = measured gap + both:
   // peak 1.37 + 1.9 = 3.3 %, DI(x) RMS 0.0198 + 0.015.
-  const auto out_i = std::filesystem::path(RBC_TEST_TMP) / "rbcflow_test_compare_immersed";
-  std::filesystem::remove_all(out_i);
-  std::string log_i;
-  const int code_i = run("compare " + ci_case + " --set sph.membrane_coupling=immersed --ib " + (out / "ib").string() +
-                             " --out " + out_i.string() + " --no-plots --quiet",
-                         log_i);
-  ASSERT_EQ(code_i, 0) << log_i;
-  std::printf("%s", log_i.c_str());
-  const auto ji = read_json(out_i / "comparison.json");
+  const auto ji = against_the_ib_run("sph.membrane_coupling=immersed", "rbcflow_test_compare_immersed");
   EXPECT_LT(ji["di_of_x_rms_difference"].get<double>(), 0.035);
   EXPECT_LT(ji["peak_di_relative_difference"].get<double>(), 0.033);
   EXPECT_GT(ji["sph"]["peak_di"].get<double>(), ji["ib"]["peak_di"].get<double>()) << "the sign of its error here";
   EXPECT_LT(std::abs(ji["sph"]["peak_di_centroid_x_m"].get<double>() - ji["ib"]["peak_di_centroid_x_m"].get<double>()),
             0.5e-6);
-  expect_own_checks(out_i / "sph", 1e-3);
 }
 
 // Two cells through the same reduced stenosis (issue #13): a stiff leader
