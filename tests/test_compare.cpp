@@ -149,11 +149,13 @@ TEST(Compare, SphAndIbAgreeOnTheReducedStenosisCase) {
   EXPECT_GT(je["sph"]["peak_di"].get<double>(), j["sph"]["peak_di"].get<double>()) << "the explicit step's error";
 
   // SPH with the membrane nodes as immersed markers (sph.membrane_coupling,
-  // BENCHMARKS 17 part 6) against the same IB run. Measured: peak DI 1.1785
-  // against 1.1626, 1.37 % above; DI(x) RMS 0.0198; peaks 0.045 um apart in x.
-  // One consistent refinement (N 176, dx 0.1 um) moves its peak by -1.6 % (to
-  // 1.1593, IB's 1.1591) and IB's by -0.3 %. Tolerance = measured gap + both:
-  // peak 1.37 + 1.9 = 3.3 %, DI(x) RMS 0.0198 + 0.015.
+  // BENCHMARKS 17 parts 6, 7) against the same IB run. Measured since the
+  // markers are constrained to the fluid (part 7): peak DI 1.1838 against
+  // 1.1626, 1.82 % above; DI(x) RMS 0.0229; peaks 0.031 um apart in x. One
+  // consistent refinement (N 176, dx 0.1 um) moves its peak by -1.85 % (to
+  // 1.1619, IB's 1.1591) and IB's by -0.3 %. The rule (measured gap + both)
+  // gives 4.0 %; the 3.3 % set for the earlier tie (1.37 % measured) is
+  // kept, the tighter. DI(x) RMS: 0.0229 + 0.015 would be 0.038; 0.035 kept.
   const auto ji = against_the_ib_run("sph.membrane_coupling=immersed", "rbcflow_test_compare_immersed");
   EXPECT_LT(ji["di_of_x_rms_difference"].get<double>(), 0.035);
   EXPECT_LT(ji["peak_di_relative_difference"].get<double>(), 0.033);

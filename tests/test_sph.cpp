@@ -7,6 +7,7 @@
 #include <rbc/sph/simulation.hpp>
 
 #include <gtest/gtest.h>
+#include <Eigen/SparseLU>
 
 #include <omp.h>
 #include <algorithm>
@@ -218,6 +219,116 @@ TEST(LinearSolver, StructuredVelocitySystemSolvesAsItsAssembledMatrix) {
   // The same iteration with the same preconditioner: the counts agree within rounding's reach.
   EXPECT_LE(std::abs(rs.iterations - ra.iterations), 1);
   std::printf("structured solve: %d iterations, assembled: %d\n", rs.iterations, ra.iterations);
+}
+
+// Immersed markers in miniature: a strip of 320 fluid particles and, after
+// them, 12 massless markers (rows of S empty), each following five fluid
+// particles (Σ w = 1), their membrane a stiff spring chain (a banded block)
+// plus an area-like rank-one part. The block solver eliminates the markers
+// (Pᵀ A P u = Pᵀ b, x = P u) and finds what a direct solve of the reduced
+// system finds; the markers end where their weights put them; spreading
+// conserves momentum; and the banded block's product is its assembled
+// matrix's.
+TEST(LinearSolver, ConstrainedMarkersAreEliminatedAsADirectSolveDoes) {
+  const int nx = 40, ny = 8, nf = nx * ny, nm = 12, n = nf + nm;
+  VelocitySystem v;
+  {
+    const SparseMatrix strip = poisson_strip(nx, ny, 5.0);
+    std::vector<Eigen::Triplet<double>> t;
+    for (int r = 0; r < nf; ++r)
+      for (SparseMatrix::InnerIterator it(strip, r); it; ++it) t.emplace_back(r, it.col(), it.value());
+    for (int k = nf; k < n; ++k) t.emplace_back(k, k, 0.0);  // a marker: no mass, no fluid pair
+    v.scalar.resize(n, n);
+    v.scalar.setFromTriplets(t.begin(), t.end());
+  }
+  for (int i = 0; i < nx; ++i) v.pair_blocks.push_back({i, 3.0 + 0.1 * i, 0.5 + 0.01 * i, 2.0});
+  VelocitySystem::BandedBlock& m = v.banded_blocks.emplace_back();
+  std::vector<Eigen::Triplet<double>> t;
+  for (int k = 0; k < nm; ++k) {
+    m.particles.push_back(nf + k);
+    for (int d = 0; d < 2; ++d) {
+      const int u = 2 * k + d;
+      t.emplace_back(u, u, 2e4 * (1.0 + 0.1 * d));
+      if (k + 1 < nm) {
+        t.emplace_back(u, u + 2, -1e4);
+        t.emplace_back(u + 2, u, -1e4);
+      }
+    }
+    const int fluid0 = 3 * nx + 4 + 2 * k;  // rows 3 and 4 of the strip under marker k
+    v.constraints.push_back({nf + k, static_cast<int>(v.constraint_particles.size()), 5});
+    const int follow[5] = {fluid0, fluid0 + 1, fluid0 + nx, fluid0 + nx + 1, fluid0 + 2};
+    const double w[5] = {0.3, 0.25, 0.2, 0.15, 0.1};
+    for (int q = 0; q < 5; ++q) {
+      v.constraint_particles.push_back(follow[q]);
+      v.constraint_weights.push_back(w[q]);
+    }
+  }
+  m.band.resize(2 * nm, 2 * nm);
+  m.band.setFromTriplets(t.begin(), t.end());
+  m.sigma = 3e3;
+  m.g.resize(2 * nm);
+  for (int u = 0; u < 2 * nm; ++u) m.g[u] = std::sin(0.7 * u + 0.2);
+
+  // The banded block's product and its assembled entries agree.
+  const SparseMatrix a = v.assemble();
+  Eigen::VectorXd x(2 * n), y, b(2 * n);
+  for (int k = 0; k < 2 * n; ++k) {
+    x[k] = std::sin(0.05 * k) + 0.1 * (k % 7);
+    b[k] = std::cos(0.03 * k);
+  }
+  v.apply(x, y);
+  EXPECT_LT((y - a * x).norm(), 1e-13 * (a * x).norm());
+  // Spreading conserves momentum (Σ w = 1): gather keeps each component's sum.
+  Eigen::VectorXd g = b;
+  v.gather(g);
+  double sx = 0.0, sy = 0.0, gx = 0.0, gy = 0.0;
+  for (int i = 0; i < n; ++i) {
+    sx += b[2 * i];
+    sy += b[2 * i + 1];
+    gx += g[2 * i];
+    gy += g[2 * i + 1];
+  }
+  EXPECT_NEAR(gx, sx, 1e-12 * std::abs(sx));
+  EXPECT_NEAR(gy, sy, 1e-12 * std::abs(sy));
+  for (int k = nf; k < n; ++k) EXPECT_EQ(g[2 * k], 0.0);
+
+  // The reference: P (2n × 2nf) explicitly, (Pᵀ A P) u = Pᵀ b by sparse LU.
+  t.clear();
+  for (int i = 0; i < nf; ++i) {
+    t.emplace_back(2 * i, 2 * i, 1.0);
+    t.emplace_back(2 * i + 1, 2 * i + 1, 1.0);
+  }
+  for (const VelocitySystem::Constraint& c : v.constraints)
+    for (int r = c.first; r < c.first + c.count; ++r)
+      for (int d = 0; d < 2; ++d)
+        t.emplace_back(2 * c.particle + d, 2 * v.constraint_particles[r] + d, v.constraint_weights[r]);
+  Eigen::SparseMatrix<double> p(2 * n, 2 * nf);
+  p.setFromTriplets(t.begin(), t.end());
+  const Eigen::SparseMatrix<double> ac = a, reduced = p.transpose() * ac * p;
+  Eigen::SparseLU<Eigen::SparseMatrix<double>> lu(reduced);
+  ASSERT_EQ(lu.info(), Eigen::Success);
+  const Eigen::VectorXd u = lu.solve(Eigen::VectorXd(p.transpose() * b));
+  const Eigen::VectorXd x_ref = p * u;
+
+  const auto solver = make_solver(SolverKind::bicgstab_block, 1e-12, 2000);
+  Eigen::VectorXd xs = Eigen::VectorXd::Constant(2 * n, 0.5);  // a guess on the markers too: ignored
+  const SolveReport r = solver->solve(v, b, xs);
+  ASSERT_TRUE(r.converged);
+  EXPECT_LT((xs - x_ref).norm(), 1e-10 * x_ref.norm());
+  for (const VelocitySystem::Constraint& c : v.constraints) {
+    double ux = 0.0, uy = 0.0;
+    for (int q = c.first; q < c.first + c.count; ++q) {
+      ux += v.constraint_weights[q] * xs[2 * v.constraint_particles[q]];
+      uy += v.constraint_weights[q] * xs[2 * v.constraint_particles[q] + 1];
+    }
+    EXPECT_DOUBLE_EQ(xs[2 * c.particle], ux) << "marker " << c.particle;
+    EXPECT_DOUBLE_EQ(xs[2 * c.particle + 1], uy) << "marker " << c.particle;
+  }
+  // The chain's stiffness, spread onto the 60 followed particles, is inverted
+  // inside the preconditioner (against the fluid's diagonal): few iterations.
+  std::printf("markers eliminated: %d iterations, |x - x_direct| / |x_direct| %.2g\n", r.iterations,
+              (xs - x_ref).norm() / x_ref.norm());
+  EXPECT_LE(r.iterations, 30);
 }
 
 // ---- neighbour lists ---------------------------------------------------------------

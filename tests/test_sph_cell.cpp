@@ -179,13 +179,15 @@ TEST_P(CellScheme, IntoTheStenosisAreaAndPerimeterAreConservedAndNothingCrosses)
   EXPECT_GT(di_max, 0.5) << "the cell should have deformed from its rest DI of 0.28";
 }
 
-// sph.membrane_coupling = "immersed" (docs/BENCHMARKS.md 17 part 6): the
-// nodes are massless markers in an uncut fluid, tied to the Shepard mean of
-// the fluid around them. In the straight channel's cell at 0.02 ms, the
-// markers' slip against that mean is a small part of the free nodes' (measured
-// RMS 0.77 % against 5.3 % of the fluid mean's RMS speed; bounds 2 % and a
-// factor 5), the lattice is the channel's without the cell, and the cell keeps
-// its area (measured -2.9e-5).
+// sph.membrane_coupling = "immersed" (docs/BENCHMARKS.md 17 parts 6, 7): the
+// nodes are massless markers in an uncut fluid, moving with the Shepard mean
+// of the fluid around them (a constraint the velocity solve eliminates). In
+// the straight channel's cell at 0.02 ms, the markers' slip against that mean
+// is what remains of the weights taken at the step's start (measured RMS
+// 4.2e-5 of the fluid mean's RMS speed, against the free nodes' 5.3 %; bounds
+// 1e-4 and a factor 100; with the earlier tie of strength 100 it was 0.77 %),
+// the lattice is the channel's without the cell, and the cell keeps its area
+// (measured -3.5e-5).
 TEST(SphCell, ImmersedMarkersMoveWithTheFluidAroundThem) {
   const std::string base = straight_cell_case("0.02 ms") + "[sph]\nthreads = 1\n";
   auto slip = [](const Simulation& sim) {  // RMS |v_k − ū_k| over RMS |ū_k|
@@ -222,8 +224,8 @@ TEST(SphCell, ImmersedMarkersMoveWithTheFluidAroundThem) {
   const CellDiagnostics d = immersed.cell_diagnostics().value();
   std::printf("slip RMS / fluid mean RMS: immersed %.3g, free nodes %.3g; area error %.2g; DI %.4f (free %.4f)\n",
               s_imm, s_free, d.area / kSe - 1.0, d.di, free_nodes.cell_diagnostics()->di);
-  EXPECT_LT(s_imm, 0.02);
-  EXPECT_GT(s_free, 5.0 * s_imm);
+  EXPECT_LT(s_imm, 1e-4);
+  EXPECT_GT(s_free, 100.0 * s_imm);
   EXPECT_LT(std::abs(d.area / kSe - 1.0), 1e-3);
   // The fluid is the whole lattice: the channel's particles without the cell, and the 88 markers.
   const Simulation empty(cases::read_case_text(

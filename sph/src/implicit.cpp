@@ -42,6 +42,7 @@
 #include <cmath>
 #include <cstdio>
 #include <limits>
+#include <stdexcept>
 
 namespace rbc::sph {
 
@@ -49,13 +50,6 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-// Immersed markers (docs/BENCHMARKS.md 17 part 6): the tie's strength over
-// the neighbours' viscous rate (CI case peak DI 1.1785 at 100, 1.1823 at
-// 1000: the penalty's error 0.3 %; 1000 needs the tied particles in the
-// preconditioner's dense block, 100 converges without) and a marker row's
-// share of a particle's mass.
-constexpr double kImmersedTie = 100.0;
-constexpr double kImmersedMarkerMass = 0.01;
 double seconds_since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
 
 // Compresses rows of unsorted (col, val) entries (row r in buf[off[r] .. off[r] + len[r]))
@@ -186,6 +180,10 @@ void Simulation::assemble_velocity(double dt, double alpha2, Eigen::VectorXd& rh
   sys.ties.clear();
   sys.tie_particles.clear();
   sys.tie_weights.clear();
+  sys.banded_blocks.clear();
+  sys.constraints.clear();
+  sys.constraint_particles.clear();
+  sys.constraint_weights.clear();
   // Scalar row i (S, the same for both components) has its moving
   // neighbours, the extrapolation columns of its wall neighbours and the diagonal.
   rows_vel_.size_rows(n);
@@ -250,9 +248,9 @@ void Simulation::assemble_velocity(double dt, double alpha2, Eigen::VectorXd& rh
         }
       }
     });
-    // An immersed marker's row carries a hundredth of a particle's mass (its
-    // inertia is none in the model; a little keeps the row regular).
-    const double mass = immersed_ && p_.kind[i] == Kind::membrane ? kImmersedMarkerMass : 1.0;
+    // An immersed marker is massless: its row holds only the membrane's force,
+    // which the constraint below spreads to the fluid.
+    const double mass = immersed_ && p_.kind[i] == Kind::membrane ? 0.0 : 1.0;
     e[c++] = {i, mass * diag};
     len[static_cast<std::size_t>(i)] = c;
     rhs[2 * i] = mass * (p_.vx[i] / dt + p_.ax[i] + bx);
@@ -267,15 +265,22 @@ void Simulation::assemble_velocity(double dt, double alpha2, Eigen::VectorXd& rh
   // area's rank-one part; the contact between cells stays explicit, its
   // stiffness 2 strength/range being ~1e-3 of the springs'), and F(xⁿ)/m on
   // the right-hand side.
+  // (Immersed markers keep J as its band and rank-one part: their reduced
+  // system's preconditioner factorises the band sparsely.)
   for (const CellCoupling& cell : cells_) {
-    VelocitySystem::DenseBlock& d = sys.dense_blocks.emplace_back();
+    std::vector<int> particles;
     for (int k = 0; k < cell.node_count(); ++k) {
       const int pk = cell.particle_index(k);
-      d.particles.push_back(pk);
+      particles.push_back(pk);
       rhs[2 * pk] += cell.forces()(0, k) * inv_m;
       rhs[2 * pk + 1] += cell.forces()(1, k) * inv_m;
     }
-    d.k = (-dt * inv_m) * cell.jacobian().dense();
+    if (immersed_) {
+      membrane::ForceJacobian j = cell.jacobian();
+      sys.banded_blocks.push_back({std::move(particles), (-dt * inv_m) * j.band, dt * inv_m * j.kappa, std::move(j.g)});
+    } else {
+      sys.dense_blocks.push_back({std::move(particles), (-dt * inv_m) * cell.jacobian().dense()});
+    }
   }
   // A membrane contact ties the fluid particle and the segment's nodes:
   // −βΔt ∂a/∂x = βΔt k (w wᵀ ⊗ n nᵀ), w = (1, −(1 − t), −t) (the foot
@@ -292,22 +297,19 @@ void Simulation::assemble_velocity(double dt, double alpha2, Eigen::VectorXd& rh
     }
     sys.subtract_extra(alpha2 / dt, mn, rhs);
   }
-  // Immersed markers (sph.membrane_coupling = "immersed"): marker k is tied
-  // to the Shepard mean of the fluid around it, ū_k = Σ_j φ_kj v_j (φ ∝ W_kj V_j,
-  // Σ φ = 1), by kImmersedTie times its neighbours' mean viscous rate; the
-  // reaction goes to the fluid with the same φ (the rank-two term of the
-  // membrane tie below). So the marker moves with ū_k to 1 % of what a free node
-  // slips, and its membrane force, with its exact Jacobian, is spread to the
-  // fluid with φ: interpolation and spreading are adjoint, momentum is conserved.
+  // Immersed markers (sph.membrane_coupling = "immersed"): marker k moves
+  // with the Shepard mean of the fluid around it, v_k = Σ_j φ_kj v_j
+  // (φ ∝ W_kj V_j, Σ φ = 1), a constraint the solve eliminates (P below), so
+  // its membrane force, with its exact Jacobian, is spread to the fluid with
+  // the same φ: interpolation and spreading are adjoint, momentum is
+  // conserved, and the velocity system keeps the fluid's unknowns only.
   if (immersed_) {
     const double s2 = kernel_.support() * kernel_.support();
     for (const CellCoupling& cell : cells_) {
       for (int k = 0; k < cell.node_count(); ++k) {
         const int pk = cell.particle_index(k);
-        VelocitySystem::Tie t{static_cast<int>(sys.tie_particles.size()), 1, 0.0};
-        sys.tie_particles.push_back(pk);
-        sys.tie_weights.push_back(1.0);
-        double sw = 0.0, rate = 0.0;
+        VelocitySystem::Constraint c{pk, static_cast<int>(sys.constraint_particles.size()), 0};
+        double sw = 0.0;
         for (int q = lists_.start[pk]; q < lists_.start[pk + 1]; ++q) {
           const int j = lists_.index[q];
           if (j >= n || p_.kind[j] == Kind::membrane) continue;
@@ -315,20 +317,14 @@ void Simulation::assemble_velocity(double dt, double alpha2, Eigen::VectorXd& rh
           const double r2 = rx * rx + ry * ry;
           if (r2 >= s2) continue;
           const double w = kernel_.w(std::sqrt(r2)) * m / rho[j];
-          sys.tie_particles.push_back(j);
-          sys.tie_weights.push_back(w);
+          sys.constraint_particles.push_back(j);
+          sys.constraint_weights.push_back(w);
           sw += w;
-          rate += w * (sys.scalar.coeff(j, j) - 1.0 / dt);  // the neighbour's own viscous rate
-          ++t.count;
+          ++c.count;
         }
-        if (t.count == 1) {  // no fluid around the marker (cannot happen inside a channel)
-          sys.tie_particles.resize(static_cast<std::size_t>(t.first));
-          sys.tie_weights.resize(static_cast<std::size_t>(t.first));
-          continue;
-        }
-        t.k = kImmersedTie * rate / sw;
-        for (int q = t.first + 1; q < t.first + t.count; ++q) sys.tie_weights[static_cast<std::size_t>(q)] *= -1.0 / sw;
-        sys.ties.push_back(t);
+        if (c.count == 0) throw std::runtime_error("an immersed marker has no fluid within the kernel's support");
+        for (int q = c.first; q < c.first + c.count; ++q) sys.constraint_weights[static_cast<std::size_t>(q)] /= sw;
+        sys.constraints.push_back(c);
       }
     }
   }
@@ -465,8 +461,8 @@ void Simulation::step_implicit() {
   // Each cell's membrane nodes and the fluid particles in contact with it are
   // tied far more stiffly than anything else: each cell's block is solved
   // exactly. A particle touching two cells joins the first one's block.
-  CoupledBlocks blocks(cells_.size());
-  if (!cells_.empty()) {
+  CoupledBlocks blocks(immersed_ ? 0 : cells_.size());  // immersed: the solver's band block instead
+  if (!cells_.empty() && !immersed_) {
     std::vector<std::vector<int>> in_block(cells_.size());
     for (std::size_t c = 0; c < cells_.size(); ++c) {
       for (int k = 0; k < cells_[c].node_count(); ++k) in_block[c].push_back(cells_[c].particle_index(k));
@@ -522,6 +518,22 @@ void Simulation::step_implicit() {
     p_.vx[i] = v[2 * i] - dte * gx / m;
     p_.vy[i] = v[2 * i + 1] - dte * gy / m;
     v2max = std::max(v2max, p_.vx[i] * p_.vx[i] + p_.vy[i] * p_.vy[i]);
+  }
+  // Immersed markers move with the projected velocity of the fluid they
+  // follow, as a free node moves with its own (the predictor's v_k = Φ_k v*
+  // left a step error twice as large: CI case peak DI 1.1823 / 1.1850 at
+  // cfl 0.25 / 0.125 against 1.1838 / 1.1853, docs/BENCHMARKS.md 17 part 7).
+  if (immersed_) {
+    Eigen::VectorXd vn(2 * n);
+    for (int i = 0; i < n; ++i) {
+      vn[2 * i] = p_.vx[i];
+      vn[2 * i + 1] = p_.vy[i];
+    }
+    sys_vel_.expand(vn);
+    for (const VelocitySystem::Constraint& c : sys_vel_.constraints) {
+      p_.vx[c.particle] = vn[2 * c.particle];
+      p_.vy[c.particle] = vn[2 * c.particle + 1];
+    }
   }
   // Positions by BDF2 as well: xⁿ⁺¹ − xⁿ = α2 (xⁿ − xⁿ⁻¹) + β Δt vⁿ⁺¹, that
   // displacement (the flow's, the shift left out) kept in (mx, my).

@@ -309,6 +309,35 @@ void for_each_extra(const VelocitySystem& a, Add&& add) {
       for (int c = 0; c < t.count; ++c)
         for (int d = 0; d < 2; ++d) add(2 * p[r] + d, 2 * p[c] + d, t.k * w[r] * w[c]);
   }
+  for (const VelocitySystem::BandedBlock& b : a.banded_blocks) {
+    auto unknown = [&](Eigen::Index k) {
+      return 2 * b.particles[static_cast<std::size_t>(k / 2)] + static_cast<int>(k % 2);
+    };
+    for (int col = 0; col < b.band.outerSize(); ++col)
+      for (Eigen::SparseMatrix<double>::InnerIterator it(b.band, col); it; ++it)
+        add(unknown(it.row()), unknown(col), it.value());
+    for (Eigen::Index r = 0; r < b.g.size(); ++r)
+      for (Eigen::Index c = 0; c < b.g.size(); ++c) add(unknown(r), unknown(c), b.sigma * b.g[r] * b.g[c]);
+  }
+}
+
+// xl = the (x, y) of `particles` in x, interleaved.
+void gather_particles(const std::vector<int>& particles, const Eigen::VectorXd& x, Eigen::VectorXd& xl) {
+  const auto m = static_cast<Eigen::Index>(particles.size());
+  xl.resize(2 * m);
+  for (Eigen::Index k = 0; k < m; ++k) {
+    xl[2 * k] = x[2 * particles[static_cast<std::size_t>(k)]];
+    xl[2 * k + 1] = x[2 * particles[static_cast<std::size_t>(k)] + 1];
+  }
+}
+
+// y += c yl on the (x, y) of `particles`.
+void scatter_add(const std::vector<int>& particles, double c, const Eigen::VectorXd& yl, Eigen::VectorXd& y) {
+  for (std::size_t k = 0; k < particles.size(); ++k) {
+    const auto u = static_cast<Eigen::Index>(2 * k);
+    y[2 * particles[k]] += c * yl[u];
+    y[2 * particles[k] + 1] += c * yl[u + 1];
+  }
 }
 
 // y += c (A − S ⊗ I₂) x, serially (the terms are few).
@@ -320,17 +349,9 @@ void add_extra(const VelocitySystem& a, double c, const Eigen::VectorXd& x, Eige
   }
   Eigen::VectorXd xl, yl;
   for (const VelocitySystem::DenseBlock& b : a.dense_blocks) {
-    const auto m = static_cast<Eigen::Index>(b.particles.size());
-    xl.resize(2 * m);
-    for (Eigen::Index k = 0; k < m; ++k) {
-      xl[2 * k] = x[2 * b.particles[static_cast<std::size_t>(k)]];
-      xl[2 * k + 1] = x[2 * b.particles[static_cast<std::size_t>(k)] + 1];
-    }
+    gather_particles(b.particles, x, xl);
     yl.noalias() = b.k * xl;
-    for (Eigen::Index k = 0; k < m; ++k) {
-      y[2 * b.particles[static_cast<std::size_t>(k)]] += c * yl[2 * k];
-      y[2 * b.particles[static_cast<std::size_t>(k)] + 1] += c * yl[2 * k + 1];
-    }
+    scatter_add(b.particles, c, yl, y);
   }
   for (const VelocitySystem::RankOne& q : a.rank_one) {
     double u = 0.0;
@@ -353,6 +374,41 @@ void add_extra(const VelocitySystem& a, double c, const Eigen::VectorXd& x, Eige
       y[2 * p[r] + 1] += c * t.k * w[r] * uy;
     }
   }
+  for (const VelocitySystem::BandedBlock& b : a.banded_blocks) {
+    gather_particles(b.particles, x, xl);
+    yl.noalias() = b.band * xl;
+    yl += (b.sigma * b.g.dot(xl)) * b.g;
+    scatter_add(b.particles, c, yl, y);
+  }
+}
+
+// The 2 × 2 diagonal blocks of S ⊗ I₂, row-major, 4 per particle.
+void scalar_diagonal_pairs(const SparseMatrix& s, std::vector<double>& pairs) {
+  const int n = static_cast<int>(s.rows());
+  const int* outer = s.outerIndexPtr();
+  const int* inner = s.innerIndexPtr();
+  const double* val = s.valuePtr();
+  pairs.assign(static_cast<std::size_t>(4 * n), 0.0);
+#pragma omp parallel for schedule(static)
+  for (int r = 0; r < n; ++r) {
+    for (int k = outer[r]; k < outer[r + 1]; ++k) {
+      if (inner[k] != r) continue;
+      pairs[static_cast<std::size_t>(4 * r)] += val[k];
+      pairs[static_cast<std::size_t>(4 * r + 3)] += val[k];
+    }
+  }
+}
+
+// x = the inverted 2 × 2 blocks `pairs` applied to b, particle by particle.
+void apply_pairs(const std::vector<double>& pairs, const Eigen::VectorXd& b, Eigen::VectorXd& x) {
+  const auto n = static_cast<int>(b.size() / 2);
+#pragma omp parallel for schedule(static)
+  for (int q = 0; q < n; ++q) {
+    const double* e = pairs.data() + 4 * q;
+    const double b0 = b[2 * q], b1 = b[2 * q + 1];
+    x[2 * q] = e[0] * b0 + e[1] * b1;
+    x[2 * q + 1] = e[2] * b0 + e[3] * b1;
+  }
 }
 
 // The preconditioner of BlockJacobi above for the structured system: every
@@ -366,15 +422,7 @@ class StructuredBlockJacobi {
     const int* outer = a.scalar.outerIndexPtr();
     const int* inner = a.scalar.innerIndexPtr();
     const double* val = a.scalar.valuePtr();
-    pairs_.assign(static_cast<std::size_t>(4 * n), 0.0);
-#pragma omp parallel for schedule(static)
-    for (int r = 0; r < n; ++r) {
-      for (int k = outer[r]; k < outer[r + 1]; ++k) {
-        if (inner[k] != r) continue;
-        pairs_[static_cast<std::size_t>(4 * r)] += val[k];
-        pairs_[static_cast<std::size_t>(4 * r + 3)] += val[k];
-      }
-    }
+    scalar_diagonal_pairs(a.scalar, pairs_);
     std::vector<std::pair<int, int>> where;
     std::vector<Eigen::MatrixXd> dense;
     index_blocks(blocks_, static_cast<std::size_t>(2 * n), where, dense);
@@ -401,14 +449,7 @@ class StructuredBlockJacobi {
       if (!blocks_[b].empty()) lu_[b].compute(dense[b]);
   }
   void solve(const Eigen::VectorXd& b, Eigen::VectorXd& x) const {
-    const auto n = static_cast<int>(b.size() / 2);
-#pragma omp parallel for schedule(static)
-    for (int q = 0; q < n; ++q) {
-      const double* e = pairs_.data() + 4 * q;
-      const double b0 = b[2 * q], b1 = b[2 * q + 1];
-      x[2 * q] = e[0] * b0 + e[1] * b1;
-      x[2 * q + 1] = e[2] * b0 + e[3] * b1;
-    }
+    apply_pairs(pairs_, b, x);
     solve_blocks(blocks_, lu_, b, x);
   }
 
@@ -418,12 +459,151 @@ class StructuredBlockJacobi {
   std::vector<Eigen::PartialPivLU<Eigen::MatrixXd>> lu_;
 };
 
+// A system with constraints (immersed markers) reduced to its unconstrained
+// unknowns: Pᵀ A P, and the identity on the constrained unknowns (which the
+// reduced right-hand side leaves zero).
+class ReducedSystem {
+ public:
+  explicit ReducedSystem(const VelocitySystem& a) : a_(a) {}
+  void apply(const Eigen::VectorXd& x, Eigen::VectorXd& y) const {
+    xp_ = x;
+    a_.expand(xp_);
+    a_.apply(xp_, y);
+    a_.gather(y);
+    for (const VelocitySystem::Constraint& c : a_.constraints) {
+      y[2 * c.particle] = x[2 * c.particle];
+      y[2 * c.particle + 1] = x[2 * c.particle + 1];
+    }
+  }
+
+ private:
+  const VelocitySystem& a_;
+  mutable Eigen::VectorXd xp_;
+};
+
+// The preconditioner of ReducedSystem: M = D + Φᵀ K Φ, D the 2 × 2
+// diagonal blocks of S ⊗ I₂ + D_i (the identity on the constrained
+// particles), Φ the constraints' weights, K the banded blocks' whole
+// stiffness (band and rank-one part) over the constrained unknowns, inverted
+// by the Woodbury formula in the markers' space:
+//   M⁻¹ = D⁻¹ − D⁻¹ Φᵀ (I + K G)⁻¹ K Φ D⁻¹,  G = Φ D⁻¹ Φᵀ,
+// one dense LU of 2m × 2m (m markers) per solve. The membrane's stiffness,
+// spread onto the fluid, is so inverted exactly against the fluid's diagonal;
+// the fluid's own couplings are left to the iteration, as for every other
+// particle. Measured on the CI case (docs/BENCHMARKS.md 17 part 7): 11.9
+// BiCGSTAB iterations a step, as many as with the band of followed particles
+// (S within it and Φᵀ K Φ, 1 054 unknowns, 150 entries a row) factorised by
+// sparse LDLᵀ, at a fifth of that preconditioner's cost.
+class ReducedMarkerSchur {
+ public:
+  void factorize(const VelocitySystem& a) {
+    a_ = &a;
+    const int n = static_cast<int>(a.scalar.rows());
+    scalar_diagonal_pairs(a.scalar, pairs_);
+    for (const VelocitySystem::PairBlock& d : a.pair_blocks) {
+      double* e = pairs_.data() + 4 * d.particle;
+      e[0] += d.xx;
+      e[1] += d.xy;
+      e[2] += d.xy;
+      e[3] += d.yy;
+    }
+    std::vector<int> constrained(static_cast<std::size_t>(n), -1);
+    for (std::size_t q = 0; q < a.constraints.size(); ++q) {
+      const int i = a.constraints[q].particle;
+      constrained[static_cast<std::size_t>(i)] = static_cast<int>(q);
+      double* e = pairs_.data() + 4 * i;
+      e[0] = e[3] = 1.0;
+      e[1] = e[2] = 0.0;
+    }
+    for (int q = 0; q < n; ++q) invert_pair(pairs_.data() + 4 * q);
+    const auto m = static_cast<Eigen::Index>(a.constraints.size());
+    // K over the constrained unknowns.
+    k_ = Eigen::MatrixXd::Zero(2 * m, 2 * m);
+    for (const VelocitySystem::BandedBlock& b : a.banded_blocks) {
+      std::vector<int> u(static_cast<std::size_t>(b.band.rows()));
+      for (std::size_t r = 0; r < u.size(); ++r) {
+        const int q = constrained[static_cast<std::size_t>(b.particles[r / 2])];
+        u[r] = q < 0 ? -1 : 2 * q + static_cast<int>(r % 2);
+      }
+      for (int col = 0; col < b.band.outerSize(); ++col)
+        for (Eigen::SparseMatrix<double>::InnerIterator it(b.band, col); it; ++it)
+          if (u[it.row()] >= 0 && u[col] >= 0) k_(u[it.row()], u[col]) += it.value();
+      for (Eigen::Index r = 0; r < b.g.size(); ++r)
+        for (Eigen::Index c = 0; c < b.g.size(); ++c)
+          if (u[r] >= 0 && u[c] >= 0) k_(u[r], u[c]) += b.sigma * b.g[r] * b.g[c];
+    }
+    // G = Φ D⁻¹ Φᵀ: the markers following each particle, then every pair of them.
+    std::vector<std::vector<std::pair<int, double>>> followers(static_cast<std::size_t>(n));
+    for (std::size_t q = 0; q < a.constraints.size(); ++q) {
+      const VelocitySystem::Constraint& c = a.constraints[q];
+      for (int r = c.first; r < c.first + c.count; ++r)
+        followers[static_cast<std::size_t>(a.constraint_particles[static_cast<std::size_t>(r)])].emplace_back(
+            static_cast<int>(q), a.constraint_weights[static_cast<std::size_t>(r)]);
+    }
+    Eigen::MatrixXd g = Eigen::MatrixXd::Zero(2 * m, 2 * m);
+    for (int j = 0; j < n; ++j) {
+      const auto& f = followers[static_cast<std::size_t>(j)];
+      if (f.empty()) continue;
+      const double* e = pairs_.data() + 4 * j;
+      for (const auto& [p, wp] : f)
+        for (const auto& [q, wq] : f) {
+          const double w = wp * wq;
+          g(2 * p, 2 * q) += w * e[0];
+          g(2 * p, 2 * q + 1) += w * e[1];
+          g(2 * p + 1, 2 * q) += w * e[2];
+          g(2 * p + 1, 2 * q + 1) += w * e[3];
+        }
+    }
+    Eigen::MatrixXd c = k_ * g;
+    c.diagonal().array() += 1.0;
+    lu_.compute(c);
+  }
+  void solve(const Eigen::VectorXd& b, Eigen::VectorXd& x) const {
+    apply_pairs(pairs_, b, x);
+    const VelocitySystem& a = *a_;
+    const auto m = static_cast<Eigen::Index>(a.constraints.size());
+    t_.resize(2 * m);
+    for (Eigen::Index q = 0; q < m; ++q) {
+      const VelocitySystem::Constraint& c = a.constraints[static_cast<std::size_t>(q)];
+      double sx = 0.0, sy = 0.0;
+      for (int r = c.first; r < c.first + c.count; ++r) {
+        const int j = a.constraint_particles[static_cast<std::size_t>(r)];
+        const double w = a.constraint_weights[static_cast<std::size_t>(r)];
+        sx += w * x[2 * j];
+        sy += w * x[2 * j + 1];
+      }
+      t_[2 * q] = sx;
+      t_[2 * q + 1] = sy;
+    }
+    s_ = lu_.solve(k_ * t_);
+    for (Eigen::Index q = 0; q < m; ++q) {
+      const VelocitySystem::Constraint& c = a.constraints[static_cast<std::size_t>(q)];
+      for (int r = c.first; r < c.first + c.count; ++r) {
+        const int j = a.constraint_particles[static_cast<std::size_t>(r)];
+        const double w = a.constraint_weights[static_cast<std::size_t>(r)];
+        const double* e = pairs_.data() + 4 * j;
+        const double fx = w * s_[2 * q], fy = w * s_[2 * q + 1];
+        x[2 * j] -= e[0] * fx + e[1] * fy;
+        x[2 * j + 1] -= e[2] * fx + e[3] * fy;
+      }
+    }
+  }
+
+ private:
+  const VelocitySystem* a_ = nullptr;
+  std::vector<double> pairs_;  ///< the inverted 2 × 2 blocks, row-major, 4 per particle
+  Eigen::MatrixXd k_;          ///< K over the constrained unknowns
+  Eigen::PartialPivLU<Eigen::MatrixXd> lu_;
+  mutable Eigen::VectorXd t_, s_;
+};
+
 // BiCGSTAB (van der Vorst 1992) in the form of Eigen's bicgstab(), the
 // same iteration and stopping rule (|r|² ≤ tol² |b|², one restart when r
 // turns orthogonal to r0), on the structured system, its vector updates
 // fused and threaded.
-SolveReport bicgstab(const VelocitySystem& a, const StructuredBlockJacobi& m, const Eigen::VectorXd& b,
-                     Eigen::VectorXd& x, double tol, int max_iter) {
+template <class Operator, class Preconditioner>
+SolveReport bicgstab(const Operator& a, const Preconditioner& m, const Eigen::VectorXd& b, Eigen::VectorXd& x,
+                     double tol, int max_iter) {
   const auto n = static_cast<int>(b.size());
   Eigen::VectorXd r(n), r0(n), v = Eigen::VectorXd::Zero(n), p = Eigen::VectorXd::Zero(n), y(n), z(n), s(n), t(n);
   auto residual = [&] {
@@ -603,6 +783,16 @@ class BlockSolver final : public EigenSolver<Eigen::BiCGSTAB<SparseMatrix, Block
   using EigenSolver::solve;
   SolveReport solve(const VelocitySystem& a, const Eigen::VectorXd& b, Eigen::VectorXd& x,
                     const CoupledBlocks& blocks) const override {
+    if (!a.constraints.empty()) {  // Pᵀ A P u = Pᵀ b, x = P u
+      Eigen::VectorXd rb = b;
+      a.gather(rb);
+      for (const VelocitySystem::Constraint& c : a.constraints) x[2 * c.particle] = x[2 * c.particle + 1] = 0.0;
+      ReducedMarkerSchur m;
+      m.factorize(a);
+      const SolveReport r = bicgstab(ReducedSystem(a), m, rb, x, tol_, max_iter_);
+      a.expand(x);
+      return r;
+    }
     StructuredBlockJacobi m;
     m.factorize(a, blocks);
     return bicgstab(a, m, b, x, tol_, max_iter_);
@@ -633,6 +823,33 @@ void VelocitySystem::apply(const Eigen::VectorXd& x, Eigen::VectorXd& y) const {
 
 void VelocitySystem::subtract_extra(double c, const Eigen::VectorXd& x, Eigen::VectorXd& y) const {
   add_extra(*this, -c, x, y);
+}
+
+void VelocitySystem::expand(Eigen::VectorXd& x) const {
+  for (const Constraint& c : constraints) {
+    double sx = 0.0, sy = 0.0;
+    for (int r = c.first; r < c.first + c.count; ++r) {
+      const int j = constraint_particles[static_cast<std::size_t>(r)];
+      const double w = constraint_weights[static_cast<std::size_t>(r)];
+      sx += w * x[2 * j];
+      sy += w * x[2 * j + 1];
+    }
+    x[2 * c.particle] = sx;
+    x[2 * c.particle + 1] = sy;
+  }
+}
+
+void VelocitySystem::gather(Eigen::VectorXd& y) const {
+  for (const Constraint& c : constraints) {
+    const double yx = y[2 * c.particle], yy = y[2 * c.particle + 1];
+    for (int r = c.first; r < c.first + c.count; ++r) {
+      const int j = constraint_particles[static_cast<std::size_t>(r)];
+      const double w = constraint_weights[static_cast<std::size_t>(r)];
+      y[2 * j] += w * yx;
+      y[2 * j + 1] += w * yy;
+    }
+    y[2 * c.particle] = y[2 * c.particle + 1] = 0.0;
+  }
 }
 
 SparseMatrix VelocitySystem::assemble() const {

@@ -93,6 +93,32 @@ struct VelocitySystem {
   std::vector<Tie> ties;
   std::vector<int> tie_particles;
   std::vector<double> tie_weights;
+  /// K_c in the form shared_membrane's Jacobian gives it: a sparse band plus
+  /// a symmetric rank-one part, K = band + sigma g gᵀ, over the (x, y) of
+  /// `particles`, interleaved (the immersed markers' membranes; a product
+  /// reads the band, not a dense matrix).
+  struct BandedBlock {
+    std::vector<int> particles;
+    Eigen::SparseMatrix<double> band;
+    double sigma = 0.0;
+    Eigen::VectorXd g;
+  };
+  std::vector<BandedBlock> banded_blocks;
+  /// Constrained particles (immersed markers): particle c.particle moves with
+  /// Σ w v_j over constraint_particles[c.first .. c.first + c.count), weights
+  /// constraint_weights[c.first ..] (unconstrained particles only). With
+  /// constraints, A's rows and columns of the constrained particles are
+  /// eliminated: with P the map from the unconstrained velocities to all
+  /// (identity on them, the weights on the constrained ones), the solve is
+  /// Pᵀ A P u = Pᵀ b and its result P u. A constrained particle's own force
+  /// (its row of A and b) is so spread to the particles it follows with the
+  /// weights it follows them by; momentum is conserved when Σ w = 1.
+  struct Constraint {
+    int particle, first, count;
+  };
+  std::vector<Constraint> constraints;
+  std::vector<int> constraint_particles;
+  std::vector<double> constraint_weights;
 
   [[nodiscard]] int unknowns() const { return 2 * static_cast<int>(scalar.rows()); }
   /// \brief y = A x (threaded over the rows of S).
@@ -103,6 +129,12 @@ struct VelocitySystem {
   /// \brief A as one sparse matrix (for the solvers without a structured
   /// solve, and for tests).
   [[nodiscard]] SparseMatrix assemble() const;
+  /// \brief x ← P x: each constrained particle's (x, y) set to the weighted
+  /// sum of the particles it follows.
+  void expand(Eigen::VectorXd& x) const;
+  /// \brief y ← Pᵀ y: each constrained particle's entries added, weighted, to
+  /// the particles it follows, then zeroed.
+  void gather(Eigen::VectorXd& y) const;
 };
 
 class LinearSolver {
@@ -112,7 +144,10 @@ class LinearSolver {
   virtual SolveReport solve(const SparseMatrix& a, const Eigen::VectorXd& b, Eigen::VectorXd& x,
                             const CoupledBlocks& blocks = {}) const = 0;
   /// \brief The same for the structured velocity system; by default on its
-  /// assembled matrix (`bicgstab_block` solves it matrix-free).
+  /// assembled matrix (`bicgstab_block` solves it matrix-free, and is the
+  /// one that eliminates constraints: with constraints, `blocks` is unused
+  /// and its preconditioner inverts the constrained particles' stiffness,
+  /// spread onto the particles they follow, in the constraints' space).
   virtual SolveReport solve(const VelocitySystem& a, const Eigen::VectorXd& b, Eigen::VectorXd& x,
                             const CoupledBlocks& blocks = {}) const {
     return solve(a.assemble(), b, x, blocks);
