@@ -471,7 +471,7 @@ const std::vector<KeySpec>& key_table() {
                  "how the membrane meets the fluid: \"particles\" (its nodes are SPH particles of the fluid, "
                  "the source's model) or \"immersed\" (massless markers in an uncut fluid, moved with the "
                  "fluid's kernel mean, their forces spread with the same kernel, as in IB; implicit integration, "
-                 "equal viscosities; docs/BENCHMARKS.md section 17, part 6)",
+                 "equal viscosities; docs/BENCHMARKS.md section 17, parts 6 and 7)",
                  {"particles", "immersed"}};
       mc.set = [](Scene& s, const Value& v) {
         s.sph.coupling = std::get<std::string>(v) == "immersed" ? SphCoupling::immersed : SphCoupling::particles;
@@ -1069,10 +1069,11 @@ class Reader {
     if (s.sph.coupling == SphCoupling::immersed) {
       if (s.sph.integration != SphIntegration::implicit)
         fail_at("sph.membrane_coupling",
-                "\"immersed\" needs sph.time_integration = \"implicit\" (the markers are tied to the fluid "
-                "in the velocity solve)");
+                "\"immersed\" needs sph.time_integration = \"implicit\" (the markers are constrained to the "
+                "fluid in the velocity solve)");
       if (s.sph.membrane_tie > 0.0)
-        fail_at("sph.membrane_coupling", "\"immersed\" ties the markers itself: give no sph.membrane_tie");
+        fail_at("sph.membrane_coupling",
+                "\"immersed\" holds the markers to the fluid itself: give no sph.membrane_tie");
       if (s.fluid.cytoplasm_viscosity != s.fluid.viscosity)
         fail_at("sph.membrane_coupling",
                 "\"immersed\" needs fluid.cytoplasm_viscosity = fluid.viscosity (fluid may pass the markers, "

@@ -518,7 +518,9 @@ class ReducedMarkerSchur {
     for (int q = 0; q < n; ++q) invert_pair(pairs_.data() + 4 * q);
     const auto m = static_cast<Eigen::Index>(a.constraints.size());
     // K over the constrained unknowns.
-    k_ = Eigen::MatrixXd::Zero(2 * m, 2 * m);
+    std::vector<Eigen::Triplet<double>> t;
+    rank_sigma_.clear();
+    rank_g_.clear();
     for (const VelocitySystem::BandedBlock& b : a.banded_blocks) {
       std::vector<int> u(static_cast<std::size_t>(b.band.rows()));
       for (std::size_t r = 0; r < u.size(); ++r) {
@@ -527,11 +529,16 @@ class ReducedMarkerSchur {
       }
       for (int col = 0; col < b.band.outerSize(); ++col)
         for (Eigen::SparseMatrix<double>::InnerIterator it(b.band, col); it; ++it)
-          if (u[it.row()] >= 0 && u[col] >= 0) k_(u[it.row()], u[col]) += it.value();
+          if (u[it.row()] >= 0 && u[col] >= 0) t.emplace_back(u[it.row()], u[col], it.value());
+      if (b.sigma == 0.0) continue;
+      Eigen::VectorXd g = Eigen::VectorXd::Zero(2 * m);
       for (Eigen::Index r = 0; r < b.g.size(); ++r)
-        for (Eigen::Index c = 0; c < b.g.size(); ++c)
-          if (u[r] >= 0 && u[c] >= 0) k_(u[r], u[c]) += b.sigma * b.g[r] * b.g[c];
+        if (u[r] >= 0) g[u[r]] = b.g[r];
+      rank_sigma_.push_back(b.sigma);
+      rank_g_.push_back(std::move(g));
     }
+    kb_.resize(2 * m, 2 * m);
+    kb_.setFromTriplets(t.begin(), t.end());
     // G = Φ D⁻¹ Φᵀ: the markers following each particle, then every pair of them.
     std::vector<std::vector<std::pair<int, double>>> followers(static_cast<std::size_t>(n));
     for (std::size_t q = 0; q < a.constraints.size(); ++q) {
@@ -554,7 +561,10 @@ class ReducedMarkerSchur {
           g(2 * p + 1, 2 * q + 1) += w * e[3];
         }
     }
-    Eigen::MatrixXd c = k_ * g;
+    // C = I + K G, K = K_band + Σ σ g gᵀ: the band sparse, each rank-one part as one outer product.
+    Eigen::MatrixXd c = kb_ * g;
+    for (std::size_t r = 0; r < rank_g_.size(); ++r)
+      c.noalias() += (rank_sigma_[r] * rank_g_[r]) * (rank_g_[r].transpose() * g);
     c.diagonal().array() += 1.0;
     lu_.compute(c);
   }
@@ -575,7 +585,9 @@ class ReducedMarkerSchur {
       t_[2 * q] = sx;
       t_[2 * q + 1] = sy;
     }
-    s_ = lu_.solve(k_ * t_);
+    Eigen::VectorXd kt = kb_ * t_;
+    for (std::size_t r = 0; r < rank_g_.size(); ++r) kt += (rank_sigma_[r] * rank_g_[r].dot(t_)) * rank_g_[r];
+    s_ = lu_.solve(kt);
     for (Eigen::Index q = 0; q < m; ++q) {
       const VelocitySystem::Constraint& c = a.constraints[static_cast<std::size_t>(q)];
       for (int r = c.first; r < c.first + c.count; ++r) {
@@ -591,8 +603,10 @@ class ReducedMarkerSchur {
 
  private:
   const VelocitySystem* a_ = nullptr;
-  std::vector<double> pairs_;  ///< the inverted 2 × 2 blocks, row-major, 4 per particle
-  Eigen::MatrixXd k_;          ///< K over the constrained unknowns
+  std::vector<double> pairs_;       ///< the inverted 2 × 2 blocks, row-major, 4 per particle
+  Eigen::SparseMatrix<double> kb_;  ///< K's band over the constrained unknowns
+  std::vector<double> rank_sigma_;  ///< K's rank-one parts σ g gᵀ, one per banded block
+  std::vector<Eigen::VectorXd> rank_g_;
   Eigen::PartialPivLU<Eigen::MatrixXd> lu_;
   mutable Eigen::VectorXd t_, s_;
 };
