@@ -163,26 +163,44 @@ TEST(Resume, StoppedAndResumedEqualsUninterrupted) {
   }
 }
 
+// kCase to 0.1 ms with `sph_keys` in [sph], stopped after the 0.02 ms
+// checkpoint and resumed: the resumed run's outputs equal the uninterrupted
+// run's byte for byte; `summary` is the resumed run's summary.json.
+void expect_resumed_implicit_equal(const std::string& name, const std::string& sph_keys, nlohmann::json& summary) {
+  const fs::path dir = fresh(name);
+  const fs::path case_file = dir / "case.toml";
+  std::string c = kCase;
+  c.replace(c.find("0.04 ms"), 7, "0.1 ms");
+  c.replace(c.find("0.005 ms"), 8, "0.02 ms");
+  std::ofstream(case_file) << c << "[sph]\n" << sph_keys;
+  const fs::path full = dir / "full", cut = dir / "cut";
+  ASSERT_NO_FATAL_FAILURE(run_stopped_and_resumed(case_file, full, cut, 0.1e-3));
+  summary = nlohmann::json::parse(slurp(cut / "summary.json"));
+  EXPECT_EQ(summary["status"], "completed");
+  EXPECT_EQ(summary["resumed"], true);
+  EXPECT_EQ(slurp(full / "timeseries.csv"), slurp(cut / "timeseries.csv"));
+  EXPECT_EQ(slurp(full / "shapes.csv"), slurp(cut / "shapes.csv"));
+  EXPECT_EQ(slurp(full / "profile.csv"), slurp(cut / "profile.csv"));
+}
+
 // The implicit SPH integration carries a history (the velocity one step back,
 // the last step and pressure increment, for BDF2 and the solves' first
 // guesses): all of it is in the checkpoint, so the resumed run repeats the
 // uninterrupted one byte for byte.
 TEST(Resume, ImplicitSphStoppedAndResumedEqualsUninterruptedByteForByte) {
-  const fs::path dir = fresh("implicit");
-  const fs::path case_file = dir / "case.toml";
-  std::string c = kCase;
-  c.replace(c.find("0.04 ms"), 7, "0.1 ms");
-  c.replace(c.find("0.005 ms"), 8, "0.02 ms");
-  std::ofstream(case_file) << c << "[sph]\ntime_integration = \"implicit\"\n";
-  const fs::path full = dir / "full", cut = dir / "cut";
-  ASSERT_NO_FATAL_FAILURE(run_stopped_and_resumed(case_file, full, cut, 0.1e-3));
-  const auto done = nlohmann::json::parse(slurp(cut / "summary.json"));
-  EXPECT_EQ(done["status"], "completed");
-  EXPECT_EQ(done["resumed"], true);
+  nlohmann::json done;
+  expect_resumed_implicit_equal("implicit", "time_integration = \"implicit\"\n", done);
   EXPECT_EQ(done["numerics"]["time_integration"], "implicit");
-  EXPECT_EQ(slurp(full / "timeseries.csv"), slurp(cut / "timeseries.csv"));
-  EXPECT_EQ(slurp(full / "shapes.csv"), slurp(cut / "shapes.csv"));
-  EXPECT_EQ(slurp(full / "profile.csv"), slurp(cut / "profile.csv"));
+}
+
+// The immersed markers (sph.membrane_coupling = "immersed") carry nothing
+// beyond the nodes' positions and the implicit history: the resumed run
+// repeats the uninterrupted one byte for byte as well.
+TEST(Resume, ImmersedSphStoppedAndResumedEqualsUninterruptedByteForByte) {
+  nlohmann::json done;
+  expect_resumed_implicit_equal("immersed", "time_integration = \"implicit\"\nmembrane_coupling = \"immersed\"\n",
+                                done);
+  EXPECT_EQ(done["numerics"]["membrane_coupling"], "immersed");
 }
 
 // Several cells (issue #13): every cell's nodes are in the checkpoint, and

@@ -130,6 +130,13 @@ bool check_sph(const cases::Scene& s, const cases::Budget& budget, nlohmann::jso
       std::printf("  dt limits                viscous %.4g s, acoustic %.4g s (at rest)\n", n.dt_viscous,
                   n.dt_acoustic0);
     }
+    if (s.membrane || !s.cells.empty() || s.cell_layout) {
+      const bool immersed = s.sph.coupling == cases::SphCoupling::immersed;
+      out["membrane_coupling"] = immersed ? "immersed" : "particles";
+      std::printf("  membrane coupling        %s\n",
+                  immersed ? "immersed (massless markers moving with the fluid's kernel mean)"
+                           : "particles (the nodes are SPH particles)");
+    }
     return estimate_within_budget(s, sph::estimate(s), budget, out);
   } catch (const cases::CaseError& e) {
     std::fprintf(stderr, "error: %s\n", e.what());

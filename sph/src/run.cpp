@@ -198,7 +198,8 @@ class SphMethod final : public run::Method {
                      {"dt_limit", to_string(sim_->last_step().limit)},
                      {"dt_membrane_s", sim_->last_step().membrane},
                      {"membrane_substeps", sim_->last_step().substeps},
-                     {"time_integration", sim_->implicit() ? "implicit" : "explicit"}};
+                     {"time_integration", sim_->implicit() ? "implicit" : "explicit"},
+                     {"membrane_coupling", sim_->immersed() ? "immersed" : "particles"}};
     if (sim_->implicit()) {
       const ImplicitStats& st = sim_->implicit_stats();
       const double per = st.steps > 0 ? 1.0 / static_cast<double>(st.steps) : 0.0;

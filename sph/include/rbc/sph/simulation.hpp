@@ -140,6 +140,8 @@ class Simulation {
   /// \brief The prescribed x-velocity of each wall particle (by wall index).
   [[nodiscard]] const std::vector<double>& wall_velocity_x() const { return wall_u_; }
   [[nodiscard]] bool implicit() const { return par_.sph.integration == cases::SphIntegration::implicit; }
+  /// \brief sph.membrane_coupling = "immersed": the membrane nodes are markers constrained to the fluid.
+  [[nodiscard]] bool immersed() const { return immersed_; }
   [[nodiscard]] const ImplicitStats& implicit_stats() const { return stats_; }
   /// \brief The cell (the first of several), or nullptr in a scene without one.
   [[nodiscard]] const CellCoupling* cell() const { return cells_.empty() ? nullptr : &cells_.front(); }
