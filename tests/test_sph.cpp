@@ -223,13 +223,13 @@ TEST(LinearSolver, StructuredVelocitySystemSolvesAsItsAssembledMatrix) {
 
 // Immersed markers in miniature: a strip of 320 fluid particles and, after
 // them, 12 massless markers (rows of S empty), each following five fluid
-// particles (Σ w = 1), their membrane a stiff spring chain (a banded block)
-// plus an area-like rank-one part. The block solver eliminates the markers
+// particles (Σ w = 1), in two cells whose membranes are stiff spring chains
+// (banded blocks) plus an area-like rank-one part. The block solver eliminates the markers
 // (Pᵀ A P u = Pᵀ b, x = P u) and finds what a direct solve of the reduced
 // system finds; the markers end where their weights put them; spreading
 // conserves momentum; and the banded block's product is its assembled
 // matrix's.
-TEST(LinearSolver, ConstrainedMarkersAreEliminatedAsADirectSolveDoes) {
+void expect_markers_eliminated(int shift) {
   const int nx = 40, ny = 8, nf = nx * ny, nm = 12, n = nf + nm;
   VelocitySystem v;
   {
@@ -242,32 +242,39 @@ TEST(LinearSolver, ConstrainedMarkersAreEliminatedAsADirectSolveDoes) {
     v.scalar.setFromTriplets(t.begin(), t.end());
   }
   for (int i = 0; i < nx; ++i) v.pair_blocks.push_back({i, 3.0 + 0.1 * i, 0.5 + 0.01 * i, 2.0});
-  VelocitySystem::BandedBlock& m = v.banded_blocks.emplace_back();
-  std::vector<Eigen::Triplet<double>> t;
-  for (int k = 0; k < nm; ++k) {
-    m.particles.push_back(nf + k);
-    for (int d = 0; d < 2; ++d) {
-      const int u = 2 * k + d;
-      t.emplace_back(u, u, 2e4 * (1.0 + 0.1 * d));
-      if (k + 1 < nm) {
-        t.emplace_back(u, u + 2, -1e4);
-        t.emplace_back(u + 2, u, -1e4);
+  // Two cells of six markers each, side by side (shift 0: marker 5 of the
+  // first and marker 0 of the second follow one fluid particle in common, and
+  // the preconditioner inverts them together) or apart (each alone).
+  const int per = nm / 2;
+  for (int cell = 0; cell < 2; ++cell) {
+    VelocitySystem::BandedBlock& m = v.banded_blocks.emplace_back();
+    std::vector<Eigen::Triplet<double>> t;
+    for (int l = 0; l < per; ++l) {
+      const int k = cell * per + l;
+      m.particles.push_back(nf + k);
+      for (int d = 0; d < 2; ++d) {
+        const int u = 2 * l + d;
+        t.emplace_back(u, u, 2e4 * (1.0 + 0.1 * d + 0.2 * cell));
+        if (l + 1 < per) {
+          t.emplace_back(u, u + 2, -1e4);
+          t.emplace_back(u + 2, u, -1e4);
+        }
+      }
+      const int fluid0 = 3 * nx + 4 + 2 * k + (cell == 1 ? shift : 0);  // rows 3 and 4 under marker k
+      v.constraints.push_back({nf + k, static_cast<int>(v.constraint_particles.size()), 5});
+      const int follow[5] = {fluid0, fluid0 + 1, fluid0 + nx, fluid0 + nx + 1, fluid0 + 2};
+      const double w[5] = {0.3, 0.25, 0.2, 0.15, 0.1};
+      for (int q = 0; q < 5; ++q) {
+        v.constraint_particles.push_back(follow[q]);
+        v.constraint_weights.push_back(w[q]);
       }
     }
-    const int fluid0 = 3 * nx + 4 + 2 * k;  // rows 3 and 4 of the strip under marker k
-    v.constraints.push_back({nf + k, static_cast<int>(v.constraint_particles.size()), 5});
-    const int follow[5] = {fluid0, fluid0 + 1, fluid0 + nx, fluid0 + nx + 1, fluid0 + 2};
-    const double w[5] = {0.3, 0.25, 0.2, 0.15, 0.1};
-    for (int q = 0; q < 5; ++q) {
-      v.constraint_particles.push_back(follow[q]);
-      v.constraint_weights.push_back(w[q]);
-    }
+    m.band.resize(2 * per, 2 * per);
+    m.band.setFromTriplets(t.begin(), t.end());
+    m.sigma = 3e3 * (1 + cell);
+    m.g.resize(2 * per);
+    for (int u = 0; u < 2 * per; ++u) m.g[u] = std::sin(0.7 * u + 0.2 + cell);
   }
-  m.band.resize(2 * nm, 2 * nm);
-  m.band.setFromTriplets(t.begin(), t.end());
-  m.sigma = 3e3;
-  m.g.resize(2 * nm);
-  for (int u = 0; u < 2 * nm; ++u) m.g[u] = std::sin(0.7 * u + 0.2);
 
   // The banded block's product and its assembled entries agree.
   const SparseMatrix a = v.assemble();
@@ -293,7 +300,7 @@ TEST(LinearSolver, ConstrainedMarkersAreEliminatedAsADirectSolveDoes) {
   for (int k = nf; k < n; ++k) EXPECT_EQ(g[2 * k], 0.0);
 
   // The reference: P (2n × 2nf) explicitly, (Pᵀ A P) u = Pᵀ b by sparse LU.
-  t.clear();
+  std::vector<Eigen::Triplet<double>> t;
   for (int i = 0; i < nf; ++i) {
     t.emplace_back(2 * i, 2 * i, 1.0);
     t.emplace_back(2 * i + 1, 2 * i + 1, 1.0);
@@ -324,11 +331,16 @@ TEST(LinearSolver, ConstrainedMarkersAreEliminatedAsADirectSolveDoes) {
     EXPECT_DOUBLE_EQ(xs[2 * c.particle], ux) << "marker " << c.particle;
     EXPECT_DOUBLE_EQ(xs[2 * c.particle + 1], uy) << "marker " << c.particle;
   }
-  // The chain's stiffness, spread onto the 60 followed particles, is inverted
+  // The chains' stiffness, spread onto the followed particles, is inverted
   // inside the preconditioner (against the fluid's diagonal): few iterations.
-  std::printf("markers eliminated: %d iterations, |x - x_direct| / |x_direct| %.2g\n", r.iterations,
-              (xs - x_ref).norm() / x_ref.norm());
+  std::printf("markers eliminated (cells %s): %d iterations, |x - x_direct| / |x_direct| %.2g\n",
+              shift == 0 ? "touching" : "apart", r.iterations, (xs - x_ref).norm() / x_ref.norm());
   EXPECT_LE(r.iterations, 30);
+}
+
+TEST(LinearSolver, ConstrainedMarkersAreEliminatedAsADirectSolveDoes) {
+  expect_markers_eliminated(0);
+  expect_markers_eliminated(10);
 }
 
 // ---- neighbour lists ---------------------------------------------------------------

@@ -42,7 +42,6 @@
 #include <cmath>
 #include <cstdio>
 #include <limits>
-#include <stdexcept>
 
 namespace rbc::sph {
 
@@ -265,8 +264,8 @@ void Simulation::assemble_velocity(double dt, double alpha2, Eigen::VectorXd& rh
   // area's rank-one part; the contact between cells stays explicit, its
   // stiffness 2 strength/range being ~1e-3 of the springs'), and F(xⁿ)/m on
   // the right-hand side.
-  // (Immersed markers keep J as its band and rank-one part: their reduced
-  // system's preconditioner factorises the band sparsely.)
+  // (Immersed markers keep J as its band and rank-one part, as the reduced
+  // system's preconditioner uses them.)
   for (const CellCoupling& cell : cells_) {
     std::vector<int> particles;
     for (int k = 0; k < cell.node_count(); ++k) {
@@ -322,7 +321,14 @@ void Simulation::assemble_velocity(double dt, double alpha2, Eigen::VectorXd& rh
           sw += w;
           ++c.count;
         }
-        if (c.count == 0) throw std::runtime_error("an immersed marker has no fluid within the kernel's support");
+        if (c.count == 0) {  // the membrane has left the fluid: a failed run, not a solve
+          solve_failure_ = cases::Failure{"an immersed membrane marker has no fluid within the kernel's support",
+                                          st_.time,
+                                          st_.steps,
+                                          p_.id[pk],
+                                          {p_.x[pk], p_.y[pk]}};
+          return;
+        }
         for (int q = c.first; q < c.first + c.count; ++q) sys.constraint_weights[static_cast<std::size_t>(q)] /= sw;
         sys.constraints.push_back(c);
       }
@@ -456,12 +462,13 @@ void Simulation::step_implicit() {
     p_.vy[i] = hy;
   }
   assemble_velocity(dte, alpha2, rhs);  // reads the history from vx, vy
+  if (solve_failure_) return;
   stats_.assemble_s += seconds_since(t0);
   t0 = Clock::now();
   // Each cell's membrane nodes and the fluid particles in contact with it are
   // tied far more stiffly than anything else: each cell's block is solved
   // exactly. A particle touching two cells joins the first one's block.
-  CoupledBlocks blocks(immersed_ ? 0 : cells_.size());  // immersed: the solver's band block instead
+  CoupledBlocks blocks(immersed_ ? 0 : cells_.size());  // immersed: the solver's marker-space inverse instead
   if (!cells_.empty() && !immersed_) {
     std::vector<std::vector<int>> in_block(cells_.size());
     for (std::size_t c = 0; c < cells_.size(); ++c) {

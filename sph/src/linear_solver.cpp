@@ -487,7 +487,7 @@ class ReducedSystem {
 // stiffness (band and rank-one part) over the constrained unknowns, inverted
 // by the Woodbury formula in the markers' space:
 //   M⁻¹ = D⁻¹ − D⁻¹ Φᵀ (I + K G)⁻¹ K Φ D⁻¹,  G = Φ D⁻¹ Φᵀ,
-// one dense LU of 2m × 2m (m markers) per solve. The membrane's stiffness,
+// one dense LU of 2m × 2m (m markers) per cell and solve. The membrane's stiffness,
 // spread onto the fluid, is so inverted exactly against the fluid's diagonal;
 // the fluid's own couplings are left to the iteration, as for every other
 // particle. Measured on the CI case (docs/BENCHMARKS.md 17 part 7): 11.9
@@ -516,99 +516,166 @@ class ReducedMarkerSchur {
       e[1] = e[2] = 0.0;
     }
     for (int q = 0; q < n; ++q) invert_pair(pairs_.data() + 4 * q);
-    const auto m = static_cast<Eigen::Index>(a.constraints.size());
-    // K over the constrained unknowns.
-    std::vector<Eigen::Triplet<double>> t;
-    rank_sigma_.clear();
-    rank_g_.clear();
-    for (const VelocitySystem::BandedBlock& b : a.banded_blocks) {
-      std::vector<int> u(static_cast<std::size_t>(b.band.rows()));
-      for (std::size_t r = 0; r < u.size(); ++r) {
-        const int q = constrained[static_cast<std::size_t>(b.particles[r / 2])];
-        u[r] = q < 0 ? -1 : 2 * q + static_cast<int>(r % 2);
+    // The groups: the banded blocks (cells), those whose markers follow a
+    // particle in common joined (union-find), each with its constrained
+    // particles, K over them, G within it and its own (I + K G)⁻¹. So the cost
+    // grows with the number of cells apart, not as the cube of all markers,
+    // and cells close enough to share fluid are still inverted together.
+    const auto nc = a.constraints.size();
+    const auto nblocks = a.banded_blocks.size();
+    std::vector<int> block_of(nc, -1);
+    for (std::size_t bi = 0; bi < nblocks; ++bi)
+      for (const int p : a.banded_blocks[bi].particles) {
+        const int q = constrained[static_cast<std::size_t>(p)];
+        if (q >= 0 && block_of[static_cast<std::size_t>(q)] < 0)
+          block_of[static_cast<std::size_t>(q)] = static_cast<int>(bi);
       }
-      for (int col = 0; col < b.band.outerSize(); ++col)
-        for (Eigen::SparseMatrix<double>::InnerIterator it(b.band, col); it; ++it)
-          if (u[it.row()] >= 0 && u[col] >= 0) t.emplace_back(u[it.row()], u[col], it.value());
-      if (b.sigma == 0.0) continue;
-      Eigen::VectorXd g = Eigen::VectorXd::Zero(2 * m);
-      for (Eigen::Index r = 0; r < b.g.size(); ++r)
-        if (u[r] >= 0) g[u[r]] = b.g[r];
-      rank_sigma_.push_back(b.sigma);
-      rank_g_.push_back(std::move(g));
-    }
-    kb_.resize(2 * m, 2 * m);
-    kb_.setFromTriplets(t.begin(), t.end());
-    // G = Φ D⁻¹ Φᵀ: the markers following each particle, then every pair of them.
     std::vector<std::vector<std::pair<int, double>>> followers(static_cast<std::size_t>(n));
-    for (std::size_t q = 0; q < a.constraints.size(); ++q) {
+    for (std::size_t q = 0; q < nc; ++q) {
+      if (block_of[q] < 0) continue;
       const VelocitySystem::Constraint& c = a.constraints[q];
       for (int r = c.first; r < c.first + c.count; ++r)
         followers[static_cast<std::size_t>(a.constraint_particles[static_cast<std::size_t>(r)])].emplace_back(
             static_cast<int>(q), a.constraint_weights[static_cast<std::size_t>(r)]);
     }
-    Eigen::MatrixXd g = Eigen::MatrixXd::Zero(2 * m, 2 * m);
+    std::vector<int> root(nblocks);
+    for (std::size_t bi = 0; bi < nblocks; ++bi) root[bi] = static_cast<int>(bi);
+    auto find = [&root](int x) {
+      while (root[static_cast<std::size_t>(x)] != x) x = root[static_cast<std::size_t>(x)];
+      return x;
+    };
+    for (const auto& f : followers)
+      for (std::size_t k = 1; k < f.size(); ++k) {
+        const int x = find(block_of[static_cast<std::size_t>(f[0].first)]);
+        const int y = find(block_of[static_cast<std::size_t>(f[k].first)]);
+        if (x != y) root[static_cast<std::size_t>(std::max(x, y))] = std::min(x, y);
+      }
+    // Members: each group's constraints, block by block.
+    group_of_.assign(nc, -1);
+    local_.assign(nc, -1);
+    groups_.clear();
+    std::vector<int> group_of_block(nblocks, -1);
+    for (std::size_t bi = 0; bi < nblocks; ++bi) {
+      const auto r = static_cast<std::size_t>(find(static_cast<int>(bi)));
+      if (group_of_block[r] < 0) {
+        group_of_block[r] = static_cast<int>(groups_.size());
+        groups_.emplace_back();
+      }
+      group_of_block[bi] = group_of_block[r];
+    }
+    for (std::size_t q = 0; q < nc; ++q) {
+      if (block_of[q] < 0) continue;
+      const int gi = group_of_block[static_cast<std::size_t>(block_of[q])];
+      Group& gr = groups_[static_cast<std::size_t>(gi)];
+      group_of_[q] = gi;
+      local_[q] = static_cast<int>(gr.members.size());
+      gr.members.push_back(static_cast<int>(q));
+    }
+    // K over each group: the blocks' bands and rank-one parts in the group's numbering.
+    std::vector<std::vector<Eigen::Triplet<double>>> band(groups_.size());
+    for (std::size_t bi = 0; bi < nblocks; ++bi) {
+      const VelocitySystem::BandedBlock& b = a.banded_blocks[bi];
+      const auto gi = static_cast<std::size_t>(group_of_block[bi]);
+      std::vector<int> u(2 * b.particles.size(), -1);  // block unknown → group unknown
+      for (std::size_t k = 0; k < b.particles.size(); ++k) {
+        const int q = constrained[static_cast<std::size_t>(b.particles[k])];
+        if (q < 0 || block_of[static_cast<std::size_t>(q)] != static_cast<int>(bi)) continue;
+        u[2 * k] = 2 * local_[static_cast<std::size_t>(q)];
+        u[2 * k + 1] = u[2 * k] + 1;
+      }
+      for (int col = 0; col < b.band.outerSize(); ++col)
+        for (Eigen::SparseMatrix<double>::InnerIterator it(b.band, col); it; ++it) {
+          const int row = u[static_cast<std::size_t>(it.row())], c = u[static_cast<std::size_t>(col)];
+          if (row >= 0 && c >= 0) band[gi].emplace_back(row, c, it.value());
+        }
+      if (b.sigma == 0.0) continue;
+      Eigen::VectorXd g = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(2 * groups_[gi].members.size()));
+      for (Eigen::Index r = 0; r < b.g.size(); ++r)
+        if (const int l = u[static_cast<std::size_t>(r)]; l >= 0) g[l] = b.g[r];
+      groups_[gi].rank.emplace_back(b.sigma, std::move(g));
+    }
+    for (std::size_t gi = 0; gi < groups_.size(); ++gi) {
+      Group& gr = groups_[gi];
+      const auto m2 = static_cast<Eigen::Index>(2 * gr.members.size());
+      gr.kb.resize(m2, m2);
+      gr.kb.setFromTriplets(band[gi].begin(), band[gi].end());
+      gr.gm = Eigen::MatrixXd::Zero(m2, m2);
+    }
+    // G = Φ D⁻¹ Φᵀ within each group: every pair of markers following a particle (one group, by construction).
     for (int j = 0; j < n; ++j) {
       const auto& f = followers[static_cast<std::size_t>(j)];
-      if (f.empty()) continue;
       const double* e = pairs_.data() + 4 * j;
       for (const auto& [p, wp] : f)
         for (const auto& [q, wq] : f) {
+          Eigen::MatrixXd& g = groups_[static_cast<std::size_t>(group_of_[static_cast<std::size_t>(p)])].gm;
+          const int lp = 2 * local_[static_cast<std::size_t>(p)], lq = 2 * local_[static_cast<std::size_t>(q)];
           const double w = wp * wq;
-          g(2 * p, 2 * q) += w * e[0];
-          g(2 * p, 2 * q + 1) += w * e[1];
-          g(2 * p + 1, 2 * q) += w * e[2];
-          g(2 * p + 1, 2 * q + 1) += w * e[3];
+          g(lp, lq) += w * e[0];
+          g(lp, lq + 1) += w * e[1];
+          g(lp + 1, lq) += w * e[2];
+          g(lp + 1, lq + 1) += w * e[3];
         }
     }
-    // C = I + K G, K = K_band + Σ σ g gᵀ: the band sparse, each rank-one part as one outer product.
-    Eigen::MatrixXd c = kb_ * g;
-    for (std::size_t r = 0; r < rank_g_.size(); ++r)
-      c.noalias() += (rank_sigma_[r] * rank_g_[r]) * (rank_g_[r].transpose() * g);
-    c.diagonal().array() += 1.0;
-    lu_.compute(c);
+    // C = I + K G, K = K_band + σ g gᵀ: the band sparse, the rank-one part as one outer product.
+    for (Group& gr : groups_) {
+      Eigen::MatrixXd c = gr.kb * gr.gm;
+      for (const auto& [sigma, g] : gr.rank) c.noalias() += (sigma * g) * (g.transpose() * gr.gm);
+      c.diagonal().array() += 1.0;
+      gr.lu.compute(c);
+    }
   }
   void solve(const Eigen::VectorXd& b, Eigen::VectorXd& x) const {
     apply_pairs(pairs_, b, x);
     const VelocitySystem& a = *a_;
-    const auto m = static_cast<Eigen::Index>(a.constraints.size());
-    t_.resize(2 * m);
-    for (Eigen::Index q = 0; q < m; ++q) {
-      const VelocitySystem::Constraint& c = a.constraints[static_cast<std::size_t>(q)];
-      double sx = 0.0, sy = 0.0;
-      for (int r = c.first; r < c.first + c.count; ++r) {
-        const int j = a.constraint_particles[static_cast<std::size_t>(r)];
-        const double w = a.constraint_weights[static_cast<std::size_t>(r)];
-        sx += w * x[2 * j];
-        sy += w * x[2 * j + 1];
+    for (const Group& gr : groups_) {
+      const auto m2 = static_cast<Eigen::Index>(2 * gr.members.size());
+      t_.resize(m2);
+      for (std::size_t l = 0; l < gr.members.size(); ++l) {  // Φ D⁻¹ b
+        const VelocitySystem::Constraint& c = a.constraints[static_cast<std::size_t>(gr.members[l])];
+        double sx = 0.0, sy = 0.0;
+        for (int r = c.first; r < c.first + c.count; ++r) {
+          const int j = a.constraint_particles[static_cast<std::size_t>(r)];
+          const double w = a.constraint_weights[static_cast<std::size_t>(r)];
+          sx += w * x[2 * j];
+          sy += w * x[2 * j + 1];
+        }
+        t_[static_cast<Eigen::Index>(2 * l)] = sx;
+        t_[static_cast<Eigen::Index>(2 * l + 1)] = sy;
       }
-      t_[2 * q] = sx;
-      t_[2 * q + 1] = sy;
+      kt_ = gr.kb * t_;
+      for (const auto& [sigma, g] : gr.rank) kt_ += (sigma * g.dot(t_)) * g;
+      gr.s = gr.lu.solve(kt_);
     }
-    Eigen::VectorXd kt = kb_ * t_;
-    for (std::size_t r = 0; r < rank_g_.size(); ++r) kt += (rank_sigma_[r] * rank_g_[r].dot(t_)) * rank_g_[r];
-    s_ = lu_.solve(kt);
-    for (Eigen::Index q = 0; q < m; ++q) {
-      const VelocitySystem::Constraint& c = a.constraints[static_cast<std::size_t>(q)];
-      for (int r = c.first; r < c.first + c.count; ++r) {
-        const int j = a.constraint_particles[static_cast<std::size_t>(r)];
-        const double w = a.constraint_weights[static_cast<std::size_t>(r)];
-        const double* e = pairs_.data() + 4 * j;
-        const double fx = w * s_[2 * q], fy = w * s_[2 * q + 1];
-        x[2 * j] -= e[0] * fx + e[1] * fy;
-        x[2 * j + 1] -= e[2] * fx + e[3] * fy;
+    for (const Group& gr : groups_) {  // − D⁻¹ Φᵀ s
+      for (std::size_t l = 0; l < gr.members.size(); ++l) {
+        const VelocitySystem::Constraint& c = a.constraints[static_cast<std::size_t>(gr.members[l])];
+        const double sx = gr.s[static_cast<Eigen::Index>(2 * l)], sy = gr.s[static_cast<Eigen::Index>(2 * l + 1)];
+        for (int r = c.first; r < c.first + c.count; ++r) {
+          const int j = a.constraint_particles[static_cast<std::size_t>(r)];
+          const double w = a.constraint_weights[static_cast<std::size_t>(r)];
+          const double* e = pairs_.data() + 4 * j;
+          const double fx = w * sx, fy = w * sy;
+          x[2 * j] -= e[0] * fx + e[1] * fy;
+          x[2 * j + 1] -= e[2] * fx + e[3] * fy;
+        }
       }
     }
   }
 
  private:
+  struct Group {
+    std::vector<int> members;                              ///< its constraints
+    Eigen::SparseMatrix<double> kb;                        ///< K's band over them
+    std::vector<std::pair<double, Eigen::VectorXd>> rank;  ///< K's rank-one parts σ g gᵀ, one per cell
+    Eigen::MatrixXd gm;                                    ///< G within the group
+    Eigen::PartialPivLU<Eigen::MatrixXd> lu;               ///< of I + K G
+    mutable Eigen::VectorXd s;
+  };
   const VelocitySystem* a_ = nullptr;
-  std::vector<double> pairs_;       ///< the inverted 2 × 2 blocks, row-major, 4 per particle
-  Eigen::SparseMatrix<double> kb_;  ///< K's band over the constrained unknowns
-  std::vector<double> rank_sigma_;  ///< K's rank-one parts σ g gᵀ, one per banded block
-  std::vector<Eigen::VectorXd> rank_g_;
-  Eigen::PartialPivLU<Eigen::MatrixXd> lu_;
-  mutable Eigen::VectorXd t_, s_;
+  std::vector<double> pairs_;          ///< the inverted 2 × 2 blocks, row-major, 4 per particle
+  std::vector<int> group_of_, local_;  ///< each constraint's group and place in it (−1: none)
+  std::vector<Group> groups_;
+  mutable Eigen::VectorXd t_, kt_;
 };
 
 // BiCGSTAB (van der Vorst 1992) in the form of Eigen's bicgstab(), the
