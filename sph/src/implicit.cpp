@@ -42,6 +42,8 @@
 #include <cmath>
 #include <cstdio>
 #include <limits>
+#include <tuple>
+#include <utility>
 
 namespace rbc::sph {
 
@@ -530,18 +532,11 @@ void Simulation::step_implicit() {
   // follow, as a free node moves with its own (the predictor's v_k = Φ_k v*
   // left a step error twice as large: CI case peak DI 1.1823 / 1.1850 at
   // cfl 0.25 / 0.125 against 1.1838 / 1.1853, docs/BENCHMARKS.md 17 part 7).
-  if (immersed_) {
-    Eigen::VectorXd vn(2 * n);
-    for (int i = 0; i < n; ++i) {
-      vn[2 * i] = p_.vx[i];
-      vn[2 * i + 1] = p_.vy[i];
-    }
-    sys_vel_.expand(vn);
-    for (const VelocitySystem::Constraint& c : sys_vel_.constraints) {
-      p_.vx[c.particle] = vn[2 * c.particle];
-      p_.vy[c.particle] = vn[2 * c.particle + 1];
-    }
-  }
+  // (A marker follows fluid particles only, so the markers set before it are not read.)
+  for (const VelocitySystem::Constraint& c : sys_vel_.constraints)
+    std::tie(p_.vx[c.particle], p_.vy[c.particle]) = sys_vel_.followed(c, [this](int j) {
+      return std::pair{p_.vx[j], p_.vy[j]};
+    });
   // Positions by BDF2 as well: xⁿ⁺¹ − xⁿ = α2 (xⁿ − xⁿ⁻¹) + β Δt vⁿ⁺¹, that
   // displacement (the flow's, the shift left out) kept in (mx, my).
   double a2max = 0.0, m2max = 0.0;

@@ -632,13 +632,7 @@ class ReducedMarkerSchur {
       t_.resize(m2);
       for (std::size_t l = 0; l < gr.members.size(); ++l) {  // Φ D⁻¹ b
         const VelocitySystem::Constraint& c = a.constraints[static_cast<std::size_t>(gr.members[l])];
-        double sx = 0.0, sy = 0.0;
-        for (int r = c.first; r < c.first + c.count; ++r) {
-          const int j = a.constraint_particles[static_cast<std::size_t>(r)];
-          const double w = a.constraint_weights[static_cast<std::size_t>(r)];
-          sx += w * x[2 * j];
-          sy += w * x[2 * j + 1];
-        }
+        const auto [sx, sy] = a.followed(c, [&x](int j) { return std::pair{x[2 * j], x[2 * j + 1]}; });
         t_[static_cast<Eigen::Index>(2 * l)] = sx;
         t_[static_cast<Eigen::Index>(2 * l + 1)] = sy;
       }
@@ -908,13 +902,7 @@ void VelocitySystem::subtract_extra(double c, const Eigen::VectorXd& x, Eigen::V
 
 void VelocitySystem::expand(Eigen::VectorXd& x) const {
   for (const Constraint& c : constraints) {
-    double sx = 0.0, sy = 0.0;
-    for (int r = c.first; r < c.first + c.count; ++r) {
-      const int j = constraint_particles[static_cast<std::size_t>(r)];
-      const double w = constraint_weights[static_cast<std::size_t>(r)];
-      sx += w * x[2 * j];
-      sy += w * x[2 * j + 1];
-    }
+    const auto [sx, sy] = followed(c, [&x](int j) { return std::pair{x[2 * j], x[2 * j + 1]}; });
     x[2 * c.particle] = sx;
     x[2 * c.particle + 1] = sy;
   }

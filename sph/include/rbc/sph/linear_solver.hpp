@@ -20,6 +20,7 @@
 
 #include <memory>
 #include <string_view>
+#include <utility>
 #include <vector>
 
 namespace rbc::sph {
@@ -132,6 +133,18 @@ struct VelocitySystem {
   /// \brief x ← P x: each constrained particle's (x, y) set to the weighted
   /// sum of the particles it follows.
   void expand(Eigen::VectorXd& x) const;
+  /// \brief Σ w v_j over the particles constraint c follows, v_j = vel(j), an (x, y) pair.
+  template <class Velocity>
+  [[nodiscard]] std::pair<double, double> followed(const Constraint& c, Velocity&& vel) const {
+    double sx = 0.0, sy = 0.0;
+    for (int r = c.first; r < c.first + c.count; ++r) {
+      const double w = constraint_weights[static_cast<std::size_t>(r)];
+      const auto [vx, vy] = vel(constraint_particles[static_cast<std::size_t>(r)]);
+      sx += w * vx;
+      sy += w * vy;
+    }
+    return {sx, sy};
+  }
   /// \brief y ← Pᵀ y: each constrained particle's entries added, weighted, to
   /// the particles it follows, then zeroed.
   void gather(Eigen::VectorXd& y) const;
