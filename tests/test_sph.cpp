@@ -687,5 +687,36 @@ TEST_P(Scheme, StenosisVolumeFluxIsTheSameThroughEveryCrossSectionAndNoParticleC
   }
 }
 
+// sph.shifting_speed = "reference" (docs/BENCHMARKS.md 17 part 9): in the CI
+// case's stenosed channel, plasma only, the flux that has developed by 0.1 ms
+// (while the body-fitted near-wall layers of the start are in place; there
+// SPH is within 0.3 % of IB's converged flux) is the flux at 0.25 ms, and the
+// fluid particles' mean volume is m/rho0. With "local" shifting the same run
+// rises by 1.5 % between these times (0.04192 -> 0.04257 m/s, through 0.04288
+// at 0.195 ms; measured 2026-12-21) as the near-wall fluid opens gaps from the
+// curved walls. Measured with "reference": -0.018 %.
+TEST(StenosisShifting, ReferenceSpeedKeepsTheDevelopedFluxAndTheFluidVolume) {
+  cases::Scene s = cases::read_case(
+      std::string(RBC_SOURCE_DIR) + "/cases/compare_ci.toml",
+      {"sph.shifting_speed=reference", "time.end=0.25 ms", "output.shape_times=[]", "output.profile_time=0.25 ms"});
+  s.membrane.reset();
+  s.cells.clear();
+  s.cell_layout.reset();
+  Simulation sim(s);
+  sim.advance_to(0.1e-3);
+  const double early = sim.diagnostics().u_mean;
+  sim.advance_to(0.25e-3);
+  const double late = sim.diagnostics().u_mean;
+  ASSERT_FALSE(sim.check().has_value()) << sim.check()->message();
+  double inv = 0.0;
+  const auto& p = sim.particles();
+  for (int i = 0; i < sim.moving_count(); ++i) inv += 1.0 / p.rho[i];
+  const double mean_volume_ratio = inv / sim.moving_count() * s.fluid.density;
+  std::printf("u_mean 0.1 ms %.6g, 0.25 ms %.6g m/s (%+.3f %%); mean m/rho over m/rho0 %.12f\n", early, late,
+              100.0 * (late / early - 1.0), mean_volume_ratio);
+  EXPECT_NEAR(late / early, 1.0, 0.005);
+  EXPECT_NEAR(mean_volume_ratio, 1.0, 1e-12);
+}
+
 }  // namespace
 }  // namespace rbc::sph

@@ -393,11 +393,32 @@ const std::vector<KeySpec>& key_table() {
     }
     {
       KeySpec k =
-          RBC_Q("sph.shifting", none, "", "particle-shifting coefficient A in dr = -A h |v| dt grad C; 0 turns it off",
+          RBC_Q("sph.shifting", none, "",
+                "particle-shifting coefficient A in dr = -A h U dt grad C (U: sph.shifting_speed); 0 turns it off",
                 sph.shifting, 0.0, false);
       k.type = ValueType::number;
       k.max = 10.0;
       t.push_back(k);
+      KeySpec ss{"sph.shifting_speed",
+                 ValueType::choice,
+                 {},
+                 "",
+                 false,
+                 "the speed U in particle shifting's dr = -A h U dt grad C: \"local\" (each particle's own |v|; "
+                 "next to a wall it is small, and in a stenosis the near-wall fluid opens gaps from the wall that "
+                 "raise the flux by 1-2 % after 0.15 ms) or \"reference\" (the expected peak speed u_ref for every "
+                 "particle, the global scale of delta+-SPH; the fluid particles' mean volume is then held at m/rho0: "
+                 "the continuity equation does not see the shift, and shifting near the walls alone lets the "
+                 "volume drift); docs/BENCHMARKS.md section 17, part 9",
+                 {"local", "reference"}};
+      ss.set = [](Scene& s, const Value& v) {
+        s.sph.shifting_speed =
+            std::get<std::string>(v) == "reference" ? SphShiftSpeed::reference : SphShiftSpeed::local;
+      };
+      ss.get = [](const Scene& s) {
+        return some(std::string(s.sph.shifting_speed == SphShiftSpeed::reference ? "reference" : "local"));
+      };
+      t.push_back(ss);
       KeySpec tie = RBC_Q("sph.membrane_tie", none, "",
                           "implicit only, a diagnostic: each membrane node tied to the Shepard mean of the fluid "
                           "velocity around it by a friction this many times the node's own viscous coupling "

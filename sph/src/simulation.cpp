@@ -532,17 +532,25 @@ void Simulation::membrane_repulsion() {
   }
 }
 
-// Particle shifting: δr_i = −A h |v_i| Δt ∇C_i, at most 5 % of dx per step.
+// Particle shifting: δr_i = −A h U Δt ∇C_i, at most 5 % of dx per step, with
+// U the particle's own speed |v_i| (sph.shifting_speed = "local") or the
+// expected peak speed u_ref for every particle ("reference", δ+-SPH's global
+// velocity scale). Next to a wall |v_i| is small, so "local" hardly shifts the
+// near-wall fluid; in a stenosis that fluid then opens gaps from the curved
+// walls (the kernel sum C there fell from 1.003 to 0.98–0.99) and the flux
+// steps up 1–2 % after 0.15 ms (docs/BENCHMARKS.md 17 parts 8 and 9).
 void Simulation::compute_shift(double dt) {
   if (par_.sph.shifting == 0.0) return;
   const double a_shift = par_.sph.shifting;
   const double cap = 0.05 * num_.spacing;
   const double k = a_shift * kernel_.h() * dt;
+  const bool reference = par_.sph.shifting_speed == cases::SphShiftSpeed::reference;
+  const double u_ref = num_.reference_speed;
   double smax = 0.0;
 #pragma omp parallel for schedule(static) reduction(max : smax)
   for (int i = 0; i < n_moving_; ++i) {
     if (p_.kind[i] == Kind::membrane) continue;  // the membrane is a Lagrangian structure: never shifted
-    const double speed = std::hypot(p_.vx[i], p_.vy[i]);
+    const double speed = reference ? u_ref : std::hypot(p_.vx[i], p_.vy[i]);
     double sx = -k * speed * grad_cx_[i];
     double sy = -k * speed * grad_cy_[i];
     const double s = std::hypot(sx, sy);
@@ -555,6 +563,38 @@ void Simulation::compute_shift(double dt) {
     smax = std::max(smax, std::min(s, cap));
   }
   st_.shift_max = smax;
+  if (reference) hold_fluid_volume();
+}
+
+// The continuity equation sees the flow's velocity, not the shift. Shifting
+// the near-wall fluid towards the wall, which the pressure and the wall
+// repulsion then push back, is a net source of volume: with
+// sph.shifting_speed = "reference" and nothing else the fluid's mean density
+// fell 0.8 % in 0.3 ms of study A's plasma flow, the viscous terms (∝ (m/ρ)²)
+// grew with it and the flux fell 3.5 %. In the closed periodic channel the
+// fluid's volume is fixed, so the fluid particles' mean volume is held at
+// m/ρ0: every fluid density (and, implicit, its pressure) is scaled by
+// ρ0 ⟨1/ρ⟩, which leaves every density ratio, so every pressure gradient
+// between fluid particles, unchanged to first order.
+void Simulation::hold_fluid_volume() {
+  double inv_sum = 0.0;  // a serial sum: the same bits at every thread count
+  int count = 0;
+  for (int i = 0; i < n_moving_; ++i) {
+    if (p_.kind[i] == Kind::membrane) continue;
+    inv_sum += 1.0 / p_.rho[i];
+    ++count;
+  }
+  if (count == 0) return;
+  const double f = num_.rho0 * inv_sum / static_cast<double>(count);
+  const double c2 = num_.c0 * num_.c0;
+  const bool implicit_p = implicit();
+#pragma omp parallel for schedule(static)
+  for (int i = 0; i < n_moving_; ++i) {
+    if (p_.kind[i] == Kind::membrane) continue;
+    const double rho = p_.rho[i] * f;
+    if (implicit_p) p_.p[i] += c2 * (rho - p_.rho[i]);
+    p_.rho[i] = rho;
+  }
 }
 
 void Simulation::choose_dt(double limit_to) {

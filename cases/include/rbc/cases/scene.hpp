@@ -110,6 +110,13 @@ enum class SphDriving { body_force, particle_pressure, particle_pressure_fluid }
 /// docs/BENCHMARKS.md 17 part 6).
 enum class SphCoupling { particles, immersed };
 
+/// \brief The speed in particle shifting's dr = -A h U dt grad C: each
+/// particle's own |v| (Lind et al. 2012, Skillen et al. 2013), or the flow's
+/// expected peak speed u_ref for every particle (the global velocity scale of
+/// delta+-SPH, Sun et al. 2017), with the fluid's volume held (docs/BENCHMARKS.md
+/// 17 part 9).
+enum class SphShiftSpeed { local, reference };
+
 struct SphParams {
   double spacing = 0.2e-6;            ///< initial lattice spacing dx, m
   double smoothing_ratio = 1.5;       ///< h / dx (cubic spline, support 2h = 3 dx)
@@ -118,11 +125,12 @@ struct SphParams {
   double cfl_acoustic = 0.25;
   double cfl_viscous = 0.125;
   double cfl_force = 0.25;
-  double cfl_membrane = 1.0;       ///< membrane substep as a fraction of 1/ω_max (velocity Verlet is stable below 2)
-  bool wall_repulsion = true;      ///< the source's pairwise wall repulsion (penetration control)
-  double shifting = 2.0;           ///< particle-shifting coefficient A (0: off)
-  double density_diffusion = 0.1;  ///< δ of the δ-SPH density diffusion (0: off)
-  int threads = 0;                 ///< 0: all cores
+  double cfl_membrane = 1.0;   ///< membrane substep as a fraction of 1/ω_max (velocity Verlet is stable below 2)
+  bool wall_repulsion = true;  ///< the source's pairwise wall repulsion (penetration control)
+  double shifting = 2.0;       ///< particle-shifting coefficient A (0: off)
+  SphShiftSpeed shifting_speed = SphShiftSpeed::local;    ///< sph.shifting_speed
+  double density_diffusion = 0.1;                         ///< δ of the δ-SPH density diffusion (0: off)
+  int threads = 0;                                        ///< 0: all cores
   SphIntegration integration = SphIntegration::implicit;  ///< the default since 2026-12-20 (BENCHMARKS 9, 14)
   SphDriving driving = SphDriving::body_force;            ///< explicit integration only, but for body_force
   double cfl_advective = 0.25;                            ///< implicit: time-step factor on h/|u|max

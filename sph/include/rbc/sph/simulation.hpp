@@ -217,6 +217,7 @@ class Simulation {
   /// No-slip ghost velocities of the walls from a velocity vector (interleaved).
   void ghost_velocities(const Eigen::VectorXd& v, std::vector<double>& gx, std::vector<double>& gy) const;
   void compute_shift(double dt);
+  void hold_fluid_volume();
   /// Keeps fluid off the membrane line: a repulsion between a fluid particle
   /// and a membrane segment closer than 0.4 dx, shared by the segment's nodes.
   void membrane_repulsion();
