@@ -179,6 +179,25 @@ TEST(LinearSolver, MembraneTieDampsOnlySlipAndConservesMomentum) {
   EXPECT_EQ(fy, 0.0) << "the components do not mix";
 }
 
+// The block solver on the structured system v and on its assembled matrix,
+// with `block` solved exactly in both preconditioners: both converge to the
+// same solution, in the same iterations to rounding's reach (the same
+// iteration with the same preconditioner).
+void expect_structured_solves_as_assembled(const VelocitySystem& v, const Eigen::VectorXd& b,
+                                           const std::vector<int>& block, const char* what) {
+  const SparseMatrix a = v.assemble();
+  const auto solver = make_solver(SolverKind::bicgstab_block, 1e-12, 2000);
+  Eigen::VectorXd xs = Eigen::VectorXd::Zero(a.rows()), xa = xs;
+  const SolveReport rs = solver->solve(v, b, xs, {block});
+  const SolveReport ra = solver->solve(a, b, xa, {block});
+  ASSERT_TRUE(rs.converged);
+  ASSERT_TRUE(ra.converged);
+  EXPECT_LT((a * xs - b).norm(), 1e-11 * b.norm());
+  EXPECT_LT((xs - xa).norm(), 1e-10 * xa.norm());
+  EXPECT_LE(std::abs(rs.iterations - ra.iterations), 1);
+  std::printf("%s: %d iterations structured, %d assembled\n", what, rs.iterations, ra.iterations);
+}
+
 // The structured system's product and its assembled matrix agree, and the
 // block solver's matrix-free solve finds the assembled system's solution.
 TEST(LinearSolver, StructuredVelocitySystemSolvesAsItsAssembledMatrix) {
@@ -208,17 +227,49 @@ TEST(LinearSolver, StructuredVelocitySystemSolvesAsItsAssembledMatrix) {
     block.push_back(2 * p);
     block.push_back(2 * p + 1);
   }
-  const auto solver = make_solver(SolverKind::bicgstab_block, 1e-12, 2000);
-  Eigen::VectorXd xs = Eigen::VectorXd::Zero(a.rows()), xa = xs;
-  const SolveReport rs = solver->solve(v, b, xs, {block});
-  const SolveReport ra = solver->solve(a, b, xa, {block});
-  ASSERT_TRUE(rs.converged);
-  ASSERT_TRUE(ra.converged);
-  EXPECT_LT((a * xs - b).norm(), 1e-11 * b.norm());
-  EXPECT_LT((xs - xa).norm(), 1e-10 * xa.norm());
-  // The same iteration with the same preconditioner: the counts agree within rounding's reach.
-  EXPECT_LE(std::abs(rs.iterations - ra.iterations), 1);
-  std::printf("structured solve: %d iterations, assembled: %d\n", rs.iterations, ra.iterations);
+  expect_structured_solves_as_assembled(v, b, block, "dense membrane block");
+}
+
+// A membrane block in the form shared_membrane's Jacobian gives it (a band
+// plus a symmetric rank-one part, as the particles coupling now passes it):
+// the structured solve, whose preconditioner factorises the coupled block's
+// band sparsely and adds the rank-one part by Woodbury, finds the assembled
+// system's solution, in the iterations of the assembled system's dense
+// block factorisation (the same preconditioner, to rounding).
+TEST(LinearSolver, BandedMembraneBlockIsPreconditionedAsItsDenseForm) {
+  VelocitySystem v = velocity_strip();
+  const VelocitySystem::DenseBlock dense = v.dense_blocks[0];
+  v.dense_blocks.clear();
+  VelocitySystem::BandedBlock& m = v.banded_blocks.emplace_back();
+  m.particles = dense.particles;
+  const auto nu = static_cast<Eigen::Index>(2 * m.particles.size());
+  std::vector<Eigen::Triplet<double>> t;
+  for (Eigen::Index r = 0; r < nu; ++r) {  // a stiff ring of springs: each unknown tied to the next two, periodically
+    t.emplace_back(r, r, 3e4);
+    for (Eigen::Index d = 1; d <= 2; ++d) {
+      const Eigen::Index c = (r + 2 * d) % nu;
+      t.emplace_back(r, c, -0.7e4 / static_cast<double>(d));
+      t.emplace_back(c, r, -0.7e4 / static_cast<double>(d));
+    }
+  }
+  m.band.resize(nu, nu);
+  m.band.setFromTriplets(t.begin(), t.end());
+  m.sigma = 2e3;
+  m.g.resize(nu);
+  for (Eigen::Index k = 0; k < nu; ++k) m.g[k] = std::cos(0.21 * static_cast<double>(k));
+  Eigen::VectorXd b(v.unknowns());
+  for (Eigen::Index k = 0; k < b.size(); ++k) b[k] = std::cos(0.03 * static_cast<double>(k));
+  std::vector<int> block;
+  for (const int p : m.particles) {
+    block.push_back(2 * p);
+    block.push_back(2 * p + 1);
+  }
+  // The contacts' fluid particles join the block, as in the step.
+  for (const VelocitySystem::RankOne& q : v.rank_one) {
+    block.push_back(2 * q.particle[0]);
+    block.push_back(2 * q.particle[0] + 1);
+  }
+  expect_structured_solves_as_assembled(v, b, block, "banded membrane block (Woodbury structured, dense LU assembled)");
 }
 
 // Immersed markers in miniature: a strip of 320 fluid particles and, after

@@ -276,12 +276,11 @@ void Simulation::assemble_velocity(double dt, double alpha2, Eigen::VectorXd& rh
       rhs[2 * pk] += cell.forces()(0, k) * inv_m;
       rhs[2 * pk + 1] += cell.forces()(1, k) * inv_m;
     }
-    if (immersed_) {
-      membrane::ForceJacobian j = cell.jacobian();
-      sys.banded_blocks.push_back({std::move(particles), (-dt * inv_m) * j.band, dt * inv_m * j.kappa, std::move(j.g)});
-    } else {
-      sys.dense_blocks.push_back({std::move(particles), (-dt * inv_m) * cell.jacobian().dense()});
-    }
+    // K = −βΔt J/m with J = band − κ g gᵀ (shared_membrane's form): a
+    // product reads the band, and the preconditioner factorises the band
+    // sparsely and adds the rank-one part by Woodbury.
+    membrane::ForceJacobian j = cell.jacobian();
+    sys.banded_blocks.push_back({std::move(particles), (-dt * inv_m) * j.band, dt * inv_m * j.kappa, std::move(j.g)});
   }
   // A membrane contact ties the fluid particle and the segment's nodes:
   // −βΔt ∂a/∂x = βΔt k (w wᵀ ⊗ n nᵀ), w = (1, −(1 − t), −t) (the foot

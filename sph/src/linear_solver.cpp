@@ -3,10 +3,12 @@
 #include <Eigen/IterativeLinearSolvers>
 #include <Eigen/LU>
 #include <Eigen/SparseCholesky>
+#include <Eigen/SparseLU>
 
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <memory>
 
 namespace rbc::sph {
 
@@ -277,8 +279,11 @@ class TwoLevel {
 };
 
 // Calls add(row, col, value) for every stored term of `a` other than S ⊗ I₂.
+// Every entry of A − S ⊗ I₂ as add(row, col, value). With rank_one = false
+// the banded blocks' σ g gᵀ parts are left out (a caller that treats them
+// apart, by Woodbury).
 template <class Add>
-void for_each_extra(const VelocitySystem& a, Add&& add) {
+void for_each_extra(const VelocitySystem& a, Add&& add, bool rank_one = true) {
   for (const VelocitySystem::PairBlock& d : a.pair_blocks) {
     const int u = 2 * d.particle;
     add(u, u, d.xx);
@@ -316,6 +321,7 @@ void for_each_extra(const VelocitySystem& a, Add&& add) {
     for (int col = 0; col < b.band.outerSize(); ++col)
       for (Eigen::SparseMatrix<double>::InnerIterator it(b.band, col); it; ++it)
         add(unknown(it.row()), unknown(col), it.value());
+    if (!rank_one) continue;
     for (Eigen::Index r = 0; r < b.g.size(); ++r)
       for (Eigen::Index c = 0; c < b.g.size(); ++c) add(unknown(r), unknown(c), b.sigma * b.g[r] * b.g[c]);
   }
@@ -423,40 +429,132 @@ class StructuredBlockJacobi {
     const int* inner = a.scalar.innerIndexPtr();
     const double* val = a.scalar.valuePtr();
     scalar_diagonal_pairs(a.scalar, pairs_);
-    std::vector<std::pair<int, int>> where;
-    std::vector<Eigen::MatrixXd> dense;
-    index_blocks(blocks_, static_cast<std::size_t>(2 * n), where, dense);
+    where_.assign(static_cast<std::size_t>(2 * n), {-1, -1});
+    for (std::size_t b = 0; b < blocks_.size(); ++b)
+      for (std::size_t k = 0; k < blocks_[b].size(); ++k)
+        where_[static_cast<std::size_t>(blocks_[b][k])] = {static_cast<int>(b), static_cast<int>(k)};
+    // A banded block (a membrane's K = band + σ g gᵀ) whose unknowns all lie
+    // in one coupled block keeps its rank-one part out of that block's
+    // matrix: the block is then sparse (the band, S within it, the contacts)
+    // and is factorised sparsely, the σ g gᵀ added back exactly by Woodbury.
+    // (Densely, the LU of 2 × (88 nodes + contacts) unknowns was most of what
+    // a cell added to a step; docs/BENCHMARKS.md 18.)
+    std::vector<int> home(a.banded_blocks.size(), -1);
+    bool all_home = !a.banded_blocks.empty();
+    for (std::size_t c = 0; c < a.banded_blocks.size(); ++c) {
+      const VelocitySystem::BandedBlock& bb = a.banded_blocks[c];
+      int h = bb.particles.empty() ? -1 : where_[static_cast<std::size_t>(2 * bb.particles.front())].first;
+      for (const int p : bb.particles)
+        if (where_[static_cast<std::size_t>(2 * p)].first != h ||
+            where_[static_cast<std::size_t>(2 * p + 1)].first != h)
+          h = -1;
+      home[c] = h;
+      all_home = all_home && h >= 0;
+    }
+    const bool woodbury = all_home;
+    std::vector<std::vector<Eigen::Triplet<double>>> entries(blocks_.size());
     auto add = [&](int row, int col, double v) {
       if (row / 2 == col / 2) pairs_[static_cast<std::size_t>(2 * row + col % 2)] += v;
-      const auto [br, pr] = where[static_cast<std::size_t>(row)];
-      const auto [bc, pc] = where[static_cast<std::size_t>(col)];
-      if (br >= 0 && br == bc) dense[static_cast<std::size_t>(br)](pr, pc) += v;
+      const auto [br, pr] = where_[static_cast<std::size_t>(row)];
+      const auto [bc, pc] = where_[static_cast<std::size_t>(col)];
+      if (br >= 0 && br == bc) entries[static_cast<std::size_t>(br)].emplace_back(pr, pc, v);
     };
-    for_each_extra(a, add);
+    for_each_extra(a, add, !woodbury);
     // S ⊗ I₂ within the blocks (its diagonal went into the pairs above).
     for (std::size_t b = 0; b < blocks_.size(); ++b) {
       for (std::size_t k = 0; k < blocks_[b].size(); ++k) {
         const int u = blocks_[b][k], r = u / 2, d = u % 2;
         for (int e = outer[r]; e < outer[r + 1]; ++e) {
-          const auto [bc, pc] = where[static_cast<std::size_t>(2 * inner[e] + d)];
-          if (bc == static_cast<int>(b)) dense[b](static_cast<Eigen::Index>(k), pc) += val[e];
+          const auto [bc, pc] = where_[static_cast<std::size_t>(2 * inner[e] + d)];
+          if (bc == static_cast<int>(b)) entries[b].emplace_back(static_cast<int>(k), pc, val[e]);
         }
       }
     }
+    // (With Woodbury the rank-one parts are left out of the pairs as well:
+    // a block's unknowns never use their pairs.)
     for (int q = 0; q < n; ++q) invert_pair(pairs_.data() + 4 * q);
+    lu_.clear();
     lu_.resize(blocks_.size());
-    for (std::size_t b = 0; b < blocks_.size(); ++b)
-      if (!blocks_[b].empty()) lu_[b].compute(dense[b]);
+    low_rank_.assign(blocks_.size(), LowRank{});
+    for (std::size_t b = 0; b < blocks_.size(); ++b) {
+      if (blocks_[b].empty()) continue;
+      const auto nb = static_cast<Eigen::Index>(blocks_[b].size());
+      Eigen::SparseMatrix<double> m(nb, nb);
+      m.setFromTriplets(entries[b].begin(), entries[b].end());
+      lu_[b].sparse = std::make_unique<Eigen::SparseLU<Eigen::SparseMatrix<double>>>();
+      lu_[b].sparse->analyzePattern(m);
+      lu_[b].sparse->factorize(m);
+      if (lu_[b].sparse->info() != Eigen::Success) {  // singular to SparseLU's pivoting: dense partial pivoting
+        lu_[b].sparse.reset();
+        lu_[b].dense.compute(Eigen::MatrixXd(m));
+      }
+    }
+    if (!woodbury) return;
+    // Woodbury per block: (M + U C Uᵀ)⁻¹ = M⁻¹ − Z (C⁻¹ + Uᵀ Z)⁻¹ Uᵀ M⁻¹, Z = M⁻¹ U,
+    // U's columns the membranes' g, C = diag(σ).
+    std::vector<int> rank(blocks_.size(), 0);
+    for (std::size_t c = 0; c < a.banded_blocks.size(); ++c)
+      if (a.banded_blocks[c].sigma != 0.0) ++rank[static_cast<std::size_t>(home[c])];
+    for (std::size_t b = 0; b < blocks_.size(); ++b) {
+      const auto nb = static_cast<Eigen::Index>(blocks_[b].size());
+      low_rank_[b].u = Eigen::MatrixXd::Zero(nb, rank[b]);
+      low_rank_[b].c_inv = Eigen::VectorXd::Zero(rank[b]);
+    }
+    std::vector<int> filled(blocks_.size(), 0);
+    for (std::size_t c = 0; c < a.banded_blocks.size(); ++c) {
+      const VelocitySystem::BandedBlock& bb = a.banded_blocks[c];
+      if (bb.sigma == 0.0) continue;  // no rank-one part (no area term)
+      const auto b = static_cast<std::size_t>(home[c]);
+      const int col = filled[b]++;
+      for (std::size_t k = 0; k < bb.particles.size(); ++k)
+        for (int d = 0; d < 2; ++d)
+          low_rank_[b].u(where_[static_cast<std::size_t>(2 * bb.particles[k] + d)].second, col) =
+              bb.g[static_cast<Eigen::Index>(2 * k + d)];
+      low_rank_[b].c_inv[col] = 1.0 / bb.sigma;
+    }
+    for (std::size_t b = 0; b < blocks_.size(); ++b) {
+      LowRank& w = low_rank_[b];
+      if (w.u.cols() == 0) continue;
+      w.z = lu_[b].solve(w.u);
+      Eigen::MatrixXd cap = w.u.transpose() * w.z;
+      cap.diagonal() += w.c_inv;
+      w.cap.compute(cap);
+    }
   }
   void solve(const Eigen::VectorXd& b, Eigen::VectorXd& x) const {
     apply_pairs(pairs_, b, x);
-    solve_blocks(blocks_, lu_, b, x);
+    Eigen::VectorXd bb;
+    for (std::size_t j = 0; j < blocks_.size(); ++j) {
+      const CoupledBlock& block = blocks_[j];
+      if (block.empty()) continue;
+      bb.resize(static_cast<Eigen::Index>(block.size()));
+      for (std::size_t k = 0; k < block.size(); ++k) bb[static_cast<Eigen::Index>(k)] = b[block[k]];
+      Eigen::VectorXd xb = lu_[j].solve(bb);
+      const LowRank& w = low_rank_[j];
+      if (w.u.cols() > 0) xb -= w.z * w.cap.solve(w.u.transpose() * xb);
+      for (std::size_t k = 0; k < block.size(); ++k) x[block[k]] = xb[static_cast<Eigen::Index>(k)];
+    }
   }
 
  private:
+  struct BlockLu {  // a coupled block's factorisation: sparse, or dense where SparseLU failed
+    std::unique_ptr<Eigen::SparseLU<Eigen::SparseMatrix<double>>> sparse;
+    Eigen::PartialPivLU<Eigen::MatrixXd> dense;
+    template <class Rhs>
+    [[nodiscard]] Eigen::MatrixXd solve(const Rhs& r) const {
+      return sparse ? Eigen::MatrixXd(sparse->solve(r)) : Eigen::MatrixXd(dense.solve(r));
+    }
+  };
+  struct LowRank {
+    Eigen::MatrixXd u, z;                      ///< U (the blocks' g vectors, one a column), Z = M⁻¹ U
+    Eigen::VectorXd c_inv;                     ///< 1/σ of each column
+    Eigen::PartialPivLU<Eigen::MatrixXd> cap;  ///< C⁻¹ + Uᵀ Z
+  };
   CoupledBlocks blocks_;
+  std::vector<std::pair<int, int>> where_;
   std::vector<double> pairs_;  ///< the inverted 2 × 2 blocks, row-major, 4 per particle
-  std::vector<Eigen::PartialPivLU<Eigen::MatrixXd>> lu_;
+  std::vector<BlockLu> lu_;
+  std::vector<LowRank> low_rank_;
 };
 
 // A system with constraints (immersed markers) reduced to its unconstrained
