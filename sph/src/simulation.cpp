@@ -573,9 +573,9 @@ void Simulation::compute_shift(double dt) {
 // fell 0.8 % in 0.3 ms of study A's plasma flow, the viscous terms (∝ (m/ρ)²)
 // grew with it and the flux fell 3.5 %. In the closed periodic channel the
 // fluid's volume is fixed, so the fluid particles' mean volume is held at
-// m/ρ0: every fluid density (and, implicit, its pressure) is scaled by
-// ρ0 ⟨1/ρ⟩, which leaves every density ratio, so every pressure gradient
-// between fluid particles, unchanged to first order.
+// m/ρ0: every fluid density is scaled by ρ0 ⟨1/ρ⟩ and its pressure moved
+// with it along the equation of state, which leaves every density ratio, so
+// every pressure gradient between fluid particles, unchanged to first order.
 void Simulation::hold_fluid_volume() {
   double inv_sum = 0.0;  // a serial sum: the same bits at every thread count
   int count = 0;
@@ -586,13 +586,12 @@ void Simulation::hold_fluid_volume() {
   }
   if (count == 0) return;
   const double f = num_.rho0 * inv_sum / static_cast<double>(count);
-  const double c2 = num_.c0 * num_.c0;
-  const bool implicit_p = implicit();
+  const double c2 = num_.c0 * num_.c0;  // both schemes' linear equation of state
 #pragma omp parallel for schedule(static)
   for (int i = 0; i < n_moving_; ++i) {
     if (p_.kind[i] == Kind::membrane) continue;
     const double rho = p_.rho[i] * f;
-    if (implicit_p) p_.p[i] += c2 * (rho - p_.rho[i]);
+    p_.p[i] += c2 * (rho - p_.rho[i]);
     p_.rho[i] = rho;
   }
 }
