@@ -203,6 +203,16 @@ TEST(Resume, ImmersedSphStoppedAndResumedEqualsUninterruptedByteForByte) {
   EXPECT_EQ(done["numerics"]["membrane_coupling"], "immersed");
 }
 
+// sph.shifting_speed = "reference" holds the fluid's volume from the state
+// alone (no history of its own): resumed, the run repeats the uninterrupted
+// one byte for byte.
+TEST(Resume, ReferenceShiftingSphStoppedAndResumedEqualsUninterruptedByteForByte) {
+  nlohmann::json done;
+  expect_resumed_implicit_equal("reference_shifting",
+                                "time_integration = \"implicit\"\nshifting_speed = \"reference\"\n", done);
+  EXPECT_EQ(done["status"], "completed");
+}
+
 // Several cells (issue #13): every cell's nodes are in the checkpoint, and
 // cells.csv is cut back to it and continued like the time series.
 TEST(Resume, TwoCellSphStoppedAndResumedEqualsUninterruptedByteForByte) {

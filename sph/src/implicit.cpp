@@ -552,6 +552,7 @@ void Simulation::step_implicit() {
     p_.x[i] = cases::wrap_periodic(p_.x[i] + p_.mx[i] + p_.sx[i], length);
     p_.y[i] += p_.my[i] + p_.sy[i];
   }
+  hold_fluid_volume();
   for (CellCoupling& c : cells_) c.drift(p_);
   CellCoupling::add_contacts(cells_, par_.contact);
   st_.displacement_bound += std::sqrt(m2max) + st_.shift_max;

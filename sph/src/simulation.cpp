@@ -563,7 +563,6 @@ void Simulation::compute_shift(double dt) {
     smax = std::max(smax, std::min(s, cap));
   }
   st_.shift_max = smax;
-  if (reference) hold_fluid_volume();
 }
 
 // The continuity equation sees the flow's velocity, not the shift. Shifting
@@ -576,7 +575,11 @@ void Simulation::compute_shift(double dt) {
 // m/ρ0: every fluid density is scaled by ρ0 ⟨1/ρ⟩ and its pressure moved
 // with it along the equation of state, which leaves every density ratio, so
 // every pressure gradient between fluid particles, unchanged to first order.
+// Called by each step once the new densities and pressures are set and
+// before anything is derived from them (the walls' extrapolated values, the
+// interaction pass), so that a run resumed from a checkpoint derives the same.
 void Simulation::hold_fluid_volume() {
+  if (par_.sph.shifting == 0.0 || par_.sph.shifting_speed != cases::SphShiftSpeed::reference) return;
   double inv_sum = 0.0;  // a serial sum: the same bits at every thread count
   int count = 0;
   for (int i = 0; i < n_moving_; ++i) {
@@ -699,6 +702,7 @@ void Simulation::step() {
 #pragma omp parallel for schedule(static)
   for (int i = 0; i < n_moving_; ++i) p_.rho[i] += dt * p_.drho[i];
   equation_of_state();
+  hold_fluid_volume();
   extrapolate_walls(WallFields::pressures);
   compute_interactions();
   // Second kick.
