@@ -745,7 +745,7 @@ TEST_P(Scheme, StenosisVolumeFluxIsTheSameThroughEveryCrossSectionAndNoParticleC
 // fluid particles' mean volume is m/rho0. With "local" shifting the same run
 // rises by 1.5 % between these times (0.04192 -> 0.04257 m/s, through 0.04288
 // at 0.195 ms; measured 2026-12-21) as the near-wall fluid opens gaps from the
-// curved walls. Measured with "reference": -0.018 %.
+// curved walls. Measured with "reference": -0.004 %.
 TEST(StenosisShifting, ReferenceSpeedKeepsTheDevelopedFluxAndTheFluidVolume) {
   cases::Scene s = cases::read_case(
       std::string(RBC_SOURCE_DIR) + "/cases/compare_ci.toml",
