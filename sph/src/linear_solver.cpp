@@ -278,8 +278,7 @@ class TwoLevel {
   bool ok_ = false;
 };
 
-// Calls add(row, col, value) for every stored term of `a` other than S ⊗ I₂.
-// Every entry of A − S ⊗ I₂ as add(row, col, value). With rank_one = false
+// Calls add(row, col, value) for every stored term of `a` other than S ⊗ I₂. With rank_one = false
 // the banded blocks' σ g gᵀ parts are left out (a caller that treats them
 // apart, by Woodbury).
 template <class Add>
@@ -429,10 +428,10 @@ class StructuredBlockJacobi {
     const int* inner = a.scalar.innerIndexPtr();
     const double* val = a.scalar.valuePtr();
     scalar_diagonal_pairs(a.scalar, pairs_);
-    where_.assign(static_cast<std::size_t>(2 * n), {-1, -1});
+    std::vector<std::pair<int, int>> where(static_cast<std::size_t>(2 * n), {-1, -1});  // block, place in it
     for (std::size_t b = 0; b < blocks_.size(); ++b)
       for (std::size_t k = 0; k < blocks_[b].size(); ++k)
-        where_[static_cast<std::size_t>(blocks_[b][k])] = {static_cast<int>(b), static_cast<int>(k)};
+        where[static_cast<std::size_t>(blocks_[b][k])] = {static_cast<int>(b), static_cast<int>(k)};
     // A banded block (a membrane's K = band + σ g gᵀ) whose unknowns all lie
     // in one coupled block keeps its rank-one part out of that block's
     // matrix: the block is then sparse (the band, S within it, the contacts)
@@ -440,23 +439,21 @@ class StructuredBlockJacobi {
     // (Densely, the LU of 2 × (88 nodes + contacts) unknowns was most of what
     // a cell added to a step; docs/BENCHMARKS.md 18.)
     std::vector<int> home(a.banded_blocks.size(), -1);
-    bool all_home = !a.banded_blocks.empty();
+    bool woodbury = !a.banded_blocks.empty();
     for (std::size_t c = 0; c < a.banded_blocks.size(); ++c) {
       const VelocitySystem::BandedBlock& bb = a.banded_blocks[c];
-      int h = bb.particles.empty() ? -1 : where_[static_cast<std::size_t>(2 * bb.particles.front())].first;
+      int h = bb.particles.empty() ? -1 : where[static_cast<std::size_t>(2 * bb.particles.front())].first;
       for (const int p : bb.particles)
-        if (where_[static_cast<std::size_t>(2 * p)].first != h ||
-            where_[static_cast<std::size_t>(2 * p + 1)].first != h)
+        if (where[static_cast<std::size_t>(2 * p)].first != h || where[static_cast<std::size_t>(2 * p + 1)].first != h)
           h = -1;
       home[c] = h;
-      all_home = all_home && h >= 0;
+      woodbury = woodbury && h >= 0;
     }
-    const bool woodbury = all_home;
     std::vector<std::vector<Eigen::Triplet<double>>> entries(blocks_.size());
     auto add = [&](int row, int col, double v) {
       if (row / 2 == col / 2) pairs_[static_cast<std::size_t>(2 * row + col % 2)] += v;
-      const auto [br, pr] = where_[static_cast<std::size_t>(row)];
-      const auto [bc, pc] = where_[static_cast<std::size_t>(col)];
+      const auto [br, pr] = where[static_cast<std::size_t>(row)];
+      const auto [bc, pc] = where[static_cast<std::size_t>(col)];
       if (br >= 0 && br == bc) entries[static_cast<std::size_t>(br)].emplace_back(pr, pc, v);
     };
     for_each_extra(a, add, !woodbury);
@@ -465,7 +462,7 @@ class StructuredBlockJacobi {
       for (std::size_t k = 0; k < blocks_[b].size(); ++k) {
         const int u = blocks_[b][k], r = u / 2, d = u % 2;
         for (int e = outer[r]; e < outer[r + 1]; ++e) {
-          const auto [bc, pc] = where_[static_cast<std::size_t>(2 * inner[e] + d)];
+          const auto [bc, pc] = where[static_cast<std::size_t>(2 * inner[e] + d)];
           if (bc == static_cast<int>(b)) entries[b].emplace_back(static_cast<int>(k), pc, val[e]);
         }
       }
@@ -508,7 +505,7 @@ class StructuredBlockJacobi {
       const int col = filled[b]++;
       for (std::size_t k = 0; k < bb.particles.size(); ++k)
         for (int d = 0; d < 2; ++d)
-          low_rank_[b].u(where_[static_cast<std::size_t>(2 * bb.particles[k] + d)].second, col) =
+          low_rank_[b].u(where[static_cast<std::size_t>(2 * bb.particles[k] + d)].second, col) =
               bb.g[static_cast<Eigen::Index>(2 * k + d)];
       low_rank_[b].c_inv[col] = 1.0 / bb.sigma;
     }
@@ -551,7 +548,6 @@ class StructuredBlockJacobi {
     Eigen::PartialPivLU<Eigen::MatrixXd> cap;  ///< C⁻¹ + Uᵀ Z
   };
   CoupledBlocks blocks_;
-  std::vector<std::pair<int, int>> where_;
   std::vector<double> pairs_;  ///< the inverted 2 × 2 blocks, row-major, 4 per particle
   std::vector<BlockLu> lu_;
   std::vector<LowRank> low_rank_;
