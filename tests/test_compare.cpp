@@ -104,19 +104,20 @@ TEST(Compare, SphAndIbAgreeOnTheReducedStenosisCase) {
   EXPECT_EQ(csv.columns, cols);
   EXPECT_EQ(csv.rows.size(), 51u);
   const auto j = read_json(out / "comparison.json");
-  // SPH's default, the implicit scheme (converged in its step: peak 1.1031 /
-  // 1.1060 / 1.1077 at cfl 0.5 / 0.25 / 0.125), measured on this case
-  // (docs/BENCHMARKS.md 9, 17): peak DI 1.1060 against IB's 1.1626, 4.86 %
-  // apart; DI(x) RMS difference 0.0377. That gap is issue #15's: SPH's
-  // membrane nodes slip against the fluid at the model's resolution (1.9-3.6 %
-  // of SPH's peak, first order in l0), and 1.0-2.8 % lies between the two
-  // methods' consistently refined answers. One consistent refinement of the
-  // membrane (N 176, l0 0.1 um) moves SPH's peak by +1.3 % and IB's by -0.3 %.
-  // Tolerance = measured gap + both: peak 4.9 + 1.6 = 6.5 %, DI(x) RMS
-  // 0.038 + 0.015 (the explicit scheme's allowance below).
-  EXPECT_LT(j["di_of_x_rms_difference"].get<double>(), 0.053);
-  EXPECT_LT(j["peak_di_relative_difference"].get<double>(), 0.065);
-  EXPECT_LT(j["sph"]["peak_di"].get<double>(), j["ib"]["peak_di"].get<double>()) << "the sign of #15's gap";
+  // SPH's default (since 2026-12-21): the implicit scheme, the membrane as
+  // immersed markers, shifting at the flow's reference speed (BENCHMARKS 17
+  // parts 6-10). Measured on this case: peak DI 1.1758 against IB's 1.1626,
+  // 1.14 % above (the kernel spreads the membrane over its support, a wider
+  // cell); DI(t) max 0.0750, DI(x) RMS 0.0166; the peaks 0.07 um apart in x.
+  // One refinement of each moves SPH's peak by -1.39 % (dx 0.1 um: 1.1594)
+  // and IB's by -0.3 % (N 176). Tolerance = measured gap + both: peak
+  // 1.14 + 1.7 = 2.9 % (6.5 % before, with the free nodes' -4.9 %); DI(x) RMS
+  // and DI(t) max the measured + 0.015, the allowance the explicit scheme's
+  // below has.
+  EXPECT_LT(j["di_of_x_rms_difference"].get<double>(), 0.032);
+  EXPECT_LT(j["di_max_abs_difference"].get<double>(), 0.090);
+  EXPECT_LT(j["peak_di_relative_difference"].get<double>(), 0.029);
+  EXPECT_GT(j["sph"]["peak_di"].get<double>(), j["ib"]["peak_di"].get<double>()) << "the sign of its error here";
   EXPECT_LT(std::abs(j["sph"]["peak_di_centroid_x_m"].get<double>() - j["ib"]["peak_di_centroid_x_m"].get<double>()),
             0.5e-6)
       << "both peak at the same place in the throat";
@@ -136,42 +137,45 @@ TEST(Compare, SphAndIbAgreeOnTheReducedStenosisCase) {
     return read_json(dir / "comparison.json");
   };
 
-  // The explicit scheme against the same IB run. Measured: DI(x) RMS 0.0078,
-  // peak DI 1.24 % apart (0.030 and 4.1 % before SPH's body-fitted fill near
-  // curved walls and its δ-SPH diffusion kept within each particle kind).
-  // Its default step (the viscous bound) carries +3.6 % in SPH's peak, which
-  // cancels most of the gap above (BENCHMARKS 14). One refinement moves
-  // SPH's peak by 0.5 % and IB's (refinement 2 -> 3) by 0.7 %. Tolerance =
-  // measured gap + both: peak 1.24 + 1.2 = 2.5 %, DI(x) RMS 0.0078 + 0.015.
+  // The source's model in the implicit scheme: the membrane nodes as
+  // particles of the fluid, shifted at their own speed (the default before
+  // 2026-12-21). Measured: peak DI 1.1060 against 1.1626, 4.86 % below; DI(x)
+  // RMS 0.0377. That gap is issue #15's: the nodes slip against the fluid at
+  // the model's resolution (1.9-3.6 % of SPH's peak, first order in l0), and
+  // one consistent refinement of the membrane (N 176, l0 0.1 um) moves SPH's
+  // peak by +1.3 % and IB's by -0.3 %. Tolerance = measured gap + both: peak
+  // 4.9 + 1.6 = 6.5 %, DI(x) RMS 0.038 + 0.015.
+  const std::string source_model = "sph.membrane_coupling=particles --set sph.shifting_speed=local";
+  const auto jp = against_the_ib_run(source_model, "rbcflow_test_compare_particles");
+  EXPECT_LT(jp["di_of_x_rms_difference"].get<double>(), 0.053);
+  EXPECT_LT(jp["peak_di_relative_difference"].get<double>(), 0.065);
+  EXPECT_LT(jp["sph"]["peak_di"].get<double>(), jp["ib"]["peak_di"].get<double>()) << "the sign of the nodes' slip";
+
+  // The explicit scheme (its defaults: the same source's model) against the
+  // same IB run. Measured: DI(x) RMS 0.0078, peak DI 1.24 % apart (0.030 and
+  // 4.1 % before SPH's body-fitted fill near curved walls and its δ-SPH
+  // diffusion kept within each particle kind). Its default step (the viscous
+  // bound) carries +3.6 % in SPH's peak, which cancels most of the particle
+  // coupling's gap above (BENCHMARKS 14). One refinement moves SPH's peak by
+  // 0.5 % and IB's (refinement 2 -> 3) by 0.7 %. Tolerance = measured gap +
+  // both: peak 1.24 + 1.2 = 2.5 %, DI(x) RMS 0.0078 + 0.015.
   const auto je = against_the_ib_run("sph.time_integration=explicit", "rbcflow_test_compare_explicit");
   EXPECT_LT(je["di_of_x_rms_difference"].get<double>(), 0.023);
   EXPECT_LT(je["peak_di_relative_difference"].get<double>(), 0.025);
-  EXPECT_GT(je["sph"]["peak_di"].get<double>(), j["sph"]["peak_di"].get<double>()) << "the explicit step's error";
-
-  // SPH with the membrane nodes as immersed markers (sph.membrane_coupling,
-  // BENCHMARKS 17 parts 6, 7) against the same IB run. Measured since the
-  // markers are constrained to the fluid (part 7): peak DI 1.1838 against
-  // 1.1626, 1.82 % above; DI(x) RMS 0.0229; peaks 0.031 um apart in x. One
-  // consistent refinement (N 176, dx 0.1 um) moves its peak by -1.85 % (to
-  // 1.1619, IB's 1.1591) and IB's by -0.3 %. The rule (measured gap + both)
-  // gives 4.0 %; the 3.3 % set for the earlier tie (1.37 % measured) is
-  // kept, the tighter. DI(x) RMS: 0.0229 + 0.015 would be 0.038; 0.035 kept.
-  const auto ji = against_the_ib_run("sph.membrane_coupling=immersed", "rbcflow_test_compare_immersed");
-  EXPECT_LT(ji["di_of_x_rms_difference"].get<double>(), 0.035);
-  EXPECT_LT(ji["peak_di_relative_difference"].get<double>(), 0.033);
-  EXPECT_GT(ji["sph"]["peak_di"].get<double>(), ji["ib"]["peak_di"].get<double>()) << "the sign of its error here";
-  EXPECT_LT(std::abs(ji["sph"]["peak_di_centroid_x_m"].get<double>() - ji["ib"]["peak_di_centroid_x_m"].get<double>()),
-            0.5e-6);
+  EXPECT_GT(je["sph"]["peak_di"].get<double>(), jp["sph"]["peak_di"].get<double>())
+      << "the explicit step's error, against the same model in the implicit scheme";
 }
 
 // Two cells through the same reduced stenosis (issue #13): a stiff leader
-// (K_b = 5e-9 J/m) and a healthy follower 3.4 um behind. Measured with SPH's
-// default, the implicit scheme: leader peak DI 0.7987 / 0.8384 (4.73 %),
-// follower 0.6482 / 0.6398 (1.32 %: its largest DI is its last, entering the
-// stenosis), largest DI(x) RMS 0.0274; closest cells 0.994 / 1.011 um. (By
-// the explicit scheme, docs/CELLS.md: 1.06 % and 4.35 %, DI(x) RMS 0.0071.)
-// Tolerances: the single-cell case's (the same channel and resolutions) for
-// the leader and every DI(x); the issue's 5 % for the follower's peak; half an
+// (K_b = 5e-9 J/m) and a healthy follower 3.4 um behind, SPH at dx 0.1 um
+// (the case file says why). Measured with SPH's default (implicit, immersed
+// markers, shifting at u_ref): leader peak DI 0.8598 / 0.8384 (+2.55 %),
+// follower 0.6313 / 0.6398 (-1.32 %: its largest DI is its last, entering
+// the stenosis), largest DI(x) RMS 0.0119; closest cells 1.027 / 1.011 um.
+// Tolerances: the leader's measured gap + one refinement of each (SPH's dx
+// 0.2 -> 0.1 moved it -1.9 %, IB's one level at the membrane +0.13 %): 4.6 %
+// (6.5 % before); the issue's 5 % for the follower's peak; DI(x) the
+// measured + 0.015, the single-cell case's allowance (0.053 before); half an
 // SPH spacing for the closest approach.
 TEST(Compare, TwoCellsSphAndIbAgreeOnTheReducedStenosisCase) {
   const auto out = std::filesystem::path(RBC_TEST_TMP) / "rbcflow_test_compare_two_cells";
@@ -188,14 +192,14 @@ TEST(Compare, TwoCellsSphAndIbAgreeOnTheReducedStenosisCase) {
   ASSERT_EQ(cells["count"], 2);
   const auto& lead = cells["per_cell"][0];
   const auto& follow = cells["per_cell"][1];
-  EXPECT_LT(lead["peak_di_relative_difference"].get<double>(), 0.065);
+  EXPECT_LT(lead["peak_di_relative_difference"].get<double>(), 0.046);
   EXPECT_LT(follow["peak_di_relative_difference"].get<double>(), 0.05);
-  EXPECT_LT(cells["di_of_x_rms_difference_max"].get<double>(), 0.053);
+  EXPECT_LT(cells["di_of_x_rms_difference_max"].get<double>(), 0.027);
   EXPECT_GT(lead["sph"]["peak_di"].get<double>(), follow["sph"]["peak_di"].get<double>() + 0.1)
       << "the leader is the one in the throat";
   EXPECT_LT(
       std::abs(cells["sph"]["nearest_cell_min_m"].get<double>() - cells["ib"]["nearest_cell_min_m"].get<double>()),
-      0.1e-6);
+      0.05e-6);
   // Each run's cells.csv: two rows per sample, both cells' area held.
   for (const char* m : {"sph", "ib"}) {
     const auto tab = rbc::io::read_csv(out / m / "cells.csv");
@@ -212,6 +216,10 @@ TEST(Compare, TwoCellsSphAndIbAgreeOnTheReducedStenosisCase) {
 // at dx = 0.3/0.25/0.2/0.15 um +1.05/+1.29/+0.23/-0.23 % (implicit, 0.15 ms),
 // explicit at 0.09 ms +0.09 %; before the body-fitted fill near curved walls
 // +3.5 % and drifting. Tolerance: the largest of those, 1.3 %, plus 0.2 %.
+// Those were shifted at each particle's own speed; with the default since
+// 2026-12-21 (shifting at u_ref) +0.37 % here, +0.13 to +0.52 % to 0.4 ms
+// (BENCHMARKS 17 part 9). The spacing sweep was not repeated with it, so the
+// tolerance stays.
 TEST(Compare, PlasmaFluxThroughTheStenosisMatchesTheConvergedIbFlux) {
   const auto out = std::filesystem::path(RBC_TEST_TMP) / "rbcflow_test_plasma_flux";
   std::filesystem::remove_all(out);

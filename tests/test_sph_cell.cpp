@@ -20,7 +20,10 @@ constexpr double kSe = 0.55 * 3.14159265358979323846 * 2.8e-6 * 2.8e-6;  // s_e
 constexpr double kPerimeter = 88 * 0.2e-6;                               // N l0
 
 TEST(SphCell, ParticlesAreLaidOutAroundTheMembrane) {
-  const auto s = cases::read_case_text("[time]\nend = \"0.01 ms\"\n[membrane]\n", "cell");
+  // The source's coupling: the nodes are particles of the fluid (the immersed
+  // default leaves the lattice whole, SphCell.ImmersedMarkersMoveWithTheFluidAroundThem).
+  const auto s = cases::read_case_text(
+      "[time]\nend = \"0.01 ms\"\n[sph]\nmembrane_coupling = \"particles\"\n[membrane]\n", "cell");
   const Simulation sim(s);
   ASSERT_NE(sim.cell(), nullptr);
   const auto& p = sim.particles();
@@ -140,7 +143,11 @@ TEST(CellSchemes, BothTimeIntegrationsApproachOneLimitAsTheStepShrinks) {
   };
   const CellDiagnostics e1 = run("time_integration = \"explicit\"\n");
   const CellDiagnostics e2 = run("time_integration = \"explicit\"\ncfl_viscous = 0.0625\n");
-  const CellDiagnostics im = run("time_integration = \"implicit\"\ncfl_advective = 0.0625\n");
+  // One model in both: the explicit scheme's coupling and shifting (the
+  // implicit scheme's own defaults are the immersed markers and shifting at u_ref).
+  const CellDiagnostics im = run(
+      "time_integration = \"implicit\"\ncfl_advective = 0.0625\nmembrane_coupling = \"particles\"\nshifting_speed = "
+      "\"local\"\n");
   const double u_limit = 2.0 * e2.u_cell - e1.u_cell, di_limit = 2.0 * e2.di - e1.di;
   std::printf("explicit dt, dt/2: u_cell %.6f %.6f DI %.6f %.6f; limit %.6f %.6f; implicit %.6f %.6f\n", e1.u_cell,
               e2.u_cell, e1.di, e2.di, u_limit, di_limit, im.u_cell, im.di);
@@ -216,7 +223,7 @@ TEST(SphCell, ImmersedMarkersMoveWithTheFluidAroundThem) {
     return std::sqrt(s2 / u2);
   };
   Simulation immersed(cases::read_case_text(base + "membrane_coupling = \"immersed\"\n", "immersed"));
-  Simulation free_nodes(cases::read_case_text(base, "free"));
+  Simulation free_nodes(cases::read_case_text(base + "membrane_coupling = \"particles\"\n", "free"));
   immersed.advance_to(0.02e-3);
   free_nodes.advance_to(0.02e-3);
   ASSERT_FALSE(immersed.check().has_value()) << immersed.check()->message();

@@ -15,7 +15,7 @@ packages=(cmake ninja-build g++ pkg-config dpkg-dev file
           libeigen3-dev libtomlplusplus-dev libcli11-dev nlohmann-json3-dev
           libhdf5-openmpi-dev libopenmpi-dev openmpi-bin
           libgtest-dev libgmock-dev libbenchmark-dev
-          python3 python3-matplotlib python3-numpy python3-h5py python3-pytest python3-dev pybind11-dev
+          python3 python3-matplotlib python3-numpy python3-scipy python3-h5py python3-pytest python3-dev pybind11-dev
           libdeal.ii-dev libopenblas0-serial)
 # libopenblas0-serial: the optimised BLAS (serial, so MPI ranks do not also spawn
 # threads) that MUMPS factorises the IB system with; with Debian's reference BLAS

@@ -409,7 +409,8 @@ const std::vector<KeySpec>& key_table() {
                  "raise the flux by 1-2 % after 0.15 ms) or \"reference\" (the expected peak speed u_ref for every "
                  "particle, the global scale of delta+-SPH; the fluid particles' mean volume is then held at m/rho0: "
                  "the continuity equation does not see the shift, and shifting near the walls alone lets the "
-                 "volume drift); docs/BENCHMARKS.md section 17, part 9",
+                 "volume drift). Not given, it is \"reference\" for the implicit scheme and \"local\" for the "
+                 "explicit one; docs/BENCHMARKS.md section 17, parts 9 and 10",
                  {"local", "reference"}};
       ss.set = [](Scene& s, const Value& v) {
         s.sph.shifting_speed =
@@ -489,10 +490,12 @@ const std::vector<KeySpec>& key_table() {
                  {},
                  "",
                  false,
-                 "how the membrane meets the fluid: \"particles\" (its nodes are SPH particles of the fluid, "
-                 "the source's model) or \"immersed\" (massless markers in an uncut fluid, moved with the "
-                 "fluid's kernel mean, their forces spread with the same kernel, as in IB; implicit integration, "
-                 "equal viscosities; docs/BENCHMARKS.md section 17, parts 6 and 7)",
+                 "how the membrane meets the fluid: \"immersed\" (massless markers in an uncut fluid, moved "
+                 "with the fluid's kernel mean, their forces spread with the same kernel, as in IB; needs the "
+                 "implicit scheme, equal viscosities and no sph.membrane_tie) or \"particles\" (its nodes are SPH "
+                 "particles of the fluid, the source's model; they slip against the fluid, and study A's peak DI "
+                 "converges 1.7 % below IB's). Not given, it is \"immersed\" where the scene allows it and "
+                 "\"particles\" elsewhere; docs/BENCHMARKS.md section 17, parts 6, 7 and 10",
                  {"particles", "immersed"}};
       mc.set = [](Scene& s, const Value& v) {
         s.sph.coupling = std::get<std::string>(v) == "immersed" ? SphCoupling::immersed : SphCoupling::particles;
@@ -999,6 +1002,17 @@ class Reader {
 
   void derive_defaults(Scene& s) const {
     if (!given("fluid.cytoplasm_viscosity")) s.fluid.cytoplasm_viscosity = s.fluid.viscosity;
+    // The implicit scheme's defaults: the immersed coupling where it can run
+    // (elsewhere the membrane nodes are particles of the fluid, the only other
+    // choice) and shifting at the reference speed (BENCHMARKS 17 part 10).
+    // The explicit scheme keeps the source's model, with which its figures
+    // (BENCHMARKS 1, 2, 14) were measured.
+    const bool implicit = s.sph.integration == SphIntegration::implicit;
+    if (!given("sph.membrane_coupling") &&
+        (!implicit || s.sph.membrane_tie > 0.0 || s.fluid.cytoplasm_viscosity != s.fluid.viscosity)) {
+      s.sph.coupling = SphCoupling::particles;
+    }
+    if (!given("sph.shifting_speed") && !implicit) s.sph.shifting_speed = SphShiftSpeed::local;
     if (s.membrane && !given("membrane.x0")) s.membrane->x0 = s.channel.l1;
     if (s.cell_layout && !given("cell_layout.x0")) s.cell_layout->x0 = s.channel.l1;
     if (s.output.shape_times.empty() && !given("output.shape_times")) {

@@ -20,12 +20,17 @@ namespace {
 
 constexpr double kSkinFraction = 0.1;  // Verlet skin as a fraction of the kernel support
 
-// The expected peak speed: Poiseuille at the inlet, raised by continuity in the
-// throat, or the moving wall.
-double reference_speed(const cases::Scene& s, const cases::ChannelGeometry& g) {
+// The expected peak speed of the flow the driving sets: Poiseuille at the
+// inlet, raised by continuity in the throat, or the moving wall; 0 undriven.
+double expected_flow_speed(const cases::Scene& s, const cases::ChannelGeometry& g) {
   const double u_pois =
       cases::poiseuille_u_max(std::abs(s.driving.pressure_gradient), g.inlet_height(), s.fluid.viscosity);
-  const double u = std::max(u_pois * g.inlet_height() / g.min_height(), std::abs(s.driving.top_wall_velocity));
+  return std::max(u_pois * g.inlet_height() / g.min_height(), std::abs(s.driving.top_wall_velocity));
+}
+
+// The velocity scale of the numerics (sound speed, advective step).
+double reference_speed(const cases::Scene& s, const cases::ChannelGeometry& g) {
+  const double u = expected_flow_speed(s, g);
   return u > 0.0 ? u : 0.1;  // a fluid at rest still needs a sound speed: 1 m/s
 }
 
@@ -79,6 +84,7 @@ SphNumbers derive_numbers(const cases::Scene& s, const cases::ChannelGeometry& g
   n.dt_viscous = s.sph.cfl_viscous * n.rho0 * n.h * n.h / mu_max;
   n.dt_acoustic0 = s.sph.cfl_acoustic * n.h / n.c0;
   n.reference_speed = reference_speed(s, g);
+  n.shift_speed = expected_flow_speed(s, g);
   n.dt_advective0 = s.sph.cfl_advective * n.h / n.reference_speed;
   return n;
 }

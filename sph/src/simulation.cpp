@@ -534,23 +534,24 @@ void Simulation::membrane_repulsion() {
 
 // Particle shifting: δr_i = −A h U Δt ∇C_i, at most 5 % of dx per step, with
 // U the particle's own speed |v_i| (sph.shifting_speed = "local") or the
-// expected peak speed u_ref for every particle ("reference", δ+-SPH's global
-// velocity scale). Next to a wall |v_i| is small, so "local" hardly shifts the
-// near-wall fluid; in a stenosis that fluid then opens gaps from the curved
-// walls (the kernel sum C there fell from 1.003 to 0.98–0.99) and the flux
-// steps up 1–2 % after 0.15 ms (docs/BENCHMARKS.md 17 parts 8 and 9).
+// flow's expected peak speed u_ref for every particle ("reference", δ+-SPH's
+// global velocity scale; an undriven fluid is then not shifted). Next to a
+// wall |v_i| is small, so "local" hardly shifts the near-wall fluid; in a
+// stenosis that fluid then opens gaps from the curved walls (the kernel sum C
+// there fell from 1.003 to 0.98–0.99) and the flux steps up 1–2 % after
+// 0.15 ms (docs/BENCHMARKS.md 17 parts 8 and 9).
 void Simulation::compute_shift(double dt) {
   if (par_.sph.shifting == 0.0) return;
   const double a_shift = par_.sph.shifting;
   const double cap = 0.05 * num_.spacing;
   const double k = a_shift * kernel_.h() * dt;
   const bool reference = par_.sph.shifting_speed == cases::SphShiftSpeed::reference;
-  const double u_ref = num_.reference_speed;
+  const double u_flow = num_.shift_speed;
   double smax = 0.0;
 #pragma omp parallel for schedule(static) reduction(max : smax)
   for (int i = 0; i < n_moving_; ++i) {
     if (p_.kind[i] == Kind::membrane) continue;  // the membrane is a Lagrangian structure: never shifted
-    const double speed = reference ? u_ref : std::hypot(p_.vx[i], p_.vy[i]);
+    const double speed = reference ? u_flow : std::hypot(p_.vx[i], p_.vy[i]);
     double sx = -k * speed * grad_cx_[i];
     double sy = -k * speed * grad_cy_[i];
     const double s = std::hypot(sx, sy);

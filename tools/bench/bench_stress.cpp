@@ -21,8 +21,9 @@
 // --coupling immersed runs them with sph.membrane_coupling = "immersed" (the
 // membrane nodes as massless markers constrained to the fluid; implicit only).
 //
-// The scheme is always named in the runs' overrides, so the suite tests the
-// scheme it says whichever the case files' default is.
+// The scheme and the coupling (particles unless --coupling immersed) are
+// always named in the runs' overrides, so the suite tests what it says
+// whichever the case files' defaults are.
 //
 // --grid N runs combinations instead (issue #16, item 2): N runs of the
 // cell in study B's channel with the throat given by its height
@@ -240,7 +241,9 @@ int main(int argc, char** argv) {
   // Named, not left to the default: the default changed once (2026-12-20), and
   // an unnamed "explicit" then ran the implicit scheme.
   if (!ib) base.push_back(implicit ? "sph.time_integration=implicit" : "sph.time_integration=explicit");
-  if (immersed) base.push_back("sph.membrane_coupling=immersed");
+  // The coupling too (the implicit scheme's default became "immersed" on
+  // 2026-12-21); particle shifting is left to the scheme's default.
+  if (!ib) base.push_back(immersed ? "sph.membrane_coupling=immersed" : "sph.membrane_coupling=particles");
   // The SPH time-step factors scaled by f: the explicit scheme's four, or the implicit one's two.
   auto dt_factors = [&](double f) {
     char a[64], b[64], c[64], d[64];

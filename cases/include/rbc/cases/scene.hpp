@@ -128,17 +128,20 @@ struct SphParams {
   double cfl_membrane = 1.0;   ///< membrane substep as a fraction of 1/ω_max (velocity Verlet is stable below 2)
   bool wall_repulsion = true;  ///< the source's pairwise wall repulsion (penetration control)
   double shifting = 2.0;       ///< particle-shifting coefficient A (0: off)
-  SphShiftSpeed shifting_speed = SphShiftSpeed::local;    ///< sph.shifting_speed
-  double density_diffusion = 0.1;                         ///< δ of the δ-SPH density diffusion (0: off)
-  int threads = 0;                                        ///< 0: all cores
-  SphIntegration integration = SphIntegration::implicit;  ///< the default since 2026-12-20 (BENCHMARKS 9, 14)
-  SphDriving driving = SphDriving::body_force;            ///< explicit integration only, but for body_force
-  double cfl_advective = 0.25;                            ///< implicit: time-step factor on h/|u|max
-  double solver_tolerance = 1e-6;                         ///< implicit: relative residual of the linear solves
+  SphShiftSpeed shifting_speed = SphShiftSpeed::reference;  ///< sph.shifting_speed (the default since 2026-12-21)
+  double density_diffusion = 0.1;                           ///< δ of the δ-SPH density diffusion (0: off)
+  int threads = 0;                                          ///< 0: all cores
+  SphIntegration integration = SphIntegration::implicit;    ///< the default since 2026-12-20 (BENCHMARKS 9, 14)
+  SphDriving driving = SphDriving::body_force;              ///< explicit integration only, but for body_force
+  double cfl_advective = 0.25;                              ///< implicit: time-step factor on h/|u|max
+  double solver_tolerance = 1e-6;                           ///< implicit: relative residual of the linear solves
   /// implicit: each membrane node tied to the fluid around it by a friction
   /// this many times its own viscous coupling (0: free nodes; BENCHMARKS §17 part 5)
   double membrane_tie = 0.0;
-  SphCoupling coupling = SphCoupling::particles;  ///< sph.membrane_coupling
+  /// sph.membrane_coupling; the default since 2026-12-21, where the scene
+  /// allows it (the reader falls back to particles for the explicit scheme,
+  /// a viscosity contrast or a tie; BENCHMARKS §17 part 10)
+  SphCoupling coupling = SphCoupling::immersed;
 };
 
 enum class IbCoupling { explicit_, semi_implicit };
