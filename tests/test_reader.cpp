@@ -41,6 +41,37 @@ TEST(Reader, DefaultsAreTheModel) {
   EXPECT_FALSE(read_case_text(kMinimal, "min.toml").membrane.has_value());
 }
 
+// SPH's coupling and shifting defaults follow the scheme (BENCHMARKS 17
+// part 10): the implicit scheme's are the immersed markers and shifting at
+// u_ref; where the markers cannot run (the explicit scheme, a viscosity
+// contrast, a tie) the nodes are particles; the explicit scheme shifts at
+// each particle's own speed. A key the case gives is kept.
+TEST(Reader, SphCouplingAndShiftingDefaultsFollowTheScheme) {
+  const std::string cell = kMinimal + "[membrane]\n";
+  auto scene = [&](const std::vector<std::string>& set) { return read_case_text(cell, "d.toml", set); };
+  const Scene im = scene({});
+  EXPECT_EQ(im.sph.coupling, SphCoupling::immersed);
+  EXPECT_EQ(im.sph.shifting_speed, SphShiftSpeed::reference);
+  const Scene ex = scene({"sph.time_integration=explicit"});
+  EXPECT_EQ(ex.sph.coupling, SphCoupling::particles);
+  EXPECT_EQ(ex.sph.shifting_speed, SphShiftSpeed::local);
+  const Scene contrast = scene({"fluid.cytoplasm_viscosity=5e-3 Pa s"});
+  EXPECT_EQ(contrast.sph.coupling, SphCoupling::particles);
+  EXPECT_EQ(contrast.sph.shifting_speed, SphShiftSpeed::reference);
+  EXPECT_EQ(scene({"sph.membrane_tie=10"}).sph.coupling, SphCoupling::particles);
+  const Scene given = scene({"sph.membrane_coupling=particles", "sph.shifting_speed=local"});
+  EXPECT_EQ(given.sph.coupling, SphCoupling::particles);
+  EXPECT_EQ(given.sph.shifting_speed, SphShiftSpeed::local);
+  EXPECT_EQ(scene({"sph.time_integration=explicit", "sph.shifting_speed=reference"}).sph.shifting_speed,
+            SphShiftSpeed::reference);
+  // Named, the markers with the explicit scheme are refused, naming the key.
+  const CaseError e = error_of(cell, {"sph.membrane_coupling=immersed", "sph.time_integration=explicit"});
+  EXPECT_EQ(e.key(), "sph.membrane_coupling");
+  // What was resolved is what case.used.toml holds: it reads back the same.
+  EXPECT_EQ(to_case_toml(read_case_text(to_case_toml(ex), "used.toml")), to_case_toml(ex));
+  EXPECT_NE(to_case_toml(ex).find("membrane_coupling = \"particles\""), std::string::npos);
+}
+
 TEST(Reader, UnitsAreConvertedAndBareNumbersAreSI) {
   const Scene s = read_case_text(
       kMinimal + "[membrane]\nradius = \"2.5 um\"\nkb = 5e-9\n[fluid]\nviscosity = \"1.2 mPa s\"\n", "u.toml");
