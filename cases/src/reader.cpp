@@ -493,9 +493,9 @@ const std::vector<KeySpec>& key_table() {
                  "how the membrane meets the fluid: \"immersed\" (massless markers in an uncut fluid, moved "
                  "with the fluid's kernel mean, their forces spread with the same kernel, as in IB; needs the "
                  "implicit scheme, equal viscosities and no sph.membrane_tie) or \"particles\" (its nodes are SPH "
-                 "particles of the fluid, the source's model; they slip against the fluid, and study A's peak DI "
-                 "converges 1.7 % below IB's). Not given, it is \"immersed\" where the scene allows it and "
-                 "\"particles\" elsewhere; docs/BENCHMARKS.md section 17, parts 6, 7 and 10",
+                 "particles of the fluid, the source's model; they slip against the fluid: at dx 0.2 um study A's "
+                 "peak DI is 4.4 % below IB's, the markers' 1.1 % above). Not given, it is \"immersed\" where the "
+                 "scene allows it and \"particles\" elsewhere; docs/BENCHMARKS.md section 17, parts 6, 7 and 10",
                  {"particles", "immersed"}};
       mc.set = [](Scene& s, const Value& v) {
         s.sph.coupling = std::get<std::string>(v) == "immersed" ? SphCoupling::immersed : SphCoupling::particles;
