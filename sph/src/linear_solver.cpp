@@ -44,17 +44,17 @@ void index_blocks(const CoupledBlocks& blocks, std::size_t n, std::vector<std::p
   }
 }
 
-// Overwrites x on each coupled block's unknowns with that block's exact solve of b.
-template <class Rhs>
-void solve_blocks(const CoupledBlocks& blocks, const std::vector<Eigen::PartialPivLU<Eigen::MatrixXd>>& lu,
-                  const Rhs& b, Eigen::VectorXd& x) {
+// Overwrites x on each coupled block's unknowns with solve_one(j, b on block j),
+// that block's solve of b.
+template <class Rhs, class SolveOne>
+void solve_blocks(const CoupledBlocks& blocks, const Rhs& b, Eigen::VectorXd& x, SolveOne&& solve_one) {
   Eigen::VectorXd bb;
   for (std::size_t j = 0; j < blocks.size(); ++j) {
     const CoupledBlock& block = blocks[j];
     if (block.empty()) continue;
     bb.resize(static_cast<Eigen::Index>(block.size()));
     for (std::size_t k = 0; k < block.size(); ++k) bb[static_cast<Eigen::Index>(k)] = b[block[k]];
-    const Eigen::VectorXd xb = lu[j].solve(bb);
+    const Eigen::VectorXd xb = solve_one(j, bb);
     for (std::size_t k = 0; k < block.size(); ++k) x[block[k]] = xb[static_cast<Eigen::Index>(k)];
   }
 }
@@ -123,7 +123,8 @@ class BlockJacobi {
       x[2 * q] = e[0] * b[2 * q] + e[1] * b[2 * q + 1];
       x[2 * q + 1] = e[2] * b[2 * q] + e[3] * b[2 * q + 1];
     }
-    solve_blocks(blocks_, lu_, b, x);
+    solve_blocks(blocks_, b, x,
+                 [&](std::size_t j, const Eigen::VectorXd& bb) -> Eigen::VectorXd { return lu_[j].solve(bb); });
     return x;
   }
   [[nodiscard]] Eigen::ComputationInfo info() const { return Eigen::Success; }
@@ -520,17 +521,12 @@ class StructuredBlockJacobi {
   }
   void solve(const Eigen::VectorXd& b, Eigen::VectorXd& x) const {
     apply_pairs(pairs_, b, x);
-    Eigen::VectorXd bb;
-    for (std::size_t j = 0; j < blocks_.size(); ++j) {
-      const CoupledBlock& block = blocks_[j];
-      if (block.empty()) continue;
-      bb.resize(static_cast<Eigen::Index>(block.size()));
-      for (std::size_t k = 0; k < block.size(); ++k) bb[static_cast<Eigen::Index>(k)] = b[block[k]];
+    solve_blocks(blocks_, b, x, [&](std::size_t j, const Eigen::VectorXd& bb) {
       Eigen::VectorXd xb = lu_[j].solve(bb);
       const LowRank& w = low_rank_[j];
       if (w.u.cols() > 0) xb -= w.z * w.cap.solve(w.u.transpose() * xb);
-      for (std::size_t k = 0; k < block.size(); ++k) x[block[k]] = xb[static_cast<Eigen::Index>(k)];
-    }
+      return xb;
+    });
   }
 
  private:
