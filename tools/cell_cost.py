@@ -35,7 +35,9 @@ CELL_SYMBOLS = [r"membrane_repulsion", r"CellCoupling", r"rbc::membrane::", r"at
                 # the immersed coupling (sph.membrane_coupling = "immersed"): the markers' constraint,
                 # its Woodbury preconditioner and the banded membrane block
                 r"ReducedMarkerSchur", r"BandedBlock", r"VelocitySystem::expand", r"VelocitySystem::gather",
-                r"VelocitySystem::followed", r"gather_particles", r"scatter_add", r"constraint"]
+                r"VelocitySystem::followed", r"gather_particles", r"scatter_add", r"constraint",
+                # the cells' sparse factorisations (both couplings; the pressure uses LDLT, not these)
+                r"SparseLU", r"MappedSuperNodal", r"sparselu_gemm"]
 STARTUP_SYMBOLS = [r"_dl_", r"do_lookup", r"relocate", r"check_match", r"strcmp"]
 
 

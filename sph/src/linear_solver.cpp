@@ -689,29 +689,89 @@ class ReducedMarkerSchur {
       const auto m2 = static_cast<Eigen::Index>(2 * gr.members.size());
       gr.kb.resize(m2, m2);
       gr.kb.setFromTriplets(band[gi].begin(), band[gi].end());
-      gr.gm = Eigen::MatrixXd::Zero(m2, m2);
     }
-    // G = Φ D⁻¹ Φᵀ within each group: every pair of markers following a particle (one group, by construction).
-    for (int j = 0; j < n; ++j) {
-      const auto& f = followers[static_cast<std::size_t>(j)];
-      const double* e = pairs_.data() + 4 * j;
-      for (const auto& [p, wp] : f)
-        for (const auto& [q, wq] : f) {
-          Eigen::MatrixXd& g = groups_[static_cast<std::size_t>(group_of_[static_cast<std::size_t>(p)])].gm;
-          const int lp = 2 * local_[static_cast<std::size_t>(p)], lq = 2 * local_[static_cast<std::size_t>(q)];
-          const double w = wp * wq;
-          g(lp, lq) += w * e[0];
-          g(lp, lq + 1) += w * e[1];
-          g(lp + 1, lq) += w * e[2];
-          g(lp + 1, lq + 1) += w * e[3];
+    // G = Φ D⁻¹ Φᵀ within each group, sparse: markers p and q meet where they
+    // follow a particle in common (one group, by construction), so two markers
+    // share fluid only within twice the kernel's support. Built marker by
+    // marker: G's 2 × 2 block (p, q) = Σ_j w_pj w_qj D_j⁻¹, symmetric (each
+    // D_j⁻¹ is), so marker p's row of blocks is also its column.
+    auto group_g = [&](const Group& gr) {
+      const auto m = static_cast<int>(gr.members.size());
+      std::vector<double> acc(4 * static_cast<std::size_t>(m), 0.0);
+      std::vector<char> seen(static_cast<std::size_t>(m), 0);
+      std::vector<int> touched, outer(2 * static_cast<std::size_t>(m) + 1, 0), inner;
+      std::vector<double> val;
+      for (int l = 0; l < m; ++l) {
+        const VelocitySystem::Constraint& c =
+            a.constraints[static_cast<std::size_t>(gr.members[static_cast<std::size_t>(l)])];
+        a.for_each_followed(c, [&](int j, double wp) {
+          const double* e = pairs_.data() + 4 * j;
+          for (const auto& [q, wq] : followers[static_cast<std::size_t>(j)]) {
+            const int lq = local_[static_cast<std::size_t>(q)];
+            if (seen[static_cast<std::size_t>(lq)] == 0) {
+              seen[static_cast<std::size_t>(lq)] = 1;
+              touched.push_back(lq);
+            }
+            double* b = acc.data() + 4 * lq;
+            const double w = wp * wq;
+            for (int k = 0; k < 4; ++k) b[k] += w * e[k];
+          }
+        });
+        std::sort(touched.begin(), touched.end());
+        for (int col = 0; col < 2; ++col) {  // columns 2l and 2l + 1: block (q, l) = block (l, q)ᵀ
+          for (const int lq : touched) {
+            const double* b = acc.data() + 4 * lq;
+            inner.push_back(2 * lq);
+            val.push_back(b[2 * col]);
+            inner.push_back(2 * lq + 1);
+            val.push_back(b[2 * col + 1]);
+          }
+          outer[2 * static_cast<std::size_t>(l) + col + 1] = static_cast<int>(inner.size());
         }
-    }
-    // C = I + K G, K = K_band + σ g gᵀ: the band sparse, the rank-one part as one outer product.
-    for (Group& gr : groups_) {
-      Eigen::MatrixXd c = gr.kb * gr.gm;
-      for (const auto& [sigma, g] : gr.rank) c.noalias() += (sigma * g) * (g.transpose() * gr.gm);
-      c.diagonal().array() += 1.0;
-      gr.lu.compute(c);
+        for (const int lq : touched) {
+          seen[static_cast<std::size_t>(lq)] = 0;
+          std::fill_n(acc.data() + 4 * lq, 4, 0.0);
+        }
+        touched.clear();
+      }
+      return Eigen::SparseMatrix<double>(Eigen::Map<const Eigen::SparseMatrix<double>>(
+          2 * m, 2 * m, static_cast<Eigen::Index>(inner.size()), outer.data(), inner.data(), val.data()));
+    };
+    // C = I + K G with K = K_band + Σ σ g gᵀ: C = B + U Vᵀ, B = I + K_band G
+    // sparse (banded along the membrane) and factorised by SparseLU, U = [σ g],
+    // V = [Gᵀ g]; C⁻¹ by Woodbury, B⁻¹ − Y (I + Vᵀ Y)⁻¹ Vᵀ B⁻¹ with Y = B⁻¹ U.
+    // (A dense LU of C cost (2m)³ a step and (2m)² a product, m the group's markers.)
+    for (std::size_t gi = 0; gi < groups_.size(); ++gi) {
+      Group& gr = groups_[gi];
+      const Eigen::Index m2 = gr.kb.rows();
+      const Eigen::SparseMatrix<double> g = group_g(gr);
+      Eigen::SparseMatrix<double> eye(m2, m2);
+      eye.setIdentity();
+      Eigen::SparseMatrix<double> b = eye + gr.kb * g;
+      b.makeCompressed();
+      gr.lu = std::make_unique<BandLu>();
+      gr.lu->analyzePattern(b);
+      gr.lu->factorize(b);
+      const auto r = static_cast<Eigen::Index>(gr.rank.size());
+      if (gr.lu->info() != Eigen::Success) {  // singular to SparseLU's pivoting: C whole, dense partial pivoting
+        gr.lu.reset();
+        Eigen::MatrixXd c = Eigen::MatrixXd(b);
+        for (const auto& [sigma, gk] : gr.rank) c.noalias() += (sigma * gk) * (g.transpose() * gk).transpose();
+        gr.dense.compute(c);
+        continue;
+      }
+      if (r == 0) continue;
+      gr.v.resize(m2, r);
+      Eigen::MatrixXd u(m2, r);
+      for (Eigen::Index k = 0; k < r; ++k) {
+        const auto& [sigma, gk] = gr.rank[static_cast<std::size_t>(k)];
+        u.col(k) = sigma * gk;
+        gr.v.col(k) = g.transpose() * gk;
+      }
+      gr.y = gr.lu->solve(u);
+      Eigen::MatrixXd cap = gr.v.transpose() * gr.y;
+      cap.diagonal().array() += 1.0;
+      gr.cap.compute(cap);
     }
   }
   void solve(const Eigen::VectorXd& b, Eigen::VectorXd& x) const {
@@ -731,7 +791,12 @@ class ReducedMarkerSchur {
       }
       kt_ = gr.kb * t_;
       for (const auto& [sigma, g] : gr.rank) kt_ += (sigma * g.dot(t_)) * g;
-      s_ = gr.lu.solve(kt_);
+      if (gr.lu) {
+        s_ = gr.lu->solve(kt_);
+        if (gr.y.cols() > 0) s_.noalias() -= gr.y * gr.cap.solve(gr.v.transpose() * s_);
+      } else {
+        s_ = gr.dense.solve(kt_);
+      }
       for (std::size_t l = 0; l < gr.members.size(); ++l) {  // − D⁻¹ Φᵀ s
         const VelocitySystem::Constraint& c = a.constraints[static_cast<std::size_t>(gr.members[l])];
         const double sx = s_[static_cast<Eigen::Index>(2 * l)], sy = s_[static_cast<Eigen::Index>(2 * l + 1)];
@@ -746,12 +811,18 @@ class ReducedMarkerSchur {
   }
 
  private:
+  // B is banded along the membrane (the markers in their order round it, plus
+  // the ring's closing corner): no fill-reducing ordering needed, and COLAMD's
+  // analysis each step cost as much as the factorisation.
+  using BandLu = Eigen::SparseLU<Eigen::SparseMatrix<double>, Eigen::NaturalOrdering<int>>;
   struct Group {
     std::vector<int> members;                              ///< its constraints
     Eigen::SparseMatrix<double> kb;                        ///< K's band over them
     std::vector<std::pair<double, Eigen::VectorXd>> rank;  ///< K's rank-one parts σ g gᵀ, one per cell
-    Eigen::MatrixXd gm;                                    ///< G within the group
-    Eigen::PartialPivLU<Eigen::MatrixXd> lu;               ///< of I + K G
+    std::unique_ptr<BandLu> lu;                            ///< of B = I + K_band G
+    Eigen::MatrixXd v, y;                                  ///< V = [Gᵀ g], Y = B⁻¹ [σ g]
+    Eigen::PartialPivLU<Eigen::MatrixXd> cap;              ///< of I + Vᵀ Y
+    Eigen::PartialPivLU<Eigen::MatrixXd> dense;            ///< of C, where SparseLU failed
   };
   const VelocitySystem* a_ = nullptr;
   std::vector<double> pairs_;          ///< the inverted 2 × 2 blocks, row-major, 4 per particle
