@@ -340,13 +340,17 @@ TEST(Cells, RandomPlacementIsReproducibleFromItsSeedAndNeverOverlaps) {
   const cases::Scene s = cases::read_case_text(base, "random.toml");
   const cases::ChannelGeometry g(s.channel);
   const auto a = cases::place_cells(s, g, 0.2e-6);
-  const auto b = cases::place_cells(s, g, 0.2e-6);
+  // A method needing more clearance from the walls (IB: half a cell of its
+  // mesh) places the same cells: the placement keeps cell_layout.wall_clearance
+  // (1 um by default), not the method's own need.
+  const auto b = cases::place_cells(s, g, 0.9e-6);
   ASSERT_EQ(a.size(), 4U);
+  ASSERT_EQ(b.size(), 4U);
   for (std::size_t i = 0; i < a.size(); ++i) {
     EXPECT_EQ(a[i].spec.x0, b[i].spec.x0);
     EXPECT_EQ(a[i].spec.y0, b[i].spec.y0);
     EXPECT_GE(membrane::min_wall_distance(a[i].nodes, [&](const Eigen::Vector2d& p) { return g.signed_distance(p); }),
-              0.2e-6);
+              s.cell_layout->wall_clearance);
     for (std::size_t j = 0; j < i; ++j) {
       const double shift = membrane::nearest_image_shift(a[i].nodes, a[j].nodes, g.length());
       for (double sh : {shift - g.length(), shift, shift + g.length()})
@@ -355,6 +359,14 @@ TEST(Cells, RandomPlacementIsReproducibleFromItsSeedAndNeverOverlaps) {
   }
   const cases::Scene other = cases::read_case_text(base, "random.toml", {"cell_layout.seed=8"});
   EXPECT_NE(cases::place_cells(other, g, 0.2e-6)[0].spec.x0, a[0].spec.x0);
+  // A method needing more than the key gives is refused, naming the key.
+  try {
+    (void)cases::place_cells(s, g, 1.2e-6);
+    ADD_FAILURE() << "a wall clearance below the method's need was accepted";
+  } catch (const CaseError& err) {
+    EXPECT_EQ(err.key(), "cell_layout.wall_clearance");
+    EXPECT_NE(std::string(err.what()).find("give at least 1.2 um"), std::string::npos) << err.what();
+  }
   // More than fit: refused with the count's key.
   const CaseError e = placement_error_of(study_a_with("[cell_layout]\narrangement = \"random\"\ncount = 40\n"));
   EXPECT_EQ(e.key(), "cell_layout.count");

@@ -201,6 +201,18 @@ std::vector<PlacedCell> place_cells(const Scene& scene, const ChannelGeometry& c
     const CellLayout& l = *scene.cell_layout;
     const int n = cell_count(scene);
     const std::string key = l.count > 0 ? "cell_layout.count" : "cell_layout.area_fraction";
+    // The placement keeps l.wall_clearance from the walls, not the method's
+    // own need: SPH and IB then place the same cells (the method's need only
+    // bounds the value from below).
+    if (l.wall_clearance < wall_clearance) {
+      char buf[320];
+      std::snprintf(buf, sizeof buf,
+                    "is %s: the random placement would keep cells only that far from the walls, less than the %s "
+                    "this method needs; give at least %s",
+                    um(l.wall_clearance).c_str(), um(wall_clearance).c_str(), um(wall_clearance).c_str());
+      fail("cell_layout.wall_clearance", buf);
+    }
+    const double keep = l.wall_clearance;
     SeededUniform u{static_cast<std::uint64_t>(l.seed)};
     const double half = 0.5 * membrane::height_y(shapes.of(*scene.membrane, "membrane"));
     const int tries = 5000;
@@ -209,10 +221,10 @@ std::vector<PlacedCell> place_cells(const Scene& scene, const ChannelGeometry& c
       for (int t = 0; t < tries && !done; ++t) {
         MembraneSpec m = *scene.membrane;
         m.x0 = period * u.next();
-        const double room = std::max(0.0, channel.half_height(m.x0) - half - wall_clearance);
+        const double room = std::max(0.0, channel.half_height(m.x0) - half - keep);
         m.y0 = (2.0 * u.next() - 1.0) * room;
         PlacedCell c = placed(m, "membrane");
-        if (wall_gap(c.nodes) < wall_clearance || channel.signed_distance(c.nodes.col(0)) < 0.0) continue;
+        if (wall_gap(c.nodes) < keep || channel.signed_distance(c.nodes.col(0)) < 0.0) continue;
         if (nearest(c.nodes).second < range) continue;
         out.push_back(std::move(c));
         done = true;
@@ -220,11 +232,11 @@ std::vector<PlacedCell> place_cells(const Scene& scene, const ChannelGeometry& c
       if (!done) {
         char buf[400];
         std::snprintf(buf, sizeof buf,
-                      "only %d of the %d cells fit: %d random places for cell %d all touched a wall or another cell "
-                      "(%d cells of %.3g um^2 in a channel of %.4g um^2 is an area fraction of %.3g); place fewer "
-                      "cells, or widen the channel",
-                      k, n, tries, k, n, scene.membrane->area_target() * 1e12, channel_area(channel) * 1e12,
-                      n * scene.membrane->area_target() / channel_area(channel));
+                      "only %d of the %d cells fit: %d random places for cell %d all came within %s of a wall "
+                      "(cell_layout.wall_clearance) or contact.range of another cell (%d cells of %.3g um^2 in a "
+                      "channel of %.4g um^2 is an area fraction of %.3g); place fewer cells, or widen the channel",
+                      k, n, tries, k, um(keep).c_str(), n, scene.membrane->area_target() * 1e12,
+                      channel_area(channel) * 1e12, n * scene.membrane->area_target() / channel_area(channel));
         fail(key, buf);
       }
     }

@@ -36,7 +36,7 @@ namespace {
 // The [cell_layout] keys that have no meaning for an arrangement: the reader
 // refuses them when given, and case.used.toml leaves them out.
 const std::vector<std::string>& layout_keys_without_meaning(CellArrangement a) {
-  static const std::vector<std::string> train{"cell_layout.seed"};
+  static const std::vector<std::string> train{"cell_layout.seed", "cell_layout.wall_clearance"};
   static const std::vector<std::string> random{"cell_layout.spacing", "cell_layout.x0", "cell_layout.y0"};
   return a == CellArrangement::random ? random : train;
 }
@@ -298,6 +298,11 @@ const std::vector<KeySpec>& key_table() {
       k.get = [](const Scene& s) { return some(s.cell_layout ? s.cell_layout->seed : CellLayout{}.seed); };
       t.push_back(k);
     }
+    t.push_back(RBC_LQ("cell_layout.wall_clearance", length, "um",
+                       "random: the least distance the placement keeps between a cell and a wall, the same for "
+                       "both methods (so that both place the same cells); each method refuses a value below its "
+                       "own need: SPH one spacing, IB half a cell of its mesh",
+                       wall_clearance, 0.0, false));
     // ---- [contact]
     t.push_back(RBC_Q("contact.range", length, "um",
                       "membrane-membrane contact between cells: a node nearer than this to another cell's segment "

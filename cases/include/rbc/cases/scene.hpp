@@ -62,6 +62,11 @@ struct CellLayout {
   double x0 = 0.0;             ///< train: centroid x of the first cell (default: geometry.l1)
   double y0 = 0.0;             ///< train: centroid y of every cell
   long long seed = 1;          ///< random: seed of the placement (the same seed, the same cells)
+  /// random: the least distance the placement keeps between a cell and a
+  /// wall. One value for both methods, so that SPH and IB place the same
+  /// cells; each method refuses a value below its own need (SPH: one
+  /// spacing; IB: half a cell of its mesh).
+  double wall_clearance = 1e-6;
 };
 
 /// \brief The membrane–membrane contact between different cells (the same
