@@ -8,9 +8,12 @@ wall time against error (docs/BENCHMARKS.md section 9).
         integrations, IB.
   cell: cases/compare_ci.toml (study A's stenosis, 0.25 ms); error = RMS of
         DI(t) - DI_ref(t) and |peak DI - peak DI_ref| against two references:
-        the method's own finest run (IB: uniform refinement 3, 0.5 us steps; SPH, both
-        schemes: the implicit scheme at dx = 0.1 um, cfl 0.125, step-converged) and the other method's
-        (SPH against that IB run, IB against that SPH run).
+        the model's own finest run and the other method's finest run (SPH against
+        IB's, IB against SPH's). The membrane is refined with the fluid (N = 88,
+        176, 352 nodes, the same continuous membrane). Finest runs: IB N 352 with
+        three band levels (0.15 um at the membrane); SPH by its default (implicit,
+        immersed markers) at dx 0.1 um, N 176; the source's particle coupling
+        (the explicit scheme's default) by the implicit scheme at dx 0.1 um, cfl 0.125.
 
 usage: work_precision.py RBCFLOW OUTDIR [--quick]
 writes OUTDIR/work_precision.csv and OUTDIR/work_precision.png
@@ -28,6 +31,11 @@ from rbc_plotlib import di_error, read_csv
 
 HERE = Path(__file__).resolve().parent.parent
 SCHEMES = ("explicit", "implicit")
+# MODEL.md's membrane with twice and four times the nodes: l0 halved, K_l halved, K_b doubled
+# (the same continuous membrane; docs/BENCHMARKS.md 17 part 3)
+N176 = ["membrane.nodes=176", "membrane.l0=0.1 um", "membrane.kl=2.5e-8 J/m", "membrane.kb=1e-9 J/m"]
+N352 = ["membrane.nodes=352", "membrane.l0=0.05 um", "membrane.kl=1.25e-8 J/m", "membrane.kb=2e-9 J/m"]
+PARTICLES = ["sph.membrane_coupling=particles", "sph.shifting_speed=local"]
 
 
 def run(rbcflow, case, method, out, sets):
@@ -74,45 +82,56 @@ def main(rbcflow, outdir, quick):
         s = run(rbcflow, "poiseuille.toml", "ib", d, [f"ib.refinement={ref}", f"ib.time_step={dt} ms", "geometry.length=4.9 um"])
         p = read_csv(d / "profile.csv")
         rows += flow_rows(p, ["flow", "ib", f"ref={ref},dt={dt}ms", s["wall_time_s"], s["steps"], s["dofs"]])
-    # ---- the cell against each method's finest run and the other method's
-    # IB: (refinement, band levels at the membrane, time step in ms); the reference is uniform
-    ib_ref = ("3", "0", "5e-4")
-    # SPH: the finest step-converged run (implicit, dx = l0 / 2, half the default step)
-    sph_ref = ("implicit", "0.1", "0.125")
-    ib_cell = [("1", "0", "2e-3"), ("1", "1", "1e-3"), ("2", "0", "1e-3"), ("2", "0", "5e-4"), ib_ref]
-    # (scheme, dx in um, cfl_advective: the implicit step factor, unused by the explicit scheme)
-    sph_cell = [("explicit", dx, "0.25") for dx in ("0.3", "0.25", "0.2", "0.15")]
-    sph_cell += [("implicit", dx, "0.25") for dx in ("0.3", "0.25", "0.2", "0.15")]
-    sph_cell += [("implicit", "0.2", c) for c in ("0.5", "0.125")] + [sph_ref]
-    if quick:
-        ib_cell = [("2", "0", "1e-3"), ib_ref]
-        sph_cell = [("explicit", "0.3", "0.25"), ("implicit", "0.3", "0.25"), sph_ref]
+    # ---- the cell against each method's finest run and the other method's.
+    # Each entry: (family, method label, setting label, folder, method, --set values). A family
+    # is one model, refined toward its own finest run (the family's last entry marked ref):
+    #   ib: the membrane's node count with the mesh at it (MODEL.md's membrane refined
+    #       consistently, docs/BENCHMARKS.md 17 part 8);
+    #   sph: the default implicit scheme (immersed markers, shifting at u_ref), dx and N;
+    #   sph-particles: the source's model (free nodes, "local" shifting), the explicit
+    #       scheme's default, whose own limit is the implicit step converged at dx = l0 / 2.
+    ib_cell = [
+        ("1", "0", "2e-3", [], "N88"), ("1", "1", "1e-3", [], "N88"), ("2", "0", "1e-3", [], "N88"),
+        ("2", "0", "5e-4", [], "N88"), ("3", "0", "5e-4", [], "N88"),
+        ("1", "2", "1e-3", N176, "N176"), ("1", "3", "1e-3", N352, "N352"),
+    ]
+    sph_cell = [("implicit", dx, "0.25", [], "N88") for dx in ("0.3", "0.25", "0.2", "0.15", "0.1")]
+    sph_cell += [("implicit", "0.2", c, [], "N88") for c in ("0.5", "0.125")]
+    sph_cell += [("implicit", "0.1", "0.25", N176, "N176")]
+    part_cell = [("explicit", dx, "0.25", PARTICLES, "N88") for dx in ("0.3", "0.25", "0.2", "0.15")]
+    part_cell += [("implicit", "0.2", "0.25", PARTICLES, "N88"), ("implicit", "0.1", "0.125", PARTICLES, "N88")]
+    if quick:  # a smoke test of the script: each family's coarsest runs, the last taken as its reference
+        ib_cell = [ib_cell[0], ib_cell[1]]
+        sph_cell = [sph_cell[0], sph_cell[1]]
+        part_cell = [part_cell[0], ("implicit", "0.3", "0.25", PARTICLES, "N88")]
+    entries = []
+    for ref, band, dt, mem, n in ib_cell:
+        entries.append(("ib", "ib", f"{n},ref={ref}+{band},dt={dt}ms", f"cell_ib_{n}_r{ref}_b{band}_dt{dt}", "ib",
+                        mem + [f"ib.refinement={ref}", f"ib.membrane_refinement={band}", f"ib.time_step={dt} ms"]))
+    for family, cells in (("sph", sph_cell), ("sph-particles", part_cell)):
+        for scheme, dx, cfl, mem, n in cells:
+            model = "" if family == "sph" else "-particles"
+            tag = f"{n},dx={dx}um" + (f",cfl={cfl}" if scheme == "implicit" else "")
+            entries.append((family, f"sph-{scheme}{model}", tag, f"cell_sph_{scheme}{model}_{n}_dx{dx}_cfl{cfl}", "sph",
+                            mem + [f"sph.spacing={dx} um", f"sph.time_integration={scheme}",
+                                   f"sph.cfl_advective={cfl}"]))
+    refs = {}
+    for family in ("ib", "sph", "sph-particles"):  # each family's last entry is its finest run
+        refs[family] = outdir / [e for e in entries if e[0] == family][-1][3]
     cell_runs = []
-    for ref, band, dt in ib_cell:
-        d = outdir / f"cell_ib_r{ref}_b{band}_dt{dt}"
-        s = run(rbcflow, "compare_ci.toml", "ib", d,
-                [f"ib.refinement={ref}", f"ib.membrane_refinement={band}", f"ib.time_step={dt} ms"])
+    for family, method, setting, folder, m, sets in entries:
+        d = outdir / folder
+        s = run(rbcflow, "compare_ci.toml", m, d, sets)
         if s is None:
-            rows.append(["cell", "ib", f"ref={ref}+{band},dt={dt}ms", math.nan, 0, 0, "stopped", math.nan])
+            rows.append(["cell", method, setting, math.nan, 0, 0, "stopped", math.nan])
             continue
-        cell_runs.append(("ib", f"ref={ref}+{band},dt={dt}ms", d, s, s["dofs"]))
-    for scheme, dx, cfl in sph_cell:
-        tag = f"dx={dx}um" + (f",cfl={cfl}" if scheme == "implicit" else "")
-        d = outdir / (f"cell_sph_{scheme}_dx{dx}" + ("" if scheme == "explicit" else f"_cfl{cfl}"))
-        s = run(rbcflow, "compare_ci.toml", "sph", d,
-                [f"sph.spacing={dx} um", f"sph.time_integration={scheme}", f"sph.cfl_advective={cfl}"])
-        if s is None:
-            rows.append(["cell", f"sph-{scheme}", tag, math.nan, 0, 0, "stopped", math.nan])
-            continue
-        cell_runs.append((f"sph-{scheme}", tag, d, s, s["particles"]))
-    refs = {"ib": outdir / f"cell_ib_r{ib_ref[0]}_b{ib_ref[1]}_dt{ib_ref[2]}",
-            "sph": outdir / f"cell_sph_{sph_ref[0]}_dx{sph_ref[1]}_cfl{sph_ref[2]}"}
+        cell_runs.append((family, method, setting, d, s, s["dofs"] if m == "ib" else s["particles"]))
     ref_ts = {k: read_csv(v / "timeseries.csv") for k, v in refs.items()}
-    for method, setting, d, s, size in cell_runs:
-        family = method.split("-")[0]
-        other = "sph" if family == "ib" else "ib"
+    for family, method, setting, d, s, size in cell_runs:
         ts = read_csv(d / "timeseries.csv")
-        for kind, ref in (("own", family), ("other", other)):
+        rows.append(["cell", method, setting, s["wall_time_s"], s["steps"], size, "peak_di", max(ts["di"])])
+        # own: the family's finest run; other: the other method's finest (SPH against IB's, IB against SPH's)
+        for kind, ref in (("own", family), ("other", "sph" if family == "ib" else "ib")):
             if d == refs[ref]:
                 continue
             r = ref_ts[ref]
@@ -124,8 +143,8 @@ def main(rbcflow, outdir, quick):
         w = csv.writer(f)
         w.writerow(["problem", "method", "setting", "wall_time_s", "steps", "size", "error_kind", "error"])
         w.writerows(rows)
-    print(f"cell references: IB uniform refinement {ib_ref[0]}, dt {ib_ref[2]} ms, peak DI {max(ref_ts['ib']['di']):.4f}; "
-          f"SPH {sph_ref[0]} dx {sph_ref[1]} um cfl {sph_ref[2]}, peak DI {max(ref_ts['sph']['di']):.4f}")
+    for k, v in refs.items():
+        print(f"cell reference, {k}: {v.name}, peak DI {max(ref_ts[k]['di']):.4f}")
     print("| problem | method | setting | wall time (s) | steps | particles/dofs | error | value |")
     print("|---|---|---|---|---|---|---|---|")
     for row in rows:
@@ -142,7 +161,9 @@ def plot(outdir, rows):
               ("cell", "peak_di_vs_own_ref", "cell: |peak DI - peak DI of the method's finest run|"),
               ("cell", "rms_di_vs_other_ref", "cell: RMS DI(t) difference vs the other method's finest run")]
     fig, axes = plt.subplots(2, 2, figsize=(12, 8.4))
-    colours = {"sph-explicit": "tab:blue", "sph-implicit": "tab:green", "ib": "tab:red"}
+    colours = {"sph-explicit": "tab:blue", "sph-explicit-particles": "tab:blue", "sph-implicit": "tab:green",
+               "sph-implicit-particles": "tab:olive",
+               "ib": "tab:red"}
     for ax, (prob, kind, title) in zip(axes.flat, panels):
         for method, colour in colours.items():
             pts = sorted((r[3], r[7], r[2]) for r in rows if r[0] == prob and r[6] == kind and r[1] == method)
