@@ -42,6 +42,7 @@
 #include <cmath>
 #include <cstdio>
 #include <limits>
+#include <numeric>
 #include <tuple>
 #include <utility>
 
@@ -54,34 +55,49 @@ using Clock = std::chrono::steady_clock;
 double seconds_since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
 
 // Compresses rows of unsorted (col, val) entries (row r in buf[off[r] .. off[r] + len[r]))
-// into `a`, summing duplicate columns.
+// into `a`, summing duplicate columns; `n` is also the number of columns.
 template <class Entry>
 void compress_rows(int n, std::vector<Entry>& buf, const std::vector<int>& off, std::vector<int>& len,
                    SparseMatrix& a) {
-#pragma omp parallel for schedule(static)
-  for (int r = 0; r < n; ++r) {
-    Entry* b = buf.data() + off[r];
-    // A fluid row arrives nearly sorted (the neighbour lists visit cells in
-    // index order and the particles are sorted by cell): insertion sort. The
-    // long rows (membrane nodes: all nodes' columns) take std::sort.
-    if (len[r] > 96) {
-      std::sort(b, b + len[r], [](const Entry& x, const Entry& y) { return x.col < y.col; });
-    } else {
-      for (int k = 1; k < len[r]; ++k) {
-        const Entry e = b[k];
-        int q = k;
-        for (; q > 0 && b[q - 1].col > e.col; --q) b[q] = b[q - 1];
-        b[q] = e;
+#pragma omp parallel
+  {
+    std::vector<int> slot(static_cast<std::size_t>(n), -1);  // a column's place in the row being compressed
+#pragma omp for schedule(static)
+    for (int r = 0; r < n; ++r) {
+      Entry* b = buf.data() + off[r];
+      int m = 0;
+      if (len[r] > 96) {  // the long rows (membrane nodes: all nodes' columns) take std::sort
+        std::sort(b, b + len[r], [](const Entry& x, const Entry& y) { return x.col < y.col; });
+        for (int k = 0; k < len[r]; ++k) {
+          if (m > 0 && b[m - 1].col == b[k].col)
+            b[m - 1].val += b[k].val;
+          else
+            b[m++] = b[k];
+        }
+      } else {
+        // A column's entries summed in the order they came (a stable sort's
+        // order), then the distinct columns sorted. A fluid row arrives nearly
+        // sorted (the neighbour lists visit cells in index order and the
+        // particles are sorted by cell): insertion sort.
+        for (int k = 0; k < len[r]; ++k) {
+          int& s = slot[static_cast<std::size_t>(b[k].col)];
+          if (s < 0) {
+            s = m;
+            b[m++] = b[k];
+          } else {
+            b[s].val += b[k].val;
+          }
+        }
+        for (int k = 0; k < m; ++k) slot[static_cast<std::size_t>(b[k].col)] = -1;
+        for (int k = 1; k < m; ++k) {
+          const Entry e = b[k];
+          int q = k;
+          for (; q > 0 && b[q - 1].col > e.col; --q) b[q] = b[q - 1];
+          b[q] = e;
+        }
       }
+      len[r] = m;
     }
-    int m = 0;
-    for (int k = 0; k < len[r]; ++k) {
-      if (m > 0 && b[m - 1].col == b[k].col)
-        b[m - 1].val += b[k].val;
-      else
-        b[m++] = b[k];
-    }
-    len[r] = m;
   }
   long nnz = 0;
   for (int r = 0; r < n; ++r) nnz += len[r];
@@ -95,9 +111,10 @@ void compress_rows(int n, std::vector<Entry>& buf, const std::vector<int>& off, 
 #pragma omp parallel for schedule(static)
   for (int r = 0; r < n; ++r) {
     const Entry* b = buf.data() + off[r];
-    for (int k = 0; k < len[r]; ++k) {
-      inner[outer[r] + k] = b[k].col;
-      val[outer[r] + k] = b[k].val;
+    const int o = outer[r], l = len[r];
+    for (int k = 0; k < l; ++k) {
+      inner[o + k] = b[k].col;
+      val[o + k] = b[k].val;
     }
   }
 }
@@ -190,14 +207,16 @@ void Simulation::assemble_velocity(double dt, double alpha2, Eigen::VectorXd& rh
   rows_vel_.size_rows(n);
   std::vector<int>& off = rows_vel_.off;
   std::vector<int>& len = rows_vel_.len;
+#pragma omp parallel for schedule(static)
   for (int i = 0; i < n; ++i) {
     int c = 1;
     for (int k = lists_.start[i]; k < lists_.start[i + 1]; ++k) {
       const int j = lists_.index[k];
       c += j < n ? 1 : ww.count[static_cast<std::size_t>(j - n)];
     }
-    off[i + 1] = off[i] + c;
+    off[i + 1] = c;
   }
+  std::partial_sum(off.begin(), off.end(), off.begin());
   rows_vel_.fit_entries();
   auto& buf = rows_vel_.entries;
   using Entry = RowBuffer::Entry;
@@ -452,6 +471,7 @@ void Simulation::step_implicit() {
   const double alpha1 = 1.0 + alpha2;
   const double dte = beta * dt;
   Eigen::VectorXd rhs, v(2 * n);
+#pragma omp parallel for schedule(static)
   for (int i = 0; i < n; ++i) {  // the history, then vⁿ becomes vⁿ⁻¹
     const double hx = alpha1 * p_.vx[i] - alpha2 * p_.vx0[i], hy = alpha1 * p_.vy[i] - alpha2 * p_.vy0[i];
     // First guess: vⁿ extrapolated linearly in time (after the first step).
@@ -539,6 +559,7 @@ void Simulation::step_implicit() {
   // Positions by BDF2 as well: xⁿ⁺¹ − xⁿ = α2 (xⁿ − xⁿ⁻¹) + β Δt vⁿ⁺¹, that
   // displacement (the flow's, the shift left out) kept in (mx, my).
   double a2max = 0.0, m2max = 0.0;
+#pragma omp parallel for schedule(static) reduction(max : a2max, m2max)
   for (int i = 0; i < n; ++i) {
     const double ax = (p_.vx[i] - p_.vx0[i]) / dt, ay = (p_.vy[i] - p_.vy0[i]) / dt;
     a2max = std::max(a2max, ax * ax + ay * ay);

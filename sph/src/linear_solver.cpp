@@ -158,45 +158,55 @@ class TwoLevel {
     val_ = a.valuePtr();
     const auto un = static_cast<std::size_t>(n_);
     inv_diag_.assign(un, 1.0);
-    std::vector<double> strongest(un, 0.0);
+    std::vector<double> strongest(un);
+#pragma omp parallel for schedule(static)
     for (int r = 0; r < n_; ++r) {
+      double s = 0.0;
       for (int k = outer_[r]; k < outer_[r + 1]; ++k) {
         if (inner_[k] == r)
           inv_diag_[static_cast<std::size_t>(r)] = val_[k] != 0.0 ? 1.0 / val_[k] : 1.0;
         else
-          strongest[static_cast<std::size_t>(r)] = std::max(strongest[static_cast<std::size_t>(r)], -val_[k]);
+          s = std::max(s, -val_[k]);
       }
+      strongest[static_cast<std::size_t>(r)] = s;
     }
-    auto strong = [&](int r, int k) { return -val_[k] >= kStrength * strongest[static_cast<std::size_t>(r)]; };
     // Aggregation, pass 1: roots whose strong neighbours are all free take them.
     agg_.assign(un, -1);
     int nc = 0;
     for (int r = 0; r < n_; ++r) {
       if (agg_[static_cast<std::size_t>(r)] >= 0) continue;
+      const double strong = kStrength * strongest[static_cast<std::size_t>(r)];  // |a_rk| ≥ this: strong
+      const int k0 = outer_[r], k1 = outer_[r + 1];
       bool free = true;
-      for (int k = outer_[r]; k < outer_[r + 1] && free; ++k)
-        if (inner_[k] != r && strong(r, k) && agg_[static_cast<std::size_t>(inner_[k])] >= 0) free = false;
+      for (int k = k0; k < k1 && free; ++k)
+        if (inner_[k] != r && -val_[k] >= strong && agg_[static_cast<std::size_t>(inner_[k])] >= 0) free = false;
       if (!free) continue;
       agg_[static_cast<std::size_t>(r)] = nc;
-      for (int k = outer_[r]; k < outer_[r + 1]; ++k)
-        if (inner_[k] != r && strong(r, k)) agg_[static_cast<std::size_t>(inner_[k])] = nc;
+      for (int k = k0; k < k1; ++k)
+        if (inner_[k] != r && -val_[k] >= strong) agg_[static_cast<std::size_t>(inner_[k])] = nc;
       ++nc;
     }
     // Pass 2: the rest join the aggregate of their strongest aggregated
     // neighbour (decided on pass 1's aggregates only), or start their own.
-    std::vector<int> joined = agg_;
+    // (Each row alone, in parallel; then the rows left alone numbered in order.)
+    std::vector<int> joined(un);
+#pragma omp parallel for schedule(static)
     for (int r = 0; r < n_; ++r) {
-      if (agg_[static_cast<std::size_t>(r)] >= 0) continue;
-      double best = -1.0;
-      for (int k = outer_[r]; k < outer_[r + 1]; ++k) {
-        const int c = agg_[static_cast<std::size_t>(inner_[k])];
-        if (inner_[k] != r && c >= 0 && -val_[k] > best) {
-          best = -val_[k];
-          joined[static_cast<std::size_t>(r)] = c;
+      int j = agg_[static_cast<std::size_t>(r)];
+      if (j < 0) {
+        double best = -1.0;
+        for (int k = outer_[r]; k < outer_[r + 1]; ++k) {
+          const int c = agg_[static_cast<std::size_t>(inner_[k])];
+          if (inner_[k] != r && c >= 0 && -val_[k] > best) {
+            best = -val_[k];
+            j = c;
+          }
         }
       }
-      if (joined[static_cast<std::size_t>(r)] < 0) joined[static_cast<std::size_t>(r)] = nc++;
+      joined[static_cast<std::size_t>(r)] = j;
     }
+    for (int r = 0; r < n_; ++r)
+      if (joined[static_cast<std::size_t>(r)] < 0) joined[static_cast<std::size_t>(r)] = nc++;
     agg_.swap(joined);
     nc_ = nc;
     // A_c = Pᵀ A P: A's entries summed by (aggregate of row, aggregate of column).
@@ -556,7 +566,10 @@ class ReducedSystem {
  public:
   explicit ReducedSystem(const VelocitySystem& a) : a_(a) {}
   void apply(const Eigen::VectorXd& x, Eigen::VectorXd& y) const {
-    xp_ = x;
+    const auto n = static_cast<int>(x.size());
+    xp_.resize(n);
+#pragma omp parallel for schedule(static)
+    for (int k = 0; k < n; ++k) xp_[k] = x[k];
     a_.expand(xp_);
     a_.apply(xp_, y);
     a_.gather(y);

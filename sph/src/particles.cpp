@@ -19,12 +19,24 @@ void permute(std::vector<T>& v, const std::vector<int>& order, std::vector<T>& s
 }  // namespace
 
 void ParticleArrays::permute_prefix(const std::vector<int>& order) {
-  std::vector<double> sd;
-  for (auto* v : reals()) permute(*v, order, sd);
-  std::vector<Kind> sk;
-  permute(kind, order, sk);
-  std::vector<int> si;
-  permute(id, order, si);
+  const auto r = reals();
+  const int nr = static_cast<int>(r.size());
+#pragma omp parallel
+  {
+    std::vector<double> sd;
+#pragma omp for schedule(static) nowait
+    for (int k = 0; k < nr; ++k) permute(*r[static_cast<std::size_t>(k)], order, sd);
+#pragma omp single nowait
+    {
+      std::vector<Kind> sk;
+      permute(kind, order, sk);
+    }
+#pragma omp single nowait
+    {
+      std::vector<int> si;
+      permute(id, order, si);
+    }
+  }
 }
 
 }  // namespace rbc::sph

@@ -1034,7 +1034,12 @@ std::optional<cases::Failure> Simulation::check() const {
       return at(i, buf);
     }
   }
-  for (int i = 0; i < n_moving_; ++i) {
+  // The first particle inside a wall, in index order (the same one at every thread count).
+  int inside = n_moving_;
+#pragma omp parallel for schedule(static) reduction(min : inside)
+  for (int i = 0; i < n_moving_; ++i)
+    if (i < inside && channel_.signed_distance({p_.x[i], p_.y[i]}) < 0.0) inside = i;
+  for (int i = inside; i < n_moving_; ++i) {
     const double sd = channel_.signed_distance({p_.x[i], p_.y[i]});
     if (sd < 0.0) {
       char buf[128];
