@@ -143,6 +143,25 @@ TEST(MembraneTerms, FoldIsReportedAndForcesStayFinite) {
   EXPECT_TRUE(f.allFinite());
 }
 
+TEST(MembraneTerms, FoldIsReportedExactlyPastTheFoldAngle) {
+  // One corner (node 1 of a thin triangle) turning by the fold angle ± 1e-7 rad:
+  // reported past it, not short of it (the test skips atan2 only far from it).
+  const BendingTerm t{5e-10};
+  for (const double delta : {-1e-7, 1e-7}) {
+    const double theta = t.fold_angle + delta;  // the turn at node 1: its exterior angle
+    Nodes x(2, 3);
+    x << 0, 1, 1 + std::cos(theta), 0, 0, std::sin(theta);
+    Nodes f = Nodes::Zero(2, 3);
+    std::optional<FoldReport> fold;
+    t.add_forces(x, f, &fold);
+    EXPECT_EQ(fold.has_value(), delta > 0.0) << "delta " << delta;
+    if (fold) {
+      EXPECT_EQ(fold->node, 1);
+      EXPECT_NEAR(fold->angle, theta, 1e-12);
+    }
+  }
+}
+
 TEST(MembraneTerms, NoFoldOnASmoothShape) {
   const BendingTerm t{5e-10};
   Nodes f = Nodes::Zero(2, 88);

@@ -66,6 +66,7 @@ double BendingTerm::add_forces(const Nodes& x, Nodes& f, std::optional<FoldRepor
   double e = 0.0;
   double worst = 0.0;
   int worst_node = -1;
+  const double cos_fold = std::cos(fold_angle);
   for (int i = 0; i < n; ++i) {
     const int im = prev(i, n);
     const int ip = next(i, n);
@@ -76,10 +77,14 @@ double BendingTerm::add_forces(const Nodes& x, Nodes& f, std::optional<FoldRepor
     const double c = cross(a, b);
     const double d = a.dot(b);
     const double q = la * lb + d;  // |a||b|(1 + cos θ)
-    const double theta = std::atan2(c, d);
-    if (std::abs(theta) > fold_angle && std::abs(theta) > worst) {
-      worst = std::abs(theta);
-      worst_node = i;
+    // The fold test needs θ only near the fold angle: cos θ = d/(|a||b|) above
+    // cos(fold_angle) by far more than rounding already puts |θ| below it.
+    if (d <= (cos_fold + 1e-9) * la * lb) {
+      const double theta = std::atan2(c, d);
+      if (std::abs(theta) > fold_angle && std::abs(theta) > worst) {
+        worst = std::abs(theta);
+        worst_node = i;
+      }
     }
     if (q <= 1e-14 * la * lb) continue;  // θ = ±π: E is infinite, report only
     const double t = c / q;
