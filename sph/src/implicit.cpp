@@ -65,8 +65,27 @@ void compress_rows(int n, std::vector<Entry>& buf, const std::vector<int>& off, 
 #pragma omp for schedule(static)
     for (int r = 0; r < n; ++r) {
       Entry* b = buf.data() + off[r];
-      int m = 0;
-      if (len[r] > 96) {  // the long rows (membrane nodes: all nodes' columns) take std::sort
+      const int l = len[r];
+      int m = 0, in_order = 1;
+      while (in_order < l && b[in_order - 1].col < b[in_order].col) ++in_order;  // b[0, in_order): no column twice
+      if (in_order >= l - 1) {
+        // In order but perhaps the last entry (a pressure row: the neighbour
+        // lists in index order, then the diagonal): put that one in its place.
+        // (Two entries of one column sum the same in either order.)
+        m = l;
+        if (in_order == l - 1) {
+          const Entry e = b[l - 1];
+          int q = l - 1;
+          while (q > 0 && b[q - 1].col > e.col) --q;
+          if (q > 0 && b[q - 1].col == e.col) {
+            b[q - 1].val += e.val;
+            m = l - 1;
+          } else {
+            std::move_backward(b + q, b + l - 1, b + l);
+            b[q] = e;
+          }
+        }
+      } else if (l > 96) {  // the long rows (membrane nodes: all nodes' columns) take std::sort
         std::sort(b, b + len[r], [](const Entry& x, const Entry& y) { return x.col < y.col; });
         for (int k = 0; k < len[r]; ++k) {
           if (m > 0 && b[m - 1].col == b[k].col)
