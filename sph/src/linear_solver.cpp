@@ -9,6 +9,7 @@
 #include <cmath>
 #include <limits>
 #include <memory>
+#include <tuple>
 
 namespace rbc::sph {
 
@@ -564,15 +565,58 @@ class StructuredBlockJacobi {
 // reduced right-hand side leaves zero).
 class ReducedSystem {
  public:
-  explicit ReducedSystem(const VelocitySystem& a) : a_(a) {}
+  // Pᵀ's sums gathered per followed particle (each one's constraints in
+  // constraint order, the serial loop's order of additions), so that they
+  // run in parallel over the particles with the same result.
+  explicit ReducedSystem(const VelocitySystem& a) : a_(a) {
+    const auto n = static_cast<std::size_t>(a.scalar.rows());
+    std::vector<int> count(n, 0);
+    for (const VelocitySystem::Constraint& c : a.constraints)
+      a.for_each_followed(c, [&](int j, double) { ++count[static_cast<std::size_t>(j)]; });
+    std::vector<int> slot(n, -1);
+    start_.push_back(0);
+    for (std::size_t j = 0; j < n; ++j) {
+      if (count[j] == 0) continue;
+      slot[j] = static_cast<int>(followed_.size());
+      followed_.push_back(static_cast<int>(j));
+      start_.push_back(start_.back() + count[j]);
+    }
+    entries_.resize(static_cast<std::size_t>(start_.back()));
+    std::vector<int> fill(start_.begin(), start_.end() - 1);
+    for (const VelocitySystem::Constraint& c : a.constraints)
+      a.for_each_followed(c, [&](int j, double w) {
+        entries_[static_cast<std::size_t>(fill[static_cast<std::size_t>(slot[static_cast<std::size_t>(j)])]++)] = {
+            c.particle, w};
+      });
+  }
   void apply(const Eigen::VectorXd& x, Eigen::VectorXd& y) const {
     const auto n = static_cast<int>(x.size());
+    const auto nc = static_cast<int>(a_.constraints.size());
+    const auto nf = static_cast<int>(followed_.size());
+    const bool many = entries_.size() > 4096;  // a few cells' worth: threads pay
     xp_.resize(n);
 #pragma omp parallel for schedule(static)
     for (int k = 0; k < n; ++k) xp_[k] = x[k];
-    a_.expand(xp_);
+#pragma omp parallel for schedule(static) if (many)
+    for (int q = 0; q < nc; ++q) {  // P: each marker the mean of the fluid it follows
+      const VelocitySystem::Constraint& c = a_.constraints[static_cast<std::size_t>(q)];
+      std::tie(xp_[2 * c.particle], xp_[2 * c.particle + 1]) = a_.followed(c, [this](int j) {
+        return std::pair{xp_[2 * j], xp_[2 * j + 1]};
+      });
+    }
     a_.apply(xp_, y);
-    a_.gather(y);
+#pragma omp parallel for schedule(static) if (many)
+    for (int f = 0; f < nf; ++f) {  // Pᵀ: each followed particle takes its markers' rows
+      const int j = followed_[static_cast<std::size_t>(f)];
+      double sx = y[2 * j], sy = y[2 * j + 1];
+      for (int k = start_[static_cast<std::size_t>(f)]; k < start_[static_cast<std::size_t>(f) + 1]; ++k) {
+        const auto [p, w] = entries_[static_cast<std::size_t>(k)];
+        sx += w * y[2 * p];
+        sy += w * y[2 * p + 1];
+      }
+      y[2 * j] = sx;
+      y[2 * j + 1] = sy;
+    }
     for (const VelocitySystem::Constraint& c : a_.constraints) {
       y[2 * c.particle] = x[2 * c.particle];
       y[2 * c.particle + 1] = x[2 * c.particle + 1];
@@ -581,6 +625,8 @@ class ReducedSystem {
 
  private:
   const VelocitySystem& a_;
+  std::vector<int> followed_, start_;            ///< the followed particles; their markers in entries_[start_[f] ..)
+  std::vector<std::pair<int, double>> entries_;  ///< (marker particle, weight)
   mutable Eigen::VectorXd xp_;
 };
 
@@ -754,8 +800,11 @@ class ReducedMarkerSchur {
     // sparse (banded along the membrane) and factorised by SparseLU, U = [σ g],
     // V = [Gᵀ g]; C⁻¹ by Woodbury, B⁻¹ − Y (I + Vᵀ Y)⁻¹ Vᵀ B⁻¹ with Y = B⁻¹ U.
     // (A dense LU of C cost (2m)³ a step and (2m)² a product, m the group's markers.)
-    for (std::size_t gi = 0; gi < groups_.size(); ++gi) {
-      Group& gr = groups_[gi];
+    // The groups are independent: threads take them in turn.
+    const auto ngroups = static_cast<int>(groups_.size());
+#pragma omp parallel for schedule(dynamic) if (ngroups > 1)
+    for (int gi = 0; gi < ngroups; ++gi) {
+      Group& gr = groups_[static_cast<std::size_t>(gi)];
       const Eigen::Index m2 = gr.kb.rows();
       const Eigen::SparseMatrix<double> g = group_g(gr);
       Eigen::SparseMatrix<double> eye(m2, m2);
@@ -792,27 +841,30 @@ class ReducedMarkerSchur {
     const VelocitySystem& a = *a_;
     // Group by group: the groups follow disjoint particles (the union-find
     // joined any two that share one), so a group's correction leaves the
-    // entries the next group reads as they were.
-    for (const Group& gr : groups_) {
+    // entries another group reads as they were, and threads take groups in turn.
+    const auto ngroups = static_cast<int>(groups_.size());
+#pragma omp parallel for schedule(dynamic) if (ngroups > 1)
+    for (int gi = 0; gi < ngroups; ++gi) {
+      const Group& gr = groups_[static_cast<std::size_t>(gi)];
       const auto m2 = static_cast<Eigen::Index>(2 * gr.members.size());
-      t_.resize(m2);
+      Eigen::VectorXd t(m2), kt, sv;
       for (std::size_t l = 0; l < gr.members.size(); ++l) {  // Φ D⁻¹ b
         const VelocitySystem::Constraint& c = a.constraints[static_cast<std::size_t>(gr.members[l])];
         const auto [sx, sy] = a.followed(c, [&x](int j) { return std::pair{x[2 * j], x[2 * j + 1]}; });
-        t_[static_cast<Eigen::Index>(2 * l)] = sx;
-        t_[static_cast<Eigen::Index>(2 * l + 1)] = sy;
+        t[static_cast<Eigen::Index>(2 * l)] = sx;
+        t[static_cast<Eigen::Index>(2 * l + 1)] = sy;
       }
-      kt_ = gr.kb * t_;
-      for (const auto& [sigma, g] : gr.rank) kt_ += (sigma * g.dot(t_)) * g;
+      kt = gr.kb * t;
+      for (const auto& [sigma, g] : gr.rank) kt += (sigma * g.dot(t)) * g;
       if (gr.lu) {
-        s_ = gr.lu->solve(kt_);
-        if (gr.y.cols() > 0) s_.noalias() -= gr.y * gr.cap.solve(gr.v.transpose() * s_);
+        sv = gr.lu->solve(kt);
+        if (gr.y.cols() > 0) sv.noalias() -= gr.y * gr.cap.solve(gr.v.transpose() * sv);
       } else {
-        s_ = gr.dense.solve(kt_);
+        sv = gr.dense.solve(kt);
       }
       for (std::size_t l = 0; l < gr.members.size(); ++l) {  // − D⁻¹ Φᵀ s
         const VelocitySystem::Constraint& c = a.constraints[static_cast<std::size_t>(gr.members[l])];
-        const double sx = s_[static_cast<Eigen::Index>(2 * l)], sy = s_[static_cast<Eigen::Index>(2 * l + 1)];
+        const double sx = sv[static_cast<Eigen::Index>(2 * l)], sy = sv[static_cast<Eigen::Index>(2 * l + 1)];
         a.for_each_followed(c, [&](int j, double w) {
           const double* e = pairs_.data() + 4 * j;
           const double fx = w * sx, fy = w * sy;
@@ -841,7 +893,6 @@ class ReducedMarkerSchur {
   std::vector<double> pairs_;          ///< the inverted 2 × 2 blocks, row-major, 4 per particle
   std::vector<int> group_of_, local_;  ///< each constraint's group and place in it (−1: none)
   std::vector<Group> groups_;
-  mutable Eigen::VectorXd t_, kt_, s_;
 };
 
 // BiCGSTAB (van der Vorst 1992) in the form of Eigen's bicgstab(), the
