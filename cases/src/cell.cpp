@@ -212,7 +212,6 @@ std::vector<PlacedCell> place_cells(const Scene& scene, const ChannelGeometry& c
                     um(l.wall_clearance).c_str(), um(wall_clearance).c_str(), um(wall_clearance).c_str());
       fail("cell_layout.wall_clearance", buf);
     }
-    const double keep = l.wall_clearance;
     SeededUniform u{static_cast<std::uint64_t>(l.seed)};
     const double half = 0.5 * membrane::height_y(shapes.of(*scene.membrane, "membrane"));
     const int tries = 5000;
@@ -221,10 +220,10 @@ std::vector<PlacedCell> place_cells(const Scene& scene, const ChannelGeometry& c
       for (int t = 0; t < tries && !done; ++t) {
         MembraneSpec m = *scene.membrane;
         m.x0 = period * u.next();
-        const double room = std::max(0.0, channel.half_height(m.x0) - half - keep);
+        const double room = std::max(0.0, channel.half_height(m.x0) - half - l.wall_clearance);
         m.y0 = (2.0 * u.next() - 1.0) * room;
         PlacedCell c = placed(m, "membrane");
-        if (wall_gap(c.nodes) < keep || channel.signed_distance(c.nodes.col(0)) < 0.0) continue;
+        if (wall_gap(c.nodes) < l.wall_clearance || channel.signed_distance(c.nodes.col(0)) < 0.0) continue;
         if (nearest(c.nodes).second < range) continue;
         out.push_back(std::move(c));
         done = true;
@@ -235,7 +234,7 @@ std::vector<PlacedCell> place_cells(const Scene& scene, const ChannelGeometry& c
                       "only %d of the %d cells fit: %d random places for cell %d all came within %s of a wall "
                       "(cell_layout.wall_clearance) or contact.range of another cell (%d cells of %.3g um^2 in a "
                       "channel of %.4g um^2 is an area fraction of %.3g); place fewer cells, or widen the channel",
-                      k, n, tries, k, um(keep).c_str(), n, scene.membrane->area_target() * 1e12,
+                      k, n, tries, k, um(l.wall_clearance).c_str(), n, scene.membrane->area_target() * 1e12,
                       channel_area(channel) * 1e12, n * scene.membrane->area_target() / channel_area(channel));
         fail(key, buf);
       }

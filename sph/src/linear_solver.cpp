@@ -14,6 +14,12 @@
 namespace rbc::sph {
 
 namespace {
+// Marker–fluid weights above which the markers' maps P and Pᵀ run over
+// threads (a few cells' worth; one cell's 1 800 cost less than the threads).
+constexpr std::size_t kThreadedWeights = 4096;
+}  // namespace
+
+namespace {
 
 // Inverts a 2 × 2 block stored row-major in place: (a b; c d)⁻¹ = (d −b; −c a)/(ad − bc);
 // a singular block falls back to its diagonal.
@@ -565,10 +571,12 @@ class StructuredBlockJacobi {
 // reduced right-hand side leaves zero).
 class ReducedSystem {
  public:
-  // Pᵀ's sums gathered per followed particle (each one's constraints in
-  // constraint order, the serial loop's order of additions), so that they
-  // run in parallel over the particles with the same result.
+  // With a few cells' worth of markers, Pᵀ's sums are gathered per followed
+  // particle (each one's markers in constraint order, the order of
+  // VelocitySystem::gather's additions), so that they run in parallel over
+  // the particles with the same result.
   explicit ReducedSystem(const VelocitySystem& a) : a_(a) {
+    if (a.constraint_particles.size() <= kThreadedWeights) return;
     const auto n = static_cast<std::size_t>(a.scalar.rows());
     std::vector<int> count(n, 0);
     for (const VelocitySystem::Constraint& c : a.constraints)
@@ -591,31 +599,27 @@ class ReducedSystem {
   }
   void apply(const Eigen::VectorXd& x, Eigen::VectorXd& y) const {
     const auto n = static_cast<int>(x.size());
-    const auto nc = static_cast<int>(a_.constraints.size());
-    const auto nf = static_cast<int>(followed_.size());
-    const bool many = entries_.size() > 4096;  // a few cells' worth: threads pay
     xp_.resize(n);
 #pragma omp parallel for schedule(static)
     for (int k = 0; k < n; ++k) xp_[k] = x[k];
-#pragma omp parallel for schedule(static) if (many)
-    for (int q = 0; q < nc; ++q) {  // P: each marker the mean of the fluid it follows
-      const VelocitySystem::Constraint& c = a_.constraints[static_cast<std::size_t>(q)];
-      std::tie(xp_[2 * c.particle], xp_[2 * c.particle + 1]) = a_.followed(c, [this](int j) {
-        return std::pair{xp_[2 * j], xp_[2 * j + 1]};
-      });
-    }
+    a_.expand(xp_);
     a_.apply(xp_, y);
-#pragma omp parallel for schedule(static) if (many)
-    for (int f = 0; f < nf; ++f) {  // Pᵀ: each followed particle takes its markers' rows
-      const int j = followed_[static_cast<std::size_t>(f)];
-      double sx = y[2 * j], sy = y[2 * j + 1];
-      for (int k = start_[static_cast<std::size_t>(f)]; k < start_[static_cast<std::size_t>(f) + 1]; ++k) {
-        const auto [p, w] = entries_[static_cast<std::size_t>(k)];
-        sx += w * y[2 * p];
-        sy += w * y[2 * p + 1];
+    if (followed_.empty()) {
+      a_.gather(y);
+    } else {
+      const auto nf = static_cast<int>(followed_.size());
+#pragma omp parallel for schedule(static)
+      for (int f = 0; f < nf; ++f) {  // Pᵀ: each followed particle takes its markers' rows
+        const int j = followed_[static_cast<std::size_t>(f)];
+        double sx = y[2 * j], sy = y[2 * j + 1];
+        for (int k = start_[static_cast<std::size_t>(f)]; k < start_[static_cast<std::size_t>(f) + 1]; ++k) {
+          const auto [p, w] = entries_[static_cast<std::size_t>(k)];
+          sx += w * y[2 * p];
+          sy += w * y[2 * p + 1];
+        }
+        y[2 * j] = sx;
+        y[2 * j + 1] = sy;
       }
-      y[2 * j] = sx;
-      y[2 * j + 1] = sy;
     }
     for (const VelocitySystem::Constraint& c : a_.constraints) {
       y[2 * c.particle] = x[2 * c.particle];
@@ -1124,7 +1128,12 @@ void VelocitySystem::subtract_extra(double c, const Eigen::VectorXd& x, Eigen::V
 }
 
 void VelocitySystem::expand(Eigen::VectorXd& x) const {
-  for (const Constraint& c : constraints) {
+  // Each marker reads only the fluid it follows: threads take markers in turn
+  // once there are a few cells' worth.
+  const auto nc = static_cast<int>(constraints.size());
+#pragma omp parallel for schedule(static) if (constraint_particles.size() > kThreadedWeights)
+  for (int q = 0; q < nc; ++q) {
+    const Constraint& c = constraints[static_cast<std::size_t>(q)];
     const auto [sx, sy] = followed(c, [&x](int j) { return std::pair{x[2 * j], x[2 * j + 1]}; });
     x[2 * c.particle] = sx;
     x[2 * c.particle + 1] = sy;

@@ -1039,14 +1039,12 @@ std::optional<cases::Failure> Simulation::check() const {
 #pragma omp parallel for schedule(static) reduction(min : inside)
   for (int i = 0; i < n_moving_; ++i)
     if (i < inside && channel_.signed_distance({p_.x[i], p_.y[i]}) < 0.0) inside = i;
-  for (int i = inside; i < n_moving_; ++i) {
-    const double sd = channel_.signed_distance({p_.x[i], p_.y[i]});
-    if (sd < 0.0) {
-      char buf[128];
-      std::snprintf(buf, sizeof buf, "%s particle %.3g um inside the wall",
-                    p_.kind[i] == Kind::membrane ? "membrane" : "fluid", -sd * 1e6);
-      return at(i, buf);
-    }
+  if (inside < n_moving_) {
+    const double sd = channel_.signed_distance({p_.x[inside], p_.y[inside]});
+    char buf[128];
+    std::snprintf(buf, sizeof buf, "%s particle %.3g um inside the wall",
+                  p_.kind[inside] == Kind::membrane ? "membrane" : "fluid", -sd * 1e6);
+    return at(inside, buf);
   }
   const bool several = cells_.size() > 1;
   for (std::size_t ci = 0; ci < cells_.size(); ++ci) {
