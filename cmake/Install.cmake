@@ -2,6 +2,7 @@
 #
 #   cmake --install build --prefix P      installs
 #     P/bin/rbcflow                        the command line
+#     P/lib/rbcflow/rbcflow_ib.so          the IB reference, loaded by rbcflow when a run needs it
 #     P/libexec/rbcflow/bench_*            the benchmark programs (rbcflow bench)
 #     P/share/rbcflow/{tools,cases}        plot and benchmark scripts, example cases
 #                                          (found by rbcflow relative to itself)
@@ -49,6 +50,9 @@ install(FILES ${PROJECT_BINARY_DIR}/rbcflowConfig.cmake ${PROJECT_BINARY_DIR}/rb
 
 # ---- the programs, their scripts and the example cases -------------------------
 install(TARGETS rbcflow RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+if(TARGET rbcflow_ib)  # the IB reference, loaded by rbcflow when a run needs it (rbc/ib/module.hpp)
+  install(TARGETS rbcflow_ib LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}/rbcflow)
+endif()
 foreach(bench bench_sph_poiseuille bench_stress)
   if(TARGET ${bench})
     install(TARGETS ${bench} RUNTIME DESTINATION ${CMAKE_INSTALL_LIBEXECDIR}/rbcflow)

@@ -18,3 +18,11 @@ target_include_directories(rbc_ib SYSTEM PUBLIC ${DEAL_II_INCLUDE_DIRS})
 target_link_libraries(rbc_ib PUBLIC rbc_cases rbc_io rbc_run rbc_membrane Eigen3::Eigen ${DEAL_II_TARGET_RELEASE} MPI::MPI_C
                       PRIVATE nlohmann_json::nlohmann_json $<BUILD_INTERFACE:rbc_warnings>)
 target_compile_options(rbc_ib PRIVATE -g -Wno-shadow -Wno-conversion)
+
+# rbcflow_ib.so: the same reference as a module that rbcflow loads only when a
+# run needs it (rbc/ib/module.hpp), so that SPH runs never load deal.II. It is
+# written beside the rbcflow executable, where a build tree's rbcflow looks.
+add_library(rbcflow_ib MODULE src/module.cpp)
+set_target_properties(rbcflow_ib PROPERTIES PREFIX "" OUTPUT_NAME rbcflow_ib
+                      LIBRARY_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/apps/rbcflow)
+target_link_libraries(rbcflow_ib PRIVATE rbc_ib rbc_warnings)

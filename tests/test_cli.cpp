@@ -367,4 +367,37 @@ TEST(Cli, FluxRelativeIsSetAgainstTheSameChannelWithoutCells) {
   EXPECT_EQ(text(once / "timeseries.csv"), text(empty / "timeseries.csv")) << "the same empty channel";
 }
 
+#ifdef RBC_HAVE_IB
+// deal.II, PETSc and their libraries are loaded only by a run that needs the IB
+// reference (its module, rbcflow_ib.so): the dynamic loader's own log
+// (LD_DEBUG=files names every object it opens) shows them absent from an SPH
+// run and from check, and present in an IB run, which completes through them.
+TEST(Cli, OnlyAnIbRunLoadsDealII) {
+  const auto dir = temp_dir("module");
+  const std::string short_run =
+      " --no-plots --quiet --set output.fields=false --set \"time.end=0.005 ms\" "
+      "--set 'output.shape_times=[\"0 ms\"]' --set \"output.profile_time=0.005 ms\"";
+  const std::string loaded = "LD_DEBUG=files ";
+  const Result version = run_shell(loaded + RBC_BINARY + " --version");
+  const Result check = run_shell(loaded + RBC_BINARY + " check " + source("cases/compare_ci.toml"));
+  const Result sph = run_shell(loaded + RBC_BINARY + " run " + source("cases/compare_ci.toml") +
+                               " --method sph --out " + (dir / "sph").string() + short_run);
+  const Result ib = run_shell(loaded + RBC_BINARY + " run " + source("cases/compare_ci.toml") + " --method ib --out " +
+                              (dir / "ib").string() + short_run);
+  ASSERT_EQ(version.code, 0) << version.output;
+  ASSERT_EQ(check.code, 0) << check.output;
+  ASSERT_EQ(sph.code, 0) << sph.output;
+  ASSERT_EQ(ib.code, 0) << ib.output;
+  for (const Result* r : {&version, &check, &sph}) {
+    EXPECT_EQ(r->output.find("libdeal.ii"), std::string::npos) << r->output.substr(0, 4000);
+    EXPECT_EQ(r->output.find("libpetsc"), std::string::npos);
+    EXPECT_EQ(r->output.find("rbcflow_ib.so"), std::string::npos);
+  }
+  EXPECT_NE(ib.output.find("rbcflow_ib.so"), std::string::npos) << "the IB run went through the module";
+  EXPECT_NE(ib.output.find("libdeal.ii"), std::string::npos);
+  EXPECT_TRUE(std::filesystem::exists(dir / "ib" / "summary.json"));
+  EXPECT_TRUE(std::filesystem::exists(dir / "sph" / "summary.json"));
+}
+#endif
+
 }  // namespace

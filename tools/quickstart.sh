@@ -107,7 +107,8 @@ case "${1:-run}" in
     ;;
   package)
     # The Debian package (CPack), installed on this machine with apt-get (its
-    # dependencies resolved by apt), then the installed rbcflow's version.
+    # dependencies resolved by apt), then the installed rbcflow's version and, with
+    # the IB reference built, a short IB run through its installed module.
     pkg="$build/package"
     rm -rf "$pkg" && mkdir -p "$pkg"
     (cd "$pkg" && cpack --config "$build/CPackConfig.cmake" -B "$pkg" >cpack.log 2>&1) || { cat "$pkg/cpack.log"; exit 1; }
@@ -116,6 +117,12 @@ case "${1:-run}" in
     [ "$(id -u)" -eq 0 ] || sudo_cmd="sudo"
     DEBIAN_FRONTEND=noninteractive $sudo_cmd apt-get install -y -qq --no-install-recommends "$deb"
     echo "installed $(basename "$deb"): $(command -v rbcflow): $(rbcflow --version)"
+    # The IB reference's module, where the installed rbcflow looks for it: a short IB run.
+    if module="$(dpkg -L rbcflow | grep '/rbcflow_ib.so$')"; then
+      rbcflow run /usr/share/rbcflow/cases/compare_ci.toml --method ib --out "$pkg/ib_run" --no-plots --quiet \
+        --set "time.end=0.005 ms" --set 'output.shape_times=["0 ms"]' --set "output.profile_time=0.005 ms"
+      echo "installed rbcflow: an IB run through $module"
+    fi
     /usr/bin/python3 -c "import rbcflow; print('python3: import rbcflow', rbcflow.version(), 'from', rbcflow.__file__)"
     ;;
   *)

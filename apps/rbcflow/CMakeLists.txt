@@ -30,6 +30,19 @@ if(TARGET rbc_sph)
   target_compile_definitions(rbcflow PRIVATE RBC_HAVE_SPH=1)
 endif()
 if(TARGET rbc_ib)
-  target_link_libraries(rbcflow PRIVATE rbc_ib)
-  target_compile_definitions(rbcflow PRIVATE RBC_HAVE_IB=1)
+  # The IB reference is the module rbcflow_ib.so (ib_reference/CMakeLists.txt),
+  # loaded when a run needs it: rbcflow itself links neither deal.II nor PETSc.
+  # Its estimate (formulas, no deal.II) is compiled in; the module binds to
+  # rbcflow's own copies of the project's libraries, which rbcflow exports.
+  target_sources(rbcflow PRIVATE ${PROJECT_SOURCE_DIR}/ib_reference/src/estimate.cpp ib_module.cpp)
+  target_include_directories(rbcflow PRIVATE ${PROJECT_SOURCE_DIR}/ib_reference/include)
+  target_link_libraries(rbcflow PRIVATE ${CMAKE_DL_LIBS})
+  set_target_properties(rbcflow PROPERTIES ENABLE_EXPORTS ON)
+  add_dependencies(rbcflow rbcflow_ib)
+  # From the installed executable to the installed module (cmake/Install.cmake).
+  include(GNUInstallDirs)
+  file(RELATIVE_PATH _rbc_bin_to_module /p/${CMAKE_INSTALL_BINDIR} /p/${CMAKE_INSTALL_LIBDIR}/rbcflow)
+  target_compile_definitions(rbcflow PRIVATE RBC_HAVE_IB=1 RBC_IB_MODULE_FROM_BIN="${_rbc_bin_to_module}")
+  # MPI's C API only (deal.II had brought the Open MPI C++ bindings' library).
+  target_compile_definitions(rbcflow PRIVATE OMPI_SKIP_MPICXX=1 MPICH_SKIP_MPICXX=1)
 endif()

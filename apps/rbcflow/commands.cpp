@@ -27,7 +27,9 @@
 #endif
 #ifdef RBC_HAVE_IB
 #include <rbc/ib/estimate.hpp>
-#include <rbc/ib/run.hpp>
+#include <rbc/ib/root.hpp>
+
+#include "ib_module.hpp"
 #endif
 
 #include <algorithm>
@@ -187,7 +189,7 @@ constexpr MethodEntry kMethods[] = {
     {"sph", &sph::run, &sph::run, "particle", "last_good.xdmf", [] { return true; }, &check_sph, &sph::estimate},
 #endif
 #ifdef RBC_HAVE_IB
-    {"ib", &ib::run, &ib::run_alone, "dof", "last_good.pvd", &ib::is_root, &check_ib, &ib::estimate},
+    {"ib", &ib_run, &ib_run_alone, "dof", "last_good.pvd", &ib::is_root, &check_ib, &ib::estimate},
 #endif
 };
 
@@ -759,7 +761,7 @@ int launched_ranks() {
 // initialises PETSc with it), else directly; finalised at exit.
 void initialise_mpi() {
 #ifdef RBC_HAVE_IB
-  ib::initialise_mpi();
+  ib_initialise_mpi();
 #else
   int done = 0;
   MPI_Initialized(&done);

@@ -220,15 +220,6 @@ class IbMethod final : public run::Method {
 
 }  // namespace
 
-bool is_root() {
-  int initialised = 0;
-  MPI_Initialized(&initialised);
-  if (initialised == 0) return true;
-  int rank = 0;
-  MPI_Comm_rank(MPI_COMM_WORLD, &rank);
-  return rank == 0;
-}
-
 void initialise_mpi() { ensure_mpi(); }
 
 run::RunResult run_alone(const cases::Scene& scene, const run::RunOptions& opt) {

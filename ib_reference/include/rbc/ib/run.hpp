@@ -6,6 +6,7 @@
 /// pressure fields as VTU/PVTU with a PVD time record (fields.pvd).
 
 #include <rbc/cases/scene.hpp>
+#include <rbc/ib/root.hpp>
 #include <rbc/ib/solver.hpp>
 #include <rbc/run/driver.hpp>
 
@@ -22,8 +23,6 @@ namespace rbc::ib {
 /// \brief The same run on this process alone (MPI_COMM_SELF): for a study whose values
 /// are spread over MPI ranks, one value per rank.
 [[nodiscard]] run::RunResult run_alone(const cases::Scene& scene, const run::RunOptions& options);
-/// \brief True on the rank that prints and writes (rank 0, or no MPI yet).
-[[nodiscard]] bool is_root();
 /// \brief Initialises MPI (and PETSc) once per process, if the caller has not; finalised at exit.
 void initialise_mpi();
 
