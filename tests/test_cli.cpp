@@ -398,6 +398,27 @@ TEST(Cli, OnlyAnIbRunLoadsDealII) {
   EXPECT_TRUE(std::filesystem::exists(dir / "ib" / "summary.json"));
   EXPECT_TRUE(std::filesystem::exists(dir / "sph" / "summary.json"));
 }
+
+// An rbcflow whose IB module is missing (a copy of the program alone, as a
+// broken install would leave it) still runs SPH; an IB run stops before it
+// writes anything, with exit 1 and the files it looked for, not a crash.
+TEST(Cli, AMissingIbModuleIsAClearError) {
+  const auto dir = temp_dir("no_module");
+  const auto copy = dir / "rbcflow";
+  std::filesystem::copy_file(RBC_BINARY, copy);
+  const std::string short_run =
+      " --no-plots --quiet --set output.fields=false --set \"time.end=0.005 ms\" "
+      "--set 'output.shape_times=[\"0 ms\"]' --set \"output.profile_time=0.005 ms\"";
+  const Result sph = run_shell(copy.string() + " run " + source("cases/compare_ci.toml") + " --method sph --out " +
+                               (dir / "sph").string() + short_run);
+  EXPECT_EQ(sph.code, 0) << sph.output;
+  const Result ib = run_shell(copy.string() + " run " + source("cases/compare_ci.toml") + " --method ib --out " +
+                              (dir / "ib").string() + short_run);
+  EXPECT_EQ(ib.code, 1) << ib.output;
+  EXPECT_NE(ib.output.find("rbcflow_ib.so could not be loaded"), std::string::npos) << ib.output;
+  EXPECT_NE(ib.output.find((dir / "rbcflow_ib.so").string() + ": not there"), std::string::npos) << ib.output;
+  EXPECT_FALSE(std::filesystem::exists(dir / "ib" / "summary.json")) << "nothing half-written";
+}
 #endif
 
 }  // namespace

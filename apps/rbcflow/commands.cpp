@@ -758,7 +758,8 @@ int launched_ranks() {
 }
 
 // MPI for a study spread over ranks: through the IB reference when it is built (deal.II
-// initialises PETSc with it), else directly; finalised at exit.
+// initialises PETSc with it; this loads its module, for an SPH study too), else
+// directly; finalised at exit.
 void initialise_mpi() {
 #ifdef RBC_HAVE_IB
   ib_initialise_mpi();
