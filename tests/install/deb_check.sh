@@ -35,4 +35,13 @@ out="$("$work/root/usr/bin/rbcflow" --version)"
 echo "unpacked rbcflow --version: $out"
 [[ "$out" == "rbcflow $version (commit "*")" ]] || fail "--version printed '$out'"
 "$work/root/usr/bin/rbcflow" bench | grep -q "of this installed rbcflow" || fail "the unpacked rbcflow does not find its scripts"
+if [ -n "${RBC_DEB_EXPECT_IB:-}" ]; then
+  # The IB reference is a module the unpacked rbcflow finds relative to itself (rbc/ib/module.hpp).
+  grep -qxF ./usr/lib/rbcflow/rbcflow_ib.so "$work/contents.txt" || fail "the package holds no IB module"
+  "$work/root/usr/bin/rbcflow" run "$work/root/usr/share/rbcflow/cases/compare_ci.toml" --method ib --out "$work/ib_run" \
+    --no-plots --quiet --set "time.end=0.005 ms" --set 'output.shape_times=["0 ms"]' \
+    --set "output.profile_time=0.005 ms" || fail "the unpacked rbcflow's IB run"
+  [ -f "$work/ib_run/summary.json" ] || fail "the unpacked rbcflow's IB run wrote no summary"
+  echo "unpacked rbcflow: an IB run through its module"
+fi
 echo "deb_check: OK"
