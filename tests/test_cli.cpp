@@ -368,22 +368,27 @@ TEST(Cli, FluxRelativeIsSetAgainstTheSameChannelWithoutCells) {
 }
 
 #ifdef RBC_HAVE_IB
+// The CI case to 0.005 ms by `method` into `out`, by `program` (after `env`),
+// without fields or plots.
+Result short_ci_run(const std::string& env, const std::string& program, const std::string& method,
+                    const std::filesystem::path& out) {
+  return run_shell(env + program + " run " + source("cases/compare_ci.toml") + " --method " + method + " --out " +
+                   out.string() +
+                   " --no-plots --quiet --set output.fields=false --set \"time.end=0.005 ms\" "
+                   "--set 'output.shape_times=[\"0 ms\"]' --set \"output.profile_time=0.005 ms\"");
+}
+
 // deal.II, PETSc and their libraries are loaded only by a run that needs the IB
 // reference (its module, rbcflow_ib.so): the dynamic loader's own log
 // (LD_DEBUG=files names every object it opens) shows them absent from an SPH
 // run and from check, and present in an IB run, which completes through them.
 TEST(Cli, OnlyAnIbRunLoadsDealII) {
   const auto dir = temp_dir("module");
-  const std::string short_run =
-      " --no-plots --quiet --set output.fields=false --set \"time.end=0.005 ms\" "
-      "--set 'output.shape_times=[\"0 ms\"]' --set \"output.profile_time=0.005 ms\"";
   const std::string loaded = "LD_DEBUG=files ";
   const Result version = run_shell(loaded + RBC_BINARY + " --version");
   const Result check = run_shell(loaded + RBC_BINARY + " check " + source("cases/compare_ci.toml"));
-  const Result sph = run_shell(loaded + RBC_BINARY + " run " + source("cases/compare_ci.toml") +
-                               " --method sph --out " + (dir / "sph").string() + short_run);
-  const Result ib = run_shell(loaded + RBC_BINARY + " run " + source("cases/compare_ci.toml") + " --method ib --out " +
-                              (dir / "ib").string() + short_run);
+  const Result sph = short_ci_run(loaded, RBC_BINARY, "sph", dir / "sph");
+  const Result ib = short_ci_run(loaded, RBC_BINARY, "ib", dir / "ib");
   ASSERT_EQ(version.code, 0) << version.output;
   ASSERT_EQ(check.code, 0) << check.output;
   ASSERT_EQ(sph.code, 0) << sph.output;
@@ -406,14 +411,9 @@ TEST(Cli, AMissingIbModuleIsAClearError) {
   const auto dir = temp_dir("no_module");
   const auto copy = dir / "rbcflow";
   std::filesystem::copy_file(RBC_BINARY, copy);
-  const std::string short_run =
-      " --no-plots --quiet --set output.fields=false --set \"time.end=0.005 ms\" "
-      "--set 'output.shape_times=[\"0 ms\"]' --set \"output.profile_time=0.005 ms\"";
-  const Result sph = run_shell(copy.string() + " run " + source("cases/compare_ci.toml") + " --method sph --out " +
-                               (dir / "sph").string() + short_run);
+  const Result sph = short_ci_run("", copy.string(), "sph", dir / "sph");
   EXPECT_EQ(sph.code, 0) << sph.output;
-  const Result ib = run_shell(copy.string() + " run " + source("cases/compare_ci.toml") + " --method ib --out " +
-                              (dir / "ib").string() + short_run);
+  const Result ib = short_ci_run("", copy.string(), "ib", dir / "ib");
   EXPECT_EQ(ib.code, 1) << ib.output;
   EXPECT_NE(ib.output.find("rbcflow_ib.so could not be loaded"), std::string::npos) << ib.output;
   EXPECT_NE(ib.output.find((dir / "rbcflow_ib.so").string() + ": not there"), std::string::npos) << ib.output;

@@ -14,12 +14,10 @@
 namespace rbc::sph {
 
 namespace {
+
 // Marker–fluid weights above which the markers' maps P and Pᵀ run over
 // threads (a few cells' worth; one cell's 1 800 cost less than the threads).
 constexpr std::size_t kThreadedWeights = 4096;
-}  // namespace
-
-namespace {
 
 // Inverts a 2 × 2 block stored row-major in place: (a b; c d)⁻¹ = (d −b; −c a)/(ad − bc);
 // a singular block falls back to its diagonal.
