@@ -287,7 +287,7 @@ TEST(Cells, TheUsedCaseListsEveryCellAndReadsBackTheSame) {
 
 // A run's case.used.toml is what --resume reads: every arrangement reads back to itself.
 TEST(Cells, TheUsedCaseOfEachLayoutReadsBackTheSame) {
-  for (const std::string layout :
+  for (const std::string& layout :
        {std::string("[cell_layout]\ncount = 3\nspacing = \"7 um\"\nx0 = \"3.5 um\"\n"),
         std::string("[cell_layout]\narrangement = \"random\"\ncount = 2\nseed = 7\n"),
         std::string("[cell_layout]\narrangement = \"random\"\narea_fraction = 0.05\nseed = 3\n")}) {
@@ -333,6 +333,53 @@ TEST(Cells, ATrainIsPlacedAtItsSpacingAndOverlapsAreRefused) {
   // Train spacing times count over the period.
   e = error_of(study_a_with("[cell_layout]\ncount = 7\nspacing = \"7 um\"\n"));
   EXPECT_EQ(e.key(), "cell_layout.spacing");
+}
+
+// `check` places the cells once, without any method's clearance, then asks
+// require_wall_clearance for each method's: it must throw what place_cells
+// throws with that clearance (the same key and words), and nothing where
+// place_cells places them.
+TEST(Cells, WallClearanceOfPlacedCellsIsRefusedAsThePlacementRefusesIt) {
+  const std::string layouts[] = {
+      "[[cells]]\nx0 = \"4.9 um\"\n[[cells]]\nx0 = \"20 um\"\ny0 = \"0.6 um\"\n",  // cell 1 0.5 um from a wall
+      "[cell_layout]\narrangement = \"random\"\ncount = 2\nseed = 7\n",            // keeps 1 um
+  };
+  for (const std::string& layout : layouts) {
+    const cases::Scene s = cases::read_case_text(study_a_with(layout), "clearance.toml");
+    const cases::ChannelGeometry g(s.channel);
+    const auto cells = cases::place_cells(s, g, 0.0);
+    for (const double need : {0.2e-6, 0.45e-6, 0.6e-6, 1.2e-6}) {
+      std::string placed_says, required_says, placed_key, required_key;
+      try {
+        (void)cases::place_cells(s, g, need);
+      } catch (const CaseError& e) {
+        placed_says = e.what();
+        placed_key = e.key();
+      }
+      try {
+        cases::require_wall_clearance(s, g, cells, need);
+      } catch (const CaseError& e) {
+        required_says = e.what();
+        required_key = e.key();
+      }
+      EXPECT_EQ(required_says, placed_says) << layout << " at " << need;
+      EXPECT_EQ(required_key, placed_key) << layout << " at " << need;
+    }
+  }
+  // The [[cells]] pair: refused from 0.6 um on, by cell 1's key; the random
+  // layout from 1.2 um on (above cell_layout.wall_clearance).
+  const cases::Scene s = cases::read_case_text(study_a_with(layouts[0]), "clearance.toml");
+  const cases::ChannelGeometry g(s.channel);
+  const auto cells = cases::place_cells(s, g, 0.0);
+  EXPECT_NO_THROW(cases::require_wall_clearance(s, g, cells, 0.45e-6));
+  try {
+    cases::require_wall_clearance(s, g, cells, 0.6e-6);
+    ADD_FAILURE() << "a cell nearer the wall than the clearance was accepted";
+  } catch (const CaseError& e) {
+    EXPECT_EQ(e.key(), "cells[1].x0");
+    EXPECT_NE(std::string(e.what()).find("cell 1 "), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("y0 = 0.6 um"), std::string::npos) << e.what();
+  }
 }
 
 TEST(Cells, RandomPlacementIsReproducibleFromItsSeedAndNeverOverlaps) {

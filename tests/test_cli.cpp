@@ -369,13 +369,50 @@ TEST(Cli, FluxRelativeIsSetAgainstTheSameChannelWithoutCells) {
 
 #ifdef RBC_HAVE_IB
 // The CI case to 0.005 ms by `method` into `out`, by `program` (after `env`),
-// without fields or plots.
+// without fields or plots (`extra`: more options).
 Result short_ci_run(const std::string& env, const std::string& program, const std::string& method,
-                    const std::filesystem::path& out) {
+                    const std::filesystem::path& out, const std::string& extra = "") {
   return run_shell(env + program + " run " + source("cases/compare_ci.toml") + " --method " + method + " --out " +
                    out.string() +
                    " --no-plots --quiet --set output.fields=false --set \"time.end=0.005 ms\" "
-                   "--set 'output.shape_times=[\"0 ms\"]' --set \"output.profile_time=0.005 ms\"");
+                   "--set 'output.shape_times=[\"0 ms\"]' --set \"output.profile_time=0.005 ms\"" +
+                   extra);
+}
+
+// `check` places the cells as a run does and applies each method's own
+// clearance from the walls (SPH: one spacing; IB: half its mesh's smallest
+// cell), so it says what each run would: the same words, and for SPH, the
+// product, the same exit 2. A cell 0.6 um from the wall suits SPH only; one
+// 0.15 um from it neither.
+TEST(Cli, CheckAppliesEachMethodsWallClearanceAsItsRunDoes) {
+  const auto dir = temp_dir("clearance");
+  const std::string near = " --set \"membrane.y0=0.5 um\"", nearer = " --set \"membrane.y0=0.95 um\"";
+  const Result check = run("check " + source("cases/compare_ci.toml") + near + " --json " + (dir / "c.json").string());
+  ASSERT_EQ(check.code, 0) << check.output;
+  const auto j = nlohmann::json::parse(std::ifstream(dir / "c.json"));
+  const auto& clear = j["cell"]["wall_clearance"];
+  EXPECT_TRUE(clear["sph"]["ok"].get<bool>()) << clear.dump();
+  EXPECT_DOUBLE_EQ(clear["sph"]["needed_m"].get<double>(), 0.2e-6);
+  ASSERT_FALSE(clear["ib"]["ok"].get<bool>()) << clear.dump();
+  EXPECT_GT(clear["ib"]["needed_m"].get<double>(), j["cell"]["wall_gap_m"].get<double>());
+  const std::string says = clear["ib"]["error"].get<std::string>();
+  EXPECT_NE(says.find("key 'membrane.x0'"), std::string::npos) << says;
+  EXPECT_NE(check.output.find("run --method ib refuses this placement: " + says), std::string::npos) << check.output;
+  const Result ib = short_ci_run("", RBC_BINARY, "ib", dir / "ib", near);
+  EXPECT_EQ(ib.code, 2) << ib.output;
+  EXPECT_NE(ib.output.find(says), std::string::npos) << "the IB run refuses in check's words: " << ib.output;
+  EXPECT_FALSE(std::filesystem::exists(dir / "ib" / "summary.json"));
+  const Result sph = short_ci_run("", RBC_BINARY, "sph", dir / "sph", near);
+  EXPECT_EQ(sph.code, 0) << sph.output;
+
+  const Result refused = run("check " + source("cases/compare_ci.toml") + nearer);
+  EXPECT_EQ(refused.code, 2) << refused.output;
+  const std::string sph_says = "at least 0.2 um is needed";
+  EXPECT_NE(refused.output.find("key 'membrane.x0'"), std::string::npos) << refused.output;
+  EXPECT_NE(refused.output.find(sph_says), std::string::npos) << refused.output;
+  const Result sph_refused = short_ci_run("", RBC_BINARY, "sph", dir / "sph_refused", nearer);
+  EXPECT_EQ(sph_refused.code, 2) << sph_refused.output;
+  EXPECT_NE(sph_refused.output.find(sph_says), std::string::npos) << sph_refused.output;
 }
 
 // deal.II, PETSc and their libraries are loaded only by a run that needs the IB

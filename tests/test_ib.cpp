@@ -4,15 +4,19 @@
 #include <rbc/cases/cell.hpp>
 #include <rbc/cases/reader.hpp>
 #include <rbc/ib/estimate.hpp>
+#include <rbc/ib/mesh.hpp>
 #include <rbc/ib/solver.hpp>
 #include <rbc/membrane/metrics.hpp>
 
 #include <deal.II/base/mpi.h>
+#include <deal.II/fe/mapping_q.h>
+#include <deal.II/grid/grid_tools.h>
 
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <numbers>
 
 namespace rbc::ib {
@@ -215,6 +219,32 @@ TEST(IbEstimate, FormulaCountsBoundTheBuiltMesh) {
       }
     }
   }
+}
+
+TEST(IbEstimate, WallClearanceIsHalfTheBuiltMeshsSmallestCell) {
+  // `rbcflow check` and the run place cells with ib::wall_clearance, half of
+  // smallest_cell_diameter, counted from the mesh's map: here against deal.II's
+  // minimal_cell_diameter of the meshes built, for every case file's channel,
+  // an even and an odd number of cells across, and three refinements.
+  int compared = 0;
+  for (const auto& entry : std::filesystem::directory_iterator(std::string(RBC_SOURCE_DIR) + "/cases")) {
+    if (entry.path().extension() != ".toml") continue;
+    for (const char* across : {"ib.cells_across=3", "ib.cells_across=4"}) {
+      for (const char* refine : {"ib.refinement=0", "ib.refinement=1", "ib.refinement=2"}) {
+        const cases::Scene s = cases::read_case(entry.path().string(), {across, refine});
+        const cases::ChannelGeometry g(s.channel);
+        dealii::parallel::distributed::Triangulation<2> tria(MPI_COMM_WORLD);
+        make_channel_mesh(tria, g, s.ib.cells_across, s.ib.refinement, false);
+        const dealii::MappingQ<2> mapping(static_cast<unsigned>(s.ib.degree));
+        const double built = dealii::GridTools::minimal_cell_diameter(tria, mapping);
+        EXPECT_NEAR(smallest_cell_diameter(s) / built, 1.0, 1e-12) << entry.path() << " " << across << " " << refine;
+        EXPECT_DOUBLE_EQ(wall_clearance(s), 0.5 * smallest_cell_diameter(s));
+        ++compared;
+      }
+    }
+  }
+  std::printf("%d meshes compared\n", compared);
+  EXPECT_GE(compared, 6 * 10);  // the cases folder holds a dozen channels
 }
 
 }  // namespace

@@ -182,33 +182,39 @@ struct MethodEntry {
   // `check`: prints the method's numbers and fills its JSON block; false for bad input.
   bool (*check)(const cases::Scene&, const cases::Budget&, nlohmann::json&);
   cases::Estimate (*estimate)(const cases::Scene&);  // what a run needs, from formulas
+  double (*wall_clearance)(const cases::Scene&);     // how far from the walls its cells must start
 };
 
 constexpr MethodEntry kMethods[] = {
 #ifdef RBC_HAVE_SPH
-    {"sph", &sph::run, &sph::run, "particle", "last_good.xdmf", [] { return true; }, &check_sph, &sph::estimate},
+    {"sph", &sph::run, &sph::run, "particle", "last_good.xdmf", [] { return true; }, &check_sph, &sph::estimate,
+     &sph::wall_clearance},
 #endif
 #ifdef RBC_HAVE_IB
-    {"ib", &ib_run, &ib_run_alone, "dof", "last_good.pvd", &ib::is_root, &check_ib, &ib::estimate},
+    {"ib", &ib_run, &ib_run_alone, "dof", "last_good.pvd", &ib::is_root, &check_ib, &ib::estimate, &ib::wall_clearance},
 #endif
 };
 
-// Where the relaxed cell sits (when relaxing is quick): the gap to the
-// nearest wall, and whether it fits with half an SPH spacing to spare.
+// Where the cells sit, placed as a run places them (a random layout from its
+// seed; one cell only when relaxing it is quick), and whether each method
+// finds them far enough from the walls. The method `run` takes by default
+// (SPH, the product) refuses a scene too near them (false: bad input); for
+// another method it is said and recorded, as for a scene only SPH runs.
 bool check_placement(const cases::Scene& s, const cases::ChannelGeometry& g, nlohmann::json& cell) {
-  const cases::RestShapeCost cost = cases::rest_shape_cost(*s.membrane);
-  if (!s.cells.empty() || s.cell_layout) {
-    // Several cells: every one placed as a run places them (a random layout from its seed).
-    try {
-      const std::vector<cases::PlacedCell> cells = cases::place_cells(s, g, 0.5 * s.sph.spacing);
+  auto gap_of = [&](const membrane::Nodes& x) {
+    return membrane::min_wall_distance(x, [&](const Eigen::Vector2d& p) { return g.signed_distance(p); });
+  };
+  std::vector<cases::PlacedCell> cells;
+  try {
+    if (!s.cells.empty() || s.cell_layout) {
+      cells = cases::place_cells(s, g, 0.0);
       std::printf("cells                      %zu placed, at least contact.range = %.4g um apart\n", cells.size(),
                   s.contact.range * 1e6);
       std::printf("  %4s %10s %10s %12s %8s %12s\n", "cell", "x0 um", "y0 um", "K_b J/m", "rest DI", "wall gap um");
       nlohmann::json list = nlohmann::json::array();
       for (std::size_t i = 0; i < cells.size(); ++i) {
         const auto& c = cells[i];
-        const double gap =
-            membrane::min_wall_distance(c.nodes, [&](const Eigen::Vector2d& p) { return g.signed_distance(p); });
+        const double gap = gap_of(c.nodes);
         std::printf("  %4zu %10.4f %10.4f %12.3g %8.4f %12.4f\n", i, c.spec.x0 * 1e6, c.spec.y0 * 1e6, c.spec.kb,
                     c.rest_length / c.rest_height, gap * 1e6);
         list.push_back({{"x0_m", c.spec.x0},
@@ -218,33 +224,57 @@ bool check_placement(const cases::Scene& s, const cases::ChannelGeometry& g, nlo
                         {"wall_gap_m", gap}});
       }
       cell["cells"] = list;
-    } catch (const cases::CaseError& e) {
-      std::fprintf(stderr, "error: %s\n", e.what());
-      return false;
+    } else {
+      const cases::RestShapeCost cost = cases::rest_shape_cost(*s.membrane);
+      if (cost.seconds > 0.5) {
+        cell["rest_shape_relaxed_by_check"] = false;
+        std::printf("  rest shape               not relaxed by check: ~%.3g FIRE iterations, ~%s\n", cost.iterations,
+                    run::format_duration(cost.seconds).c_str());
+        return true;
+      }
+      membrane::RestShapeResult rest;
+      const membrane::Nodes x = cases::placed_cell(s, g, 0.0, &rest);
+      const double gap = gap_of(x);
+      cell["rest_shape_relaxed_by_check"] = true;
+      cell["rest_di"] = membrane::deformation_index(rest.nodes);
+      cell["rest_iterations"] = rest.iterations;
+      cell["wall_gap_m"] = gap;
+      std::printf("  rest shape               DI %.4f after %d FIRE iterations; %.4g um from the nearest wall\n",
+                  membrane::deformation_index(rest.nodes), rest.iterations, gap * 1e6);
+      cases::PlacedCell c;
+      c.spec = *s.membrane;
+      c.nodes = x;
+      c.rest_height = membrane::height_y(x);
+      c.rest_length = membrane::length_x(x);
+      c.key = "membrane.x0";
+      cells.push_back(std::move(c));
     }
-    return true;
-  }
-  if (cost.seconds > 0.5) {
-    cell["rest_shape_relaxed_by_check"] = false;
-    std::printf("  rest shape               not relaxed by check: ~%.3g FIRE iterations, ~%s\n", cost.iterations,
-                run::format_duration(cost.seconds).c_str());
-    return true;
-  }
-  try {
-    membrane::RestShapeResult rest;
-    const membrane::Nodes x = cases::placed_cell(s, g, 0.5 * s.sph.spacing, &rest);
-    const double gap = membrane::min_wall_distance(x, [&](const Eigen::Vector2d& p) { return g.signed_distance(p); });
-    cell["rest_shape_relaxed_by_check"] = true;
-    cell["rest_di"] = membrane::deformation_index(rest.nodes);
-    cell["rest_iterations"] = rest.iterations;
-    cell["wall_gap_m"] = gap;
-    std::printf("  rest shape               DI %.4f after %d FIRE iterations; %.4g um from the nearest wall\n",
-                membrane::deformation_index(rest.nodes), rest.iterations, gap * 1e6);
   } catch (const cases::CaseError& e) {
     std::fprintf(stderr, "error: %s\n", e.what());
     return false;
   }
-  return true;
+  bool ok = true;
+  for (const MethodEntry& m : kMethods) {
+    const double need = m.wall_clearance(s);
+    nlohmann::json& mj = cell["wall_clearance"][m.name];
+    mj["needed_m"] = need;
+    try {
+      cases::require_wall_clearance(s, g, cells, need);
+      mj["ok"] = true;
+      std::printf("  wall clearance, %-8s %.4g um needed: ok\n", m.name, need * 1e6);
+    } catch (const cases::CaseError& e) {
+      mj["ok"] = false;
+      mj["error"] = e.what();
+      if (m.name == RunArgs{}.method) {
+        std::fprintf(stderr, "error: %s\n", e.what());
+        ok = false;
+      } else {
+        std::printf("  wall clearance, %-8s %.4g um needed: run --method %s refuses this placement: %s\n", m.name,
+                    need * 1e6, m.name, e.what());
+      }
+    }
+  }
+  return ok;
 }
 
 }  // namespace

@@ -145,6 +145,32 @@ struct SeededUniform {
   }
 };
 
+// A random layout keeps cell_layout.wall_clearance from the walls: refused
+// when that is less than the method's `clearance`.
+void require_layout_clearance(const Scene& scene, double clearance) {
+  const double kept = scene.cell_layout->wall_clearance;
+  if (kept >= clearance) return;
+  char buf[320];
+  std::snprintf(buf, sizeof buf,
+                "is %s: the random placement would keep cells only that far from the walls, less than the %s "
+                "this method needs; give at least %s",
+                um(kept).c_str(), um(clearance).c_str(), um(clearance).c_str());
+  throw CaseError(scene.source_file, 0, "cell_layout.wall_clearance", buf);
+}
+
+// A cell placed `gap` from the nearest wall: refused, naming the key that
+// placed it, when that is less than `clearance` (index −1: the only cell).
+void require_cell_clearance(const Scene& scene, const PlacedCell& c, int index, double gap, double clearance) {
+  if (gap >= clearance) return;
+  char buf[360];
+  std::snprintf(buf, sizeof buf,
+                "the relaxed cell%s (height %.3g um) placed at x0 = %.3g um, y0 = %.3g um comes within %.3g um of a "
+                "wall; at least %.3g um is needed",
+                index >= 0 ? (" " + std::to_string(index)).c_str() : "", c.rest_height * 1e6, c.spec.x0 * 1e6,
+                c.spec.y0 * 1e6, gap * 1e6, clearance * 1e6);
+  throw CaseError(scene.source_file, 0, c.key, buf);
+}
+
 }  // namespace
 
 double channel_area(const ChannelGeometry& channel) {
@@ -204,14 +230,7 @@ std::vector<PlacedCell> place_cells(const Scene& scene, const ChannelGeometry& c
     // The placement keeps l.wall_clearance from the walls, not the method's
     // own need: SPH and IB then place the same cells (the method's need only
     // bounds the value from below).
-    if (l.wall_clearance < wall_clearance) {
-      char buf[320];
-      std::snprintf(buf, sizeof buf,
-                    "is %s: the random placement would keep cells only that far from the walls, less than the %s "
-                    "this method needs; give at least %s",
-                    um(l.wall_clearance).c_str(), um(wall_clearance).c_str(), um(wall_clearance).c_str());
-      fail("cell_layout.wall_clearance", buf);
-    }
+    require_layout_clearance(scene, wall_clearance);
     SeededUniform u{static_cast<std::uint64_t>(l.seed)};
     const double half = 0.5 * membrane::height_y(shapes.of(*scene.membrane, "membrane"));
     const int tries = 5000;
@@ -223,6 +242,7 @@ std::vector<PlacedCell> place_cells(const Scene& scene, const ChannelGeometry& c
         const double room = std::max(0.0, channel.half_height(m.x0) - half - l.wall_clearance);
         m.y0 = (2.0 * u.next() - 1.0) * room;
         PlacedCell c = placed(m, "membrane");
+        c.key = key;
         if (wall_gap(c.nodes) < l.wall_clearance || channel.signed_distance(c.nodes.col(0)) < 0.0) continue;
         if (nearest(c.nodes).second < range) continue;
         out.push_back(std::move(c));
@@ -266,16 +286,8 @@ std::vector<PlacedCell> place_cells(const Scene& scene, const ChannelGeometry& c
   }
   for (std::size_t i = 0; i < specs.size(); ++i) {
     PlacedCell c = placed(specs[i], keys[i].substr(0, keys[i].rfind('.')));
-    const double gap = wall_gap(c.nodes);
-    if (gap < wall_clearance) {
-      char buf[320];
-      std::snprintf(buf, sizeof buf,
-                    "the relaxed cell%s (height %.3g um) placed at x0 = %.3g um comes within %.3g um of a wall; "
-                    "at least %.3g um is needed",
-                    specs.size() > 1 ? (" " + std::to_string(i)).c_str() : "", c.rest_height * 1e6, c.spec.x0 * 1e6,
-                    gap * 1e6, wall_clearance * 1e6);
-      fail(keys[i], buf);
-    }
+    c.key = keys[i];
+    require_cell_clearance(scene, c, specs.size() > 1 ? static_cast<int>(i) : -1, wall_gap(c.nodes), wall_clearance);
     if (const auto [j, d] = nearest(c.nodes); d < range) {
       fail(keys[i], "cell " + std::to_string(i) + " at x0 = " + um(c.spec.x0) + ", y0 = " + um(c.spec.y0) +
                         (d == 0.0 ? " overlaps cell " : " comes within " + um(d) + " of cell ") + std::to_string(j) +
@@ -286,6 +298,19 @@ std::vector<PlacedCell> place_cells(const Scene& scene, const ChannelGeometry& c
     out.push_back(std::move(c));
   }
   return out;
+}
+
+void require_wall_clearance(const Scene& scene, const ChannelGeometry& channel, const std::vector<PlacedCell>& cells,
+                            double wall_clearance) {
+  if (scene.cell_layout && scene.cell_layout->arrangement == CellArrangement::random) {
+    require_layout_clearance(scene, wall_clearance);
+    return;
+  }
+  for (std::size_t i = 0; i < cells.size(); ++i) {
+    const double gap = membrane::min_wall_distance(
+        cells[i].nodes, [&](const Eigen::Vector2d& p) { return channel.signed_distance(p); });
+    require_cell_clearance(scene, cells[i], cells.size() > 1 ? static_cast<int>(i) : -1, gap, wall_clearance);
+  }
 }
 
 }  // namespace rbc::cases

@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <numbers>
 
 namespace rbc::ib {
@@ -22,6 +23,35 @@ void refuse_unsupported(const cases::Scene& s) {
     throw cases::CaseError(s.source_file, 0, "driving.top_wall_velocity", "a moving wall is SPH-only");
   }
 }
+
+double smallest_cell_diameter(const cases::Scene& scene) {
+  const cases::ChannelGeometry g(scene.channel);
+  const double h1 = g.inlet_height(), length = g.length();
+  const double ny = std::max(scene.ib.cells_across, 1);
+  const double nx = std::max(1.0, std::round(length / (h1 / ny)));
+  const double scale = std::pow(2.0, scene.ib.refinement);
+  const auto columns = static_cast<long long>(nx * scale), rows = static_cast<long long>(ny * scale);
+  const double dx = length / static_cast<double>(columns), deta = h1 / static_cast<double>(rows);
+  // A cell [xa, xb] × [ηa, ηa + dη] has its vertices at (x, η s(x)), s = h(x)/h1:
+  // diagonals² dx² + (ηa δ + dη s_b)² and dx² + (−ηa δ + dη s_a)², δ = s_b − s_a.
+  // Their larger is convex in ηa and least at ηa = −dη/2 (equal there), so a
+  // column's smallest cell is one of the two rows nearest the centre line.
+  auto s = [&](double x) { return g.half_height(x) / (0.5 * h1); };
+  double best = std::numeric_limits<double>::infinity();
+  for (long long i = 0; i < columns; ++i) {
+    const double xa = static_cast<double>(i) * dx, xb = static_cast<double>(i + 1) * dx;
+    const double sa = s(xa), sb = s(xb);
+    for (const long long j : {(rows - 1) / 2, rows / 2}) {
+      const double eta = -0.5 * h1 + static_cast<double>(j) * deta;
+      const double d1 = std::hypot(xb - xa, (eta + deta) * sb - eta * sa);
+      const double d2 = std::hypot(xb - xa, (eta + deta) * sa - eta * sb);
+      best = std::min(best, std::max(d1, d2));
+    }
+  }
+  return best;
+}
+
+double wall_clearance(const cases::Scene& scene) { return 0.5 * smallest_cell_diameter(scene); }
 
 cases::Estimate estimate(const cases::Scene& scene) {
   refuse_unsupported(scene);

@@ -2,6 +2,7 @@
 #include <rbc/cases/periodic.hpp>
 #include <rbc/cases/phase.hpp>
 #include <rbc/cases/reader.hpp>
+#include <rbc/ib/estimate.hpp>
 #include <rbc/ib/mesh.hpp>
 #include <rbc/ib/solver.hpp>
 #include <rbc/io/atomic_file.hpp>
@@ -229,8 +230,9 @@ Solver::Impl::Impl(const cases::Scene& s, MPI_Comm c)
   phase.tick(std::to_string(tria.n_global_active_cells()) + " cells after the global refinements");
   contact = {s.contact.range, s.contact.strength};
   if (s.membrane) {
-    const std::vector<cases::PlacedCell> placed =
-        cases::place_cells(s, channel, 0.5 * GridTools::minimal_cell_diameter(tria, mapping));
+    // The clearance from the mesh's formula, which `rbcflow check` applies
+    // too (test IbEstimate.WallClearanceIsHalfTheBuiltMeshsSmallestCell).
+    const std::vector<cases::PlacedCell> placed = cases::place_cells(s, channel, wall_clearance(s));
     for (const cases::PlacedCell& pc : placed) {
       mems.emplace_back(cases::membrane_parameters(pc.spec));
       first.push_back(first.back() + pc.nodes.cols());

@@ -99,6 +99,8 @@ SphNumbers sph_numbers(const cases::Scene& scene) {
   return n;
 }
 
+double wall_clearance(const cases::Scene& scene) { return scene.sph.spacing; }
+
 cases::Estimate estimate(const cases::Scene& scene) {
   const SphNumbers n = sph_numbers(scene);
   const bool implicit = scene.sph.integration == cases::SphIntegration::implicit;

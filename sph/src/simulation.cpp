@@ -68,7 +68,7 @@ Simulation::Simulation(const cases::Scene& scene)
   std::vector<Eigen::Vector2d> fluid;
   std::vector<Kind> kinds;
   std::vector<int> owners;  // the cell of each fluid point (−1: plasma)
-  const std::vector<cases::PlacedCell> placed = cases::place_cells(scene, channel_, num_.spacing);
+  const std::vector<cases::PlacedCell> placed = cases::place_cells(scene, channel_, wall_clearance(scene));
   if (!placed.empty()) {
     // Lattice points within half a spacing of the membrane give way to its
     // nodes; immersed markers take no volume, so the lattice stays whole.

@@ -8,6 +8,9 @@
 #include <rbc/membrane/membrane.hpp>
 #include <rbc/membrane/rest_shape.hpp>
 
+#include <string>
+#include <vector>
+
 namespace rbc::cases {
 
 /// \brief Membrane parameters of the scene's cell (s_e = area_ratio · π R0²).
@@ -44,6 +47,7 @@ struct PlacedCell {
   MembraneSpec spec;      ///< its membrane (x0, y0: its centroid)
   membrane::Nodes nodes;  ///< the relaxed rest shape there (x unwrapped, x0 in [0, L))
   double rest_height = 0.0, rest_length = 0.0;
+  std::string key;  ///< the key that places it ("membrane.x0", "cells[2].x0", "cell_layout.spacing", ...)
 };
 
 /// \brief How many cells the scene holds ([[cells]], [cell_layout] or the one [membrane]; 0 without).
@@ -57,6 +61,14 @@ struct PlacedCell {
 /// do not all fit.
 [[nodiscard]] std::vector<PlacedCell> place_cells(const Scene& scene, const ChannelGeometry& channel,
                                                   double wall_clearance);
+
+/// \brief Throws the CaseError place_cells(scene, channel, wall_clearance)
+/// throws for a cell too near a wall, given the cells it placed (with any
+/// smaller clearance): a random layout whose cell_layout.wall_clearance is
+/// below `wall_clearance`, or the first cell within it of a wall. So `check`
+/// tells, for each method's clearance, what a run by that method would say.
+void require_wall_clearance(const Scene& scene, const ChannelGeometry& channel, const std::vector<PlacedCell>& cells,
+                            double wall_clearance);
 
 /// \brief The channel's area over one period (m² per unit depth).
 [[nodiscard]] double channel_area(const ChannelGeometry& channel);

@@ -12,6 +12,17 @@ namespace rbc::ib {
 /// (a viscosity contrast, a moving wall); cheap, builds nothing.
 void refuse_unsupported(const cases::Scene& scene);
 
+/// \brief The smallest cell diameter (the longer diagonal, as
+/// dealii::GridTools::minimal_cell_diameter measures it) of the channel mesh
+/// after its global refinements, before any band: from the mesh's map alone,
+/// (x, η) → (x, η h(x)/h1) on the uniform grid of make_channel_mesh.
+[[nodiscard]] double smallest_cell_diameter(const cases::Scene& scene);
+
+/// \brief How far from the walls every cell must start: half the smallest
+/// cell diameter, so that the cell's delta functions see the fluid side of
+/// the wall's cells.
+[[nodiscard]] double wall_clearance(const cases::Scene& scene);
+
 /// \brief What a run of the scene needs, from formulas (no mesh, no MPI):
 /// cells of the uniform mesh, plus those the membrane band adds at its peak
 /// (in the throat, where the mapped cells are smallest); unknowns of

@@ -34,6 +34,10 @@ struct SphNumbers {
 /// any spacing gives an answer at once (for `rbcflow check` and the estimate).
 [[nodiscard]] SphNumbers sph_numbers(const cases::Scene& scene);
 
+/// \brief How far from the walls every cell must start: one spacing, so that
+/// a row of fluid particles lies between its membrane and each wall.
+[[nodiscard]] double wall_clearance(const cases::Scene& scene);
+
 /// \brief What a run of the scene needs, from formulas (nothing is built):
 /// particles counted from the geometry, memory from the per-particle cost
 /// measured for each time integration, steps from the step bounds, and the
