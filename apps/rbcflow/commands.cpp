@@ -255,6 +255,11 @@ bool check_placement(const cases::Scene& s, const cases::ChannelGeometry& g, nlo
   }
   bool ok = true;
   for (const MethodEntry& m : kMethods) {
+    try {
+      (void)m.estimate(s);  // a scene the method does not model: its own check says so
+    } catch (const cases::CaseError&) {
+      continue;
+    }
     const double need = m.wall_clearance(s);
     nlohmann::json& mj = cell["wall_clearance"][m.name];
     mj["needed_m"] = need;

@@ -18,9 +18,9 @@ void refuse_unsupported(const cases::Scene& scene);
 /// (x, η) → (x, η h(x)/h1) on the uniform grid of make_channel_mesh.
 [[nodiscard]] double smallest_cell_diameter(const cases::Scene& scene);
 
-/// \brief How far from the walls every cell must start: half the smallest
-/// cell diameter, so that the cell's delta functions see the fluid side of
-/// the wall's cells.
+/// \brief How far from the walls every cell must start in an IB run: half
+/// smallest_cell_diameter (the rule the IB run has applied since it placed
+/// cells; `rbcflow check` applies the same).
 [[nodiscard]] double wall_clearance(const cases::Scene& scene);
 
 /// \brief What a run of the scene needs, from formulas (no mesh, no MPI):

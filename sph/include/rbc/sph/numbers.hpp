@@ -34,8 +34,8 @@ struct SphNumbers {
 /// any spacing gives an answer at once (for `rbcflow check` and the estimate).
 [[nodiscard]] SphNumbers sph_numbers(const cases::Scene& scene);
 
-/// \brief How far from the walls every cell must start: one spacing, so that
-/// a row of fluid particles lies between its membrane and each wall.
+/// \brief How far from the walls every cell must start in an SPH run: one
+/// spacing (`rbcflow check` applies the same).
 [[nodiscard]] double wall_clearance(const cases::Scene& scene);
 
 /// \brief What a run of the scene needs, from formulas (nothing is built):
