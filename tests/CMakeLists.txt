@@ -123,16 +123,17 @@ if(RBC_PYTHON)
   else()
     message(STATUS "rbcflow: the Python package's tests need python3-pytest, python3-h5py and pybind11-dev")
   endif()
-  # The third estimate of the plasma flux (issue #15; tools/stokes_check.py, numpy and scipy).
+  # The tools' own tests: the third estimate of the plasma flux (issue #15;
+  # tools/stokes_check.py, numpy and scipy) and cell_cost.py's split of perf samples.
   execute_process(COMMAND ${RBC_PYTHON} -c "import pytest, numpy, scipy" RESULT_VARIABLE _rbc_scipy OUTPUT_QUIET
                   ERROR_QUIET)
   if(_rbc_scipy EQUAL 0)
-    add_test(NAME Tools.StokesCheckMeetsPoiseuilleAndTheConvergedIbFlux
+    add_test(NAME Tools.StokesCheckMeetsPoiseuilleAndCellCostSplitsSamplesByName
              COMMAND ${RBC_PYTHON} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/tools)
-    set_tests_properties(Tools.StokesCheckMeetsPoiseuilleAndTheConvergedIbFlux PROPERTIES
+    set_tests_properties(Tools.StokesCheckMeetsPoiseuilleAndCellCostSplitsSamplesByName PROPERTIES
                          ENVIRONMENT "RBC_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
   else()
-    message(STATUS "rbcflow: tools/stokes_check.py's test needs python3-scipy")
+    message(STATUS "rbcflow: the tools' tests (tools/stokes_check.py) need python3-scipy")
   endif()
   # Real faults (issue #16): a full disk, SIGKILL mid-checkpoint, a read-only folder, the
   # file-size limit, signals. The mounts need root; RBC_REQUIRE_FAULTS=1 (CI) makes a

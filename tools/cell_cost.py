@@ -16,10 +16,12 @@ rank-one terms) and the contact between cells. Prints a table (markdown).
 
 Wall times on a shared or virtual machine scatter by 10-20 % from run to run,
 more than a few cells cost; --perf (needs `perf`, Debian's linux-perf)
-records each SPH run and splits its samples within the run, which no such
-scatter touches: the cells' own code (membrane forces and substeps, the
-membrane-fluid repulsion, the contact, the cells' checks and bookkeeping)
-against the fluid's passes."""
+records each SPH run's time loop (from its setup time on, as the loop times
+above count) and splits its samples within the run, which no such scatter
+touches: the cells' own code (membrane forces and substeps, the
+membrane-fluid repulsion, the contact, the markers' constraint and
+preconditioner, the cells' checks and bookkeeping) against the fluid's
+passes."""
 
 import argparse
 import json
@@ -39,6 +41,28 @@ CELL_SYMBOLS = [r"membrane_repulsion", r"CellCoupling", r"rbc::membrane::", r"at
                 # the cells' sparse factorisations (both couplings; the pressure uses LDLT, not these)
                 r"SparseLU", r"MappedSuperNodal", r"sparselu_gemm"]
 STARTUP_SYMBOLS = [r"_dl_", r"do_lookup", r"relocate", r"check_match", r"strcmp"]
+STARTUP_S = 0.1  # the process's start before its setup clock (loading, reading the case), s, with room
+
+
+def bare_name(sym):
+    """A symbol without its template arguments and parameter lists: a solver
+    templated on the cells' preconditioner (bicgstab<..., ReducedMarkerSchur>)
+    is the fluid's iteration, not the cells' code."""
+    out, depth = [], 0
+    for ch in sym:
+        if ch in "<(":
+            depth += 1
+        elif ch in ">)":
+            depth = max(0, depth - 1)
+        elif depth == 0:
+            out.append(ch)
+    return "".join(out)
+
+
+def is_cells_code(sym):
+    """Whether a symbol perf names is the cells' own code (CELL_SYMBOLS)."""
+    name = bare_name(sym)
+    return any(re.search(p, name) for p in CELL_SYMBOLS)
 
 
 def perf_shares(data):
@@ -52,7 +76,7 @@ def perf_shares(data):
             continue
         n, sym = int(m.group(1)), m.group(2)
         total += n
-        if any(re.search(p, sym) for p in CELL_SYMBOLS):
+        if is_cells_code(sym):
             cells += n
         elif any(re.search(p, sym) for p in STARTUP_SYMBOLS):
             startup += n
@@ -69,8 +93,9 @@ l1 = "4.9 um"
 """
 
 
-def run(rbcflow, method, count, end, out, channel, perf=False, sets=()):
-    """Runs study A's channel with `count` cells; returns (loop seconds, steps)."""
+def run(rbcflow, method, count, end, out, channel, perf=False, sets=(), delay_ms=0):
+    """Runs study A's channel with `count` cells; returns (loop seconds, steps, setup seconds).
+    With perf, records after delay_ms (the process's start and the setup left out)."""
     case = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "cases", "stenosis_45um.toml")
     with open(case) as f:
         text = f.read()
@@ -97,11 +122,11 @@ def run(rbcflow, method, count, end, out, channel, perf=False, sets=()):
         args += ["--set", kv]
     env = dict(os.environ, OMP_NUM_THREADS="1", OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
     if perf:
-        args = ["perf", "record", "-q", "-o", os.path.join(out, "perf.data")] + args
+        args = ["perf", "record", "-q", "-D", str(delay_ms), "-o", os.path.join(out, "perf.data")] + args
     subprocess.run(args, check=True, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL if perf else None)
     with open(os.path.join(out, "summary.json")) as f:
         j = json.load(f)
-    return j["wall_time_s"] - j["setup_time_s"], j["steps"]
+    return j["wall_time_s"] - j["setup_time_s"], j["steps"], j["setup_time_s"]
 
 
 def main():
@@ -128,12 +153,16 @@ def main():
         for n in counts:
             folder = os.path.join(a.out, f"{method}_{n}")
             runs = [run(a.rbcflow, method, n, a.end, folder, a.channel, sets=a.set) for _ in range(a.repeat)]
-            loop, steps = min(runs)
+            loop, steps, setup = min(runs)
             col = ""
             if a.perf:
                 col = " — |"
                 if method == "sph":
-                    run(a.rbcflow, method, n, a.end, folder, a.channel, perf=True, sets=a.set)
+                    # Recording starts once the time loop has: the loop is what the
+                    # table's times measure (the setup, the rest shapes' relaxation
+                    # among it, runs once per run, not per step).
+                    delay = int(1000 * (setup + STARTUP_S))
+                    run(a.rbcflow, method, n, a.end, folder, a.channel, perf=True, sets=a.set, delay_ms=delay)
                     cells, startup, total = perf_shares(os.path.join(folder, "perf.data"))
                     col = f" {100 * cells / max(1, total - startup):.1f} % |"
             per = loop / steps
