@@ -722,6 +722,18 @@ class ReducedMarkerSchur {
       local_[q] = static_cast<int>(gr.members.size());
       gr.members.push_back(static_cast<int>(q));
     }
+    // Each group's followed particles, with their markers in the group's
+    // order (followers[j] holds them by constraint, the same order): solve()'s
+    // correction of a particle then reads its D⁻¹ and its x once, in the
+    // additions the marker-by-marker loop made.
+    for (std::size_t j = 0; j < followers.size(); ++j) {
+      const auto& f = followers[j];
+      if (f.empty()) continue;
+      Group& gr = groups_[static_cast<std::size_t>(group_of_[static_cast<std::size_t>(f.front().first)])];
+      gr.particles.push_back(static_cast<int>(j));
+      for (const auto& [q, w] : f) gr.followed_by.emplace_back(local_[static_cast<std::size_t>(q)], w);
+      gr.particle_start.push_back(static_cast<int>(gr.followed_by.size()));
+    }
     // K over each group: the blocks' bands and rank-one parts in the group's numbering.
     std::vector<std::vector<Eigen::Triplet<double>>> band(groups_.size());
     for (std::size_t bi = 0; bi < nblocks; ++bi) {
@@ -864,15 +876,19 @@ class ReducedMarkerSchur {
       } else {
         sv = gr.dense.solve(kt);
       }
-      for (std::size_t l = 0; l < gr.members.size(); ++l) {  // − D⁻¹ Φᵀ s
-        const VelocitySystem::Constraint& c = a.constraints[static_cast<std::size_t>(gr.members[l])];
-        const double sx = sv[static_cast<Eigen::Index>(2 * l)], sy = sv[static_cast<Eigen::Index>(2 * l + 1)];
-        a.for_each_followed(c, [&](int j, double w) {
-          const double* e = pairs_.data() + 4 * j;
-          const double fx = w * sx, fy = w * sy;
-          x[2 * j] -= e[0] * fx + e[1] * fy;
-          x[2 * j + 1] -= e[2] * fx + e[3] * fy;
-        });
+      const double* s = sv.data();
+      for (std::size_t k = 0; k < gr.particles.size(); ++k) {  // − D⁻¹ Φᵀ s, particle by particle
+        const int j = gr.particles[k];
+        const double* e = pairs_.data() + 4 * j;
+        double xj = x[2 * j], yj = x[2 * j + 1];
+        for (int r = gr.particle_start[k]; r < gr.particle_start[k + 1]; ++r) {
+          const auto [l, w] = gr.followed_by[static_cast<std::size_t>(r)];
+          const double fx = w * s[2 * l], fy = w * s[2 * l + 1];
+          xj -= e[0] * fx + e[1] * fy;
+          yj -= e[2] * fx + e[3] * fy;
+        }
+        x[2 * j] = xj;
+        x[2 * j + 1] = yj;
       }
     }
   }
@@ -884,6 +900,8 @@ class ReducedMarkerSchur {
   using BandLu = Eigen::SparseLU<Eigen::SparseMatrix<double>, Eigen::NaturalOrdering<int>>;
   struct Group {
     std::vector<int> members;                              ///< its constraints
+    std::vector<int> particles, particle_start{0};         ///< the particles they follow; each one's markers:
+    std::vector<std::pair<int, double>> followed_by;       ///< (member, weight) in [particle_start[k], [k + 1])
     Eigen::SparseMatrix<double> kb;                        ///< K's band over them
     std::vector<std::pair<double, Eigen::VectorXd>> rank;  ///< K's rank-one parts σ g gᵀ, one per cell
     std::unique_ptr<BandLu> lu;                            ///< of B = I + K_band G
