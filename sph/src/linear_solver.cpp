@@ -900,8 +900,8 @@ class ReducedMarkerSchur {
   using BandLu = Eigen::SparseLU<Eigen::SparseMatrix<double>, Eigen::NaturalOrdering<int>>;
   struct Group {
     std::vector<int> members;                              ///< its constraints
-    std::vector<int> particles, particle_start{0};         ///< the particles they follow; each one's markers:
-    std::vector<std::pair<int, double>> followed_by;       ///< (member, weight) in [particle_start[k], [k + 1])
+    std::vector<int> particles, particle_start{0};         ///< the particles they follow
+    std::vector<std::pair<int, double>> followed_by;       ///< particle k's (member, weight) from particle_start[k]
     Eigen::SparseMatrix<double> kb;                        ///< K's band over them
     std::vector<std::pair<double, Eigen::VectorXd>> rank;  ///< K's rank-one parts σ g gᵀ, one per cell
     std::unique_ptr<BandLu> lu;                            ///< of B = I + K_band G
