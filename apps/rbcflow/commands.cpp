@@ -201,9 +201,6 @@ constexpr MethodEntry kMethods[] = {
 // (SPH, the product) refuses a scene too near them (false: bad input); for
 // another method it is said and recorded, as for a scene only SPH runs.
 bool check_placement(const cases::Scene& s, const cases::ChannelGeometry& g, nlohmann::json& cell) {
-  auto gap_of = [&](const membrane::Nodes& x) {
-    return membrane::min_wall_distance(x, [&](const Eigen::Vector2d& p) { return g.signed_distance(p); });
-  };
   std::vector<cases::PlacedCell> cells;
   try {
     if (!s.cells.empty() || s.cell_layout) {
@@ -214,7 +211,7 @@ bool check_placement(const cases::Scene& s, const cases::ChannelGeometry& g, nlo
       nlohmann::json list = nlohmann::json::array();
       for (std::size_t i = 0; i < cells.size(); ++i) {
         const auto& c = cells[i];
-        const double gap = gap_of(c.nodes);
+        const double gap = cases::wall_gap(g, c.nodes);
         std::printf("  %4zu %10.4f %10.4f %12.3g %8.4f %12.4f\n", i, c.spec.x0 * 1e6, c.spec.y0 * 1e6, c.spec.kb,
                     c.rest_length / c.rest_height, gap * 1e6);
         list.push_back({{"x0_m", c.spec.x0},
@@ -233,20 +230,14 @@ bool check_placement(const cases::Scene& s, const cases::ChannelGeometry& g, nlo
         return true;
       }
       membrane::RestShapeResult rest;
-      const membrane::Nodes x = cases::placed_cell(s, g, 0.0, &rest);
-      const double gap = gap_of(x);
+      cases::PlacedCell c = cases::placed_cell(s, &rest);
+      const double gap = cases::wall_gap(g, c.nodes);
       cell["rest_shape_relaxed_by_check"] = true;
       cell["rest_di"] = membrane::deformation_index(rest.nodes);
       cell["rest_iterations"] = rest.iterations;
       cell["wall_gap_m"] = gap;
       std::printf("  rest shape               DI %.4f after %d FIRE iterations; %.4g um from the nearest wall\n",
                   membrane::deformation_index(rest.nodes), rest.iterations, gap * 1e6);
-      cases::PlacedCell c;
-      c.spec = *s.membrane;
-      c.nodes = x;
-      c.rest_height = membrane::height_y(x);
-      c.rest_length = membrane::length_x(x);
-      c.key = "membrane.x0";
       cells.push_back(std::move(c));
     }
   } catch (const cases::CaseError& e) {

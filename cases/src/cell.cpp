@@ -75,25 +75,22 @@ void require_converged(const Scene& scene, const membrane::RestShapeResult& rest
 
 }  // namespace
 
-membrane::Nodes placed_cell(const Scene& scene, const ChannelGeometry& channel, double clearance,
-                            membrane::RestShapeResult* rest_out) {
-  const MembraneSpec& m = scene.membrane.value();
-  membrane::RestShapeResult rest = relaxed_cell(m);
+PlacedCell placed_cell(const Scene& scene, membrane::RestShapeResult* rest_out) {
+  PlacedCell c;
+  c.spec = scene.membrane.value();
+  membrane::RestShapeResult rest = relaxed_cell(c.spec);
   require_converged(scene, rest, "membrane", "membrane.rest_force_tolerance");
-  membrane::Nodes x = rest.nodes;
-  x.colwise() += Eigen::Vector2d(m.x0, m.y0);
-  const double gap =
-      membrane::min_wall_distance(x, [&](const Eigen::Vector2d& p) { return channel.signed_distance(p); });
-  if (gap < clearance) {
-    char buf[256];
-    std::snprintf(buf, sizeof buf,
-                  "the relaxed cell (height %.3g um) placed at x0 = %.3g um comes within %.3g um of a wall; "
-                  "at least %.3g um is needed",
-                  membrane::height_y(x) * 1e6, m.x0 * 1e6, gap * 1e6, clearance * 1e6);
-    throw CaseError(scene.source_file, 0, "membrane.x0", buf);
-  }
+  c.nodes = rest.nodes;
+  c.nodes.colwise() += Eigen::Vector2d(c.spec.x0, c.spec.y0);
+  c.rest_height = membrane::height_y(c.nodes);
+  c.rest_length = membrane::length_x(c.nodes);
+  c.key = "membrane.x0";
   if (rest_out != nullptr) *rest_out = std::move(rest);
-  return x;
+  return c;
+}
+
+double wall_gap(const ChannelGeometry& channel, const membrane::Nodes& nodes) {
+  return membrane::min_wall_distance(nodes, [&](const Eigen::Vector2d& p) { return channel.signed_distance(p); });
 }
 
 }  // namespace rbc::cases
@@ -197,9 +194,6 @@ std::vector<PlacedCell> place_cells(const Scene& scene, const ChannelGeometry& c
   if (!scene.membrane) return out;
   RestShapes shapes(scene);
   const double period = channel.length(), range = scene.contact.range;
-  auto wall_gap = [&](const membrane::Nodes& x) {
-    return membrane::min_wall_distance(x, [&](const Eigen::Vector2d& p) { return channel.signed_distance(p); });
-  };
   // The nearest other cell to x, and its distance (any periodic image).
   auto nearest = [&](const membrane::Nodes& x) {
     std::pair<int, double> best{-1, std::numeric_limits<double>::infinity()};
@@ -243,7 +237,7 @@ std::vector<PlacedCell> place_cells(const Scene& scene, const ChannelGeometry& c
         m.y0 = (2.0 * u.next() - 1.0) * room;
         PlacedCell c = placed(m, "membrane");
         c.key = key;
-        if (wall_gap(c.nodes) < l.wall_clearance || channel.signed_distance(c.nodes.col(0)) < 0.0) continue;
+        if (wall_gap(channel, c.nodes) < l.wall_clearance || channel.signed_distance(c.nodes.col(0)) < 0.0) continue;
         if (nearest(c.nodes).second < range) continue;
         out.push_back(std::move(c));
         done = true;
@@ -287,7 +281,8 @@ std::vector<PlacedCell> place_cells(const Scene& scene, const ChannelGeometry& c
   for (std::size_t i = 0; i < specs.size(); ++i) {
     PlacedCell c = placed(specs[i], keys[i].substr(0, keys[i].rfind('.')));
     c.key = keys[i];
-    require_cell_clearance(scene, c, specs.size() > 1 ? static_cast<int>(i) : -1, wall_gap(c.nodes), wall_clearance);
+    require_cell_clearance(scene, c, specs.size() > 1 ? static_cast<int>(i) : -1, wall_gap(channel, c.nodes),
+                           wall_clearance);
     if (const auto [j, d] = nearest(c.nodes); d < range) {
       fail(keys[i], "cell " + std::to_string(i) + " at x0 = " + um(c.spec.x0) + ", y0 = " + um(c.spec.y0) +
                         (d == 0.0 ? " overlaps cell " : " comes within " + um(d) + " of cell ") + std::to_string(j) +
@@ -307,9 +302,8 @@ void require_wall_clearance(const Scene& scene, const ChannelGeometry& channel, 
     return;
   }
   for (std::size_t i = 0; i < cells.size(); ++i) {
-    const double gap = membrane::min_wall_distance(
-        cells[i].nodes, [&](const Eigen::Vector2d& p) { return channel.signed_distance(p); });
-    require_cell_clearance(scene, cells[i], cells.size() > 1 ? static_cast<int>(i) : -1, gap, wall_clearance);
+    require_cell_clearance(scene, cells[i], cells.size() > 1 ? static_cast<int>(i) : -1,
+                           wall_gap(channel, cells[i].nodes), wall_clearance);
   }
 }
 

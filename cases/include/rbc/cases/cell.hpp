@@ -37,11 +37,6 @@ void require_relaxable(const Scene& scene);
 /// (a Phase: a long relaxation shows its progress).
 [[nodiscard]] membrane::RestShapeResult relaxed_cell(const MembraneSpec& m);
 
-/// \brief The rest shape placed at (x0, y0); throws CaseError when it does not
-/// fit the channel there with at least `clearance` to each wall.
-[[nodiscard]] membrane::Nodes placed_cell(const Scene& scene, const ChannelGeometry& channel, double clearance,
-                                          membrane::RestShapeResult* rest_out = nullptr);
-
 /// \brief One cell as placed in the channel.
 struct PlacedCell {
   MembraneSpec spec;      ///< its membrane (x0, y0: its centroid)
@@ -49,6 +44,13 @@ struct PlacedCell {
   double rest_height = 0.0, rest_length = 0.0;
   std::string key;  ///< the key that places it ("membrane.x0", "cells[2].x0", "cell_layout.spacing", ...)
 };
+
+/// \brief The single [membrane] cell's rest shape placed at (x0, y0), with
+/// its relaxation (`check`; the clearances are require_wall_clearance's).
+[[nodiscard]] PlacedCell placed_cell(const Scene& scene, membrane::RestShapeResult* rest_out = nullptr);
+
+/// \brief The smallest distance from the nodes to a wall.
+[[nodiscard]] double wall_gap(const ChannelGeometry& channel, const membrane::Nodes& nodes);
 
 /// \brief How many cells the scene holds ([[cells]], [cell_layout] or the one [membrane]; 0 without).
 [[nodiscard]] int cell_count(const Scene& scene);
