@@ -9,6 +9,7 @@ add_library(rbc_sph
   src/simulation.cpp
   src/implicit.cpp
   src/linear_solver.cpp
+  src/band_lu.cpp
   src/run.cpp)
 add_library(rbc::sph ALIAS rbc_sph)
 target_include_directories(rbc_sph PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)

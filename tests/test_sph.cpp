@@ -1,12 +1,14 @@
 // SPH flow solver: kernel, analytic channel flows, rest, flux through the stenosis.
 #include <rbc/cases/analytic.hpp>
 #include <rbc/cases/reader.hpp>
+#include <rbc/sph/band_lu.hpp>
 #include <rbc/sph/kernel.hpp>
 #include <rbc/sph/linear_solver.hpp>
 #include <rbc/sph/setup.hpp>
 #include <rbc/sph/simulation.hpp>
 
 #include <gtest/gtest.h>
+#include <Eigen/LU>
 #include <Eigen/SparseLU>
 
 #include <omp.h>
@@ -392,6 +394,59 @@ void expect_markers_eliminated(int shift) {
 TEST(LinearSolver, ConstrainedMarkersAreEliminatedAsADirectSolveDoes) {
   expect_markers_eliminated(0);
   expect_markers_eliminated(10);
+}
+
+// A ring-banded matrix like one cell's B = I + K G (each node coupled to
+// those within `reach` places round the ring, two unknowns a node), its
+// diagonal small against the rest so that partial pivoting must exchange
+// rows: the zigzag order opens the ring into a band of at most 2·2·reach + 3
+// unknowns each side, and the banded LU solves as Eigen's dense LU does.
+TEST(BandLu, SolvesARingBandAsDenseLuDoes) {
+  const int nodes = 88, reach = 8, n = 2 * nodes;
+  unsigned state = 2024u;
+  auto uniform = [&] {
+    state = state * 1664525u + 1013904223u;
+    return (state >> 8) / 16777216.0 - 0.5;
+  };
+  std::vector<Eigen::Triplet<double>> t;
+  for (int a = 0; a < nodes; ++a)
+    for (int d = -reach; d <= reach; ++d) {
+      const int b = (a + d + nodes) % nodes;
+      for (int ca = 0; ca < 2; ++ca)
+        for (int cb = 0; cb < 2; ++cb)
+          t.emplace_back(2 * a + ca, 2 * b + cb, uniform() + (d == 0 && ca == cb ? 0.01 : 0.0));
+    }
+  Eigen::SparseMatrix<double> a(n, n);
+  a.setFromTriplets(t.begin(), t.end());
+  const std::vector<int> order = BandLu::ring_order(nodes, 2);
+  ASSERT_EQ(order.size(), static_cast<std::size_t>(n));
+  std::vector<int> sorted = order;
+  std::sort(sorted.begin(), sorted.end());
+  for (int k = 0; k < n; ++k) ASSERT_EQ(sorted[static_cast<std::size_t>(k)], k);  // a permutation
+  const auto [kl, ku] = BandLu::bandwidths(a, order);
+  EXPECT_LE(kl, 2 * (2 * reach + 1) + 1);
+  EXPECT_LE(ku, 2 * (2 * reach + 1) + 1);
+  std::vector<int> natural(static_cast<std::size_t>(n));
+  for (int k = 0; k < n; ++k) natural[static_cast<std::size_t>(k)] = k;
+  EXPECT_EQ(BandLu::bandwidths(a, natural), std::make_pair(n - 1, n - 1));  // the ring's closing corners
+  BandLu lu;
+  ASSERT_TRUE(lu.factorize(a, order, kl, ku));
+  const Eigen::MatrixXd dense(a);
+  const Eigen::PartialPivLU<Eigen::MatrixXd> ref(dense);
+  Eigen::VectorXd b(n), work;
+  for (int k = 0; k < n; ++k) b[k] = uniform();
+  Eigen::VectorXd x = b;
+  lu.solve(x, work);
+  const Eigen::VectorXd x_ref = ref.solve(b);
+  const double err = (x - x_ref).norm() / x_ref.norm();
+  std::printf("ring band n %d, kl %d, ku %d: |x - x_dense| / |x_dense| %.2g, |a x - b| / |b| %.2g\n", n, kl, ku, err,
+              (dense * x - b).norm() / b.norm());
+  EXPECT_LT(err, 1e-10);
+  EXPECT_LT((dense * x - b).norm() / b.norm(), 1e-12);
+  // A zero column is singular: reported, not divided by.
+  Eigen::SparseMatrix<double> singular = a;
+  for (Eigen::SparseMatrix<double>::InnerIterator it(singular, 5); it; ++it) it.valueRef() = 0.0;
+  EXPECT_FALSE(lu.factorize(singular, order, kl, ku));
 }
 
 // ---- neighbour lists ---------------------------------------------------------------

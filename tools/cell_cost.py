@@ -17,11 +17,13 @@ rank-one terms) and the contact between cells. Prints a table (markdown).
 Wall times on a shared or virtual machine scatter by 10-20 % from run to run,
 more than a few cells cost; --perf (needs `perf`, Debian's linux-perf)
 records each SPH run's time loop (from its setup time on, as the loop times
-above count) and splits its samples within the run, which no such scatter
-touches: the cells' own code (membrane forces and substeps, the
-membrane-fluid repulsion, the contact, the markers' constraint and
-preconditioner, the cells' checks and bookkeeping) against the fluid's
-passes."""
+above count) with its call stacks and splits its samples within the run,
+which no such scatter touches: the cells' own code (membrane forces and
+substeps, the membrane-fluid repulsion, the contact, the markers' constraint
+and preconditioner, the cells' checks and bookkeeping, and whatever library
+code they call) against the fluid's passes. Code the compiler inlined into a
+fluid function (the membrane blocks' assembly into the velocity system) is
+counted as the fluid's."""
 
 import argparse
 import json
@@ -31,16 +33,26 @@ import shutil
 import subprocess
 import sys
 
-# Symbols of the SPH program by what they serve (perf report --sort symbol).
+# Functions of the SPH program by what they serve. A sample is the cells' when
+# the innermost frame of its call stack that names one of these is the cells'
+# (CELL_SYMBOLS), so that what the cells' code calls (Eigen's kernels,
+# malloc) counts as theirs; the fluid's own work done inside a cell function
+# (FLUID_SYMBOLS: each particle's 2 × 2 diagonal block, which the marker
+# preconditioner applies and inverts for every particle, as the
+# preconditioner without cells does) stays the fluid's.
 CELL_SYMBOLS = [r"membrane_repulsion", r"CellCoupling", r"rbc::membrane::", r"atan2", r"update_owners",
-                r"map_particles", r"add_contacts",
+                r"map_particles", r"add_contacts", r"nearest_cell_distances",
                 # the immersed coupling (sph.membrane_coupling = "immersed"): the markers' constraint,
                 # its Woodbury preconditioner and the banded membrane block
                 r"ReducedMarkerSchur", r"BandedBlock", r"VelocitySystem::expand", r"VelocitySystem::gather",
-                r"VelocitySystem::followed", r"gather_particles", r"scatter_add", r"constraint",
+                r"VelocitySystem::followed", r"gather_particles", r"scatter_add", r"constraint", r"BandLu",
+                # the velocity operator's terms beyond the fluid's matrix: the membrane blocks' products (in
+                # the straight channel the cells' alone: no sample without cells; with --channel stenosis
+                # also the curved walls' terms)
+                r"add_extra",
                 # the cells' sparse factorisations (both couplings; the pressure uses LDLT, not these)
                 r"SparseLU", r"MappedSuperNodal", r"sparselu_gemm"]
-STARTUP_SYMBOLS = [r"_dl_", r"do_lookup", r"relocate", r"check_match", r"strcmp"]
+FLUID_SYMBOLS = [r"apply_pairs", r"scalar_diagonal_pairs", r"invert_pair"]
 STARTUP_S = 0.1  # the process's start before its setup clock (loading, reading the case), s, with room
 
 
@@ -60,27 +72,52 @@ def bare_name(sym):
 
 
 def is_cells_code(sym):
-    """Whether a symbol perf names is the cells' own code (CELL_SYMBOLS)."""
+    """Whether a function perf names is the cells' own code (CELL_SYMBOLS)."""
     name = bare_name(sym)
     return any(re.search(p, name) for p in CELL_SYMBOLS)
 
 
+def is_cells_sample(stack):
+    """Whether a sample is the cells': its call stack (innermost frame first)
+    meets a cell function before any function of FLUID_SYMBOLS."""
+    for sym in stack:
+        name = bare_name(sym)
+        if any(re.search(p, name) for p in FLUID_SYMBOLS):
+            return False
+        if any(re.search(p, name) for p in CELL_SYMBOLS):
+            return True
+    return False
+
+
+FRAME = re.compile(r"\s+[0-9a-f]+ (.*?)(\+0x[0-9a-f]+)? \(")
+
+
+def stacks(script_text):
+    """Each sample's call stack, innermost frame first, from `perf script`'s text."""
+    frames = None
+    for line in script_text.splitlines() + [""]:
+        if not line.strip():
+            if frames is not None:
+                yield frames
+            frames = None
+        elif not line[0].isspace():
+            frames = []
+        elif frames is not None:
+            m = FRAME.match(line)
+            frames.append(m.group(1) if m else "[unknown]")
+
+
+PERF_RECORD = ["perf", "record", "-q", "--call-graph", "dwarf,32768", "-F", "1000"]
+
+
 def perf_shares(data):
-    """Samples of a perf.data file: (cells' own, startup, all) counts."""
-    out = subprocess.run(["perf", "report", "-i", data, "--no-children", "-n", "--percent-limit", "0", "--stdio",
-                          "--sort", "symbol"], capture_output=True, text=True, check=True).stdout
-    cells = startup = total = 0
-    for line in out.splitlines():
-        m = re.match(r"\s+[\d.]+%\s+(\d+)\s+\[.\]\s+(.*)", line)
-        if not m:
-            continue
-        n, sym = int(m.group(1)), m.group(2)
-        total += n
-        if is_cells_code(sym):
-            cells += n
-        elif any(re.search(p, sym) for p in STARTUP_SYMBOLS):
-            startup += n
-    return cells, startup, total
+    """Samples of a perf.data file recorded with call stacks: (cells' own, all)."""
+    out = subprocess.run(["perf", "script", "-i", data], capture_output=True, text=True, check=True).stdout
+    cells = total = 0
+    for stack in stacks(out):
+        total += 1
+        cells += is_cells_sample(stack)
+    return cells, total
 
 
 STRAIGHT = """[geometry]
@@ -122,7 +159,7 @@ def run(rbcflow, method, count, end, out, channel, perf=False, sets=(), delay_ms
         args += ["--set", kv]
     env = dict(os.environ, OMP_NUM_THREADS="1", OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
     if perf:
-        args = ["perf", "record", "-q", "-D", str(delay_ms), "-o", os.path.join(out, "perf.data")] + args
+        args = PERF_RECORD + ["-D", str(delay_ms), "-o", os.path.join(out, "perf.data")] + args
     subprocess.run(args, check=True, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL if perf else None)
     with open(os.path.join(out, "summary.json")) as f:
         j = json.load(f)
@@ -163,8 +200,8 @@ def main():
                     # among it, runs once per run, not per step).
                     delay = int(1000 * (setup + STARTUP_S))
                     run(a.rbcflow, method, n, a.end, folder, a.channel, perf=True, sets=a.set, delay_ms=delay)
-                    cells, startup, total = perf_shares(os.path.join(folder, "perf.data"))
-                    col = f" {100 * cells / max(1, total - startup):.1f} % |"
+                    cells, total = perf_shares(os.path.join(folder, "perf.data"))
+                    col = f" {100 * cells / max(1, total):.1f} % of {total} |"
             per = loop / steps
             if n == 0:
                 base = per

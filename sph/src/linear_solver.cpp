@@ -1,5 +1,7 @@
 #include <rbc/sph/linear_solver.hpp>
 
+#include <rbc/sph/band_lu.hpp>
+
 #include <Eigen/IterativeLinearSolvers>
 #include <Eigen/LU>
 #include <Eigen/SparseCholesky>
@@ -9,6 +11,7 @@
 #include <cmath>
 #include <limits>
 #include <memory>
+#include <span>
 #include <tuple>
 
 namespace rbc::sph {
@@ -648,7 +651,6 @@ class ReducedSystem {
 class ReducedMarkerSchur {
  public:
   void factorize(const VelocitySystem& a) {
-    a_ = &a;
     const int n = static_cast<int>(a.scalar.rows());
     scalar_diagonal_pairs(a.scalar, pairs_);
     for (const VelocitySystem::PairBlock& d : a.pair_blocks) {
@@ -681,26 +683,46 @@ class ReducedMarkerSchur {
         if (q >= 0 && block_of[static_cast<std::size_t>(q)] < 0)
           block_of[static_cast<std::size_t>(q)] = static_cast<int>(bi);
       }
-    std::vector<std::vector<std::pair<int, double>>> followers(static_cast<std::size_t>(n));
+    // Each particle's followers (constraint, weight), by constraint, in
+    // compressed rows: particle j's from follower_start[j].
+    std::vector<int> follower_start(static_cast<std::size_t>(n) + 1, 0);
     for (std::size_t q = 0; q < nc; ++q) {
       if (block_of[q] < 0) continue;
       const VelocitySystem::Constraint& c = a.constraints[q];
       for (int r = c.first; r < c.first + c.count; ++r)
-        followers[static_cast<std::size_t>(a.constraint_particles[static_cast<std::size_t>(r)])].emplace_back(
-            static_cast<int>(q), a.constraint_weights[static_cast<std::size_t>(r)]);
+        ++follower_start[static_cast<std::size_t>(a.constraint_particles[static_cast<std::size_t>(r)]) + 1];
     }
+    for (std::size_t j = 0; j < static_cast<std::size_t>(n); ++j) follower_start[j + 1] += follower_start[j];
+    std::vector<std::pair<int, double>> follower_entries(static_cast<std::size_t>(follower_start.back()));
+    {
+      std::vector<int> fill(follower_start.begin(), follower_start.end() - 1);
+      for (std::size_t q = 0; q < nc; ++q) {
+        if (block_of[q] < 0) continue;
+        const VelocitySystem::Constraint& c = a.constraints[q];
+        for (int r = c.first; r < c.first + c.count; ++r)
+          follower_entries[static_cast<std::size_t>(
+              fill[static_cast<std::size_t>(a.constraint_particles[static_cast<std::size_t>(r)])]++)] = {
+              static_cast<int>(q), a.constraint_weights[static_cast<std::size_t>(r)]};
+      }
+    }
+    auto followers = [&](std::size_t j) {
+      return std::span<const std::pair<int, double>>(follower_entries.data() + follower_start[j],
+                                                     follower_entries.data() + follower_start[j + 1]);
+    };
     std::vector<int> root(nblocks);
     for (std::size_t bi = 0; bi < nblocks; ++bi) root[bi] = static_cast<int>(bi);
     auto find = [&root](int x) {
       while (root[static_cast<std::size_t>(x)] != x) x = root[static_cast<std::size_t>(x)];
       return x;
     };
-    for (const auto& f : followers)
+    for (std::size_t j = 0; j < static_cast<std::size_t>(n); ++j) {
+      const auto f = followers(j);
       for (std::size_t k = 1; k < f.size(); ++k) {
         const int x = find(block_of[static_cast<std::size_t>(f[0].first)]);
         const int y = find(block_of[static_cast<std::size_t>(f[k].first)]);
         if (x != y) root[static_cast<std::size_t>(std::max(x, y))] = std::min(x, y);
       }
+    }
     // Members: each group's constraints, block by block.
     group_of_.assign(nc, -1);
     local_.assign(nc, -1);
@@ -726,13 +748,35 @@ class ReducedMarkerSchur {
     // order (followers[j] holds them by constraint, the same order): solve()'s
     // correction of a particle then reads its D⁻¹ and its x once, in the
     // additions the marker-by-marker loop made.
-    for (std::size_t j = 0; j < followers.size(); ++j) {
-      const auto& f = followers[j];
+    for (std::size_t j = 0; j < static_cast<std::size_t>(n); ++j) {
+      const auto f = followers(j);
       if (f.empty()) continue;
       Group& gr = groups_[static_cast<std::size_t>(group_of_[static_cast<std::size_t>(f.front().first)])];
       gr.particles.push_back(static_cast<int>(j));
       for (const auto& [q, w] : f) gr.followed_by.emplace_back(local_[static_cast<std::size_t>(q)], w);
       gr.particle_start.push_back(static_cast<int>(gr.followed_by.size()));
+    }
+    // And each member's followed particles by their place in its group's
+    // list, in the constraint's order (VelocitySystem::followed's sums), with
+    // the group's D⁻¹ blocks beside them: solve() works on the group's own
+    // compact copy of x.
+    {
+      std::vector<int> place(static_cast<std::size_t>(n), -1);
+      for (Group& gr : groups_) {
+        gr.dinv.resize(4 * gr.particles.size());
+        for (std::size_t k = 0; k < gr.particles.size(); ++k) {
+          const auto j = static_cast<std::size_t>(gr.particles[k]);
+          place[j] = static_cast<int>(k);
+          std::copy_n(pairs_.data() + 4 * j, 4, gr.dinv.data() + 4 * k);
+        }
+        gr.member_start.assign(1, 0);
+        gr.follows.clear();
+        for (const int q : gr.members) {
+          a.for_each_followed(a.constraints[static_cast<std::size_t>(q)],
+                              [&](int j, double w) { gr.follows.emplace_back(place[static_cast<std::size_t>(j)], w); });
+          gr.member_start.push_back(static_cast<int>(gr.follows.size()));
+        }
+      }
     }
     // K over each group: the blocks' bands and rank-one parts in the group's numbering.
     std::vector<std::vector<Eigen::Triplet<double>>> band(groups_.size());
@@ -762,6 +806,7 @@ class ReducedMarkerSchur {
       const auto m2 = static_cast<Eigen::Index>(2 * gr.members.size());
       gr.kb.resize(m2, m2);
       gr.kb.setFromTriplets(band[gi].begin(), band[gi].end());
+      gr.kb_rows = gr.kb;
     }
     // G = Φ D⁻¹ Φᵀ within each group, sparse: markers p and q meet where they
     // follow a particle in common (one group, by construction), so two markers
@@ -779,7 +824,7 @@ class ReducedMarkerSchur {
             a.constraints[static_cast<std::size_t>(gr.members[static_cast<std::size_t>(l)])];
         a.for_each_followed(c, [&](int j, double wp) {
           const double* e = pairs_.data() + 4 * j;
-          for (const auto& [q, wq] : followers[static_cast<std::size_t>(j)]) {
+          for (const auto& [q, wq] : followers(static_cast<std::size_t>(j))) {
             const int lq = local_[static_cast<std::size_t>(q)];
             if (seen[static_cast<std::size_t>(lq)] == 0) {
               seen[static_cast<std::size_t>(lq)] = 1;
@@ -821,17 +866,72 @@ class ReducedMarkerSchur {
       Group& gr = groups_[static_cast<std::size_t>(gi)];
       const Eigen::Index m2 = gr.kb.rows();
       const Eigen::SparseMatrix<double> g = group_g(gr);
-      Eigen::SparseMatrix<double> eye(m2, m2);
-      eye.setIdentity();
-      Eigen::SparseMatrix<double> b = eye + gr.kb * g;
-      b.makeCompressed();
-      gr.lu = std::make_unique<BandLu>();
-      gr.lu->analyzePattern(b);
-      gr.lu->factorize(b);
       const auto r = static_cast<Eigen::Index>(gr.rank.size());
-      if (gr.lu->info() != Eigen::Success) {  // singular to SparseLU's pivoting: C whole, dense partial pivoting
+      gr.band.reset();
+      gr.lu.reset();
+      // One cell's markers, numbered zigzag round the ring, are an open band
+      // (BandLu), into which B = I + K_band G is summed directly, term by term
+      // in the order of Eigen's sparse product. Several cells sharing fluid
+      // couple across their rings; their B goes to SparseLU.
+      bool factorised = false;
+      {
+        std::vector<int> order = rbc::sph::BandLu::ring_order(static_cast<int>(m2 / 2), 2);
+        std::vector<int> inv(order.size());
+        for (std::size_t k = 0; k < order.size(); ++k) inv[static_cast<std::size_t>(order[k])] = static_cast<int>(k);
+        // B's bandwidths from the patterns: column j holds j and the rows of
+        // K's columns k over G's column j.
+        std::vector<int> lo(static_cast<std::size_t>(m2)), hi(static_cast<std::size_t>(m2));
+        for (int k = 0; k < m2; ++k) {
+          int& l = lo[static_cast<std::size_t>(k)];
+          int& h = hi[static_cast<std::size_t>(k)];
+          l = static_cast<int>(m2);
+          h = -1;
+          for (Eigen::SparseMatrix<double>::InnerIterator it(gr.kb, k); it; ++it) {
+            l = std::min(l, inv[static_cast<std::size_t>(it.row())]);
+            h = std::max(h, inv[static_cast<std::size_t>(it.row())]);
+          }
+        }
+        int kl = 0, ku = 0;
+        for (int j = 0; j < m2; ++j) {
+          const int d = inv[static_cast<std::size_t>(j)];
+          int top = d, bottom = d;
+          for (Eigen::SparseMatrix<double>::InnerIterator it(g, j); it; ++it) {
+            top = std::min(top, lo[static_cast<std::size_t>(it.row())]);
+            bottom = std::max(bottom, hi[static_cast<std::size_t>(it.row())]);
+          }
+          kl = std::max(kl, bottom - d);
+          ku = std::max(ku, d - top);
+        }
+        if (2 * (kl + ku) <= m2) {  // else no narrower than the matrix
+          gr.band = std::make_unique<rbc::sph::BandLu>();
+          gr.band->reset(static_cast<int>(m2), std::move(order), kl, ku);
+          for (int j = 0; j < m2; ++j)
+            for (Eigen::SparseMatrix<double>::InnerIterator gt(g, j); gt; ++gt)
+              for (Eigen::SparseMatrix<double>::InnerIterator kt(gr.kb, gt.row()); kt; ++kt)
+                gr.band->add(static_cast<int>(kt.row()), j, kt.value() * gt.value());
+          for (int j = 0; j < m2; ++j) gr.band->add(j, j, 1.0);
+          factorised = gr.band->factorize();
+          if (!factorised) gr.band.reset();
+        }
+      }
+      auto sparse_b = [&] {
+        Eigen::SparseMatrix<double> eye(m2, m2);
+        eye.setIdentity();
+        Eigen::SparseMatrix<double> b = eye + gr.kb * g;
+        b.makeCompressed();
+        return b;
+      };
+      if (!gr.band) {
+        const Eigen::SparseMatrix<double> b = sparse_b();
+        gr.lu = std::make_unique<SparseBandLu>();
+        gr.lu->analyzePattern(b);
+        gr.lu->factorize(b);
+        factorised = gr.lu->info() == Eigen::Success;
+      }
+      if (!factorised) {  // singular to the pivoting: C whole, dense partial pivoting
+        gr.band.reset();
         gr.lu.reset();
-        Eigen::MatrixXd c = Eigen::MatrixXd(b);
+        Eigen::MatrixXd c = Eigen::MatrixXd(sparse_b());
         for (const auto& [sigma, gk] : gr.rank) c.noalias() += (sigma * gk) * (g.transpose() * gk).transpose();
         gr.dense.compute(c);
         continue;
@@ -844,7 +944,13 @@ class ReducedMarkerSchur {
         u.col(k) = sigma * gk;
         gr.v.col(k) = g.transpose() * gk;
       }
-      gr.y = gr.lu->solve(u);
+      if (gr.band) {
+        gr.y = u;
+        Eigen::VectorXd work;
+        for (Eigen::Index k = 0; k < r; ++k) gr.band->solve(gr.y.col(k), work);
+      } else {
+        gr.y = gr.lu->solve(u);
+      }
       Eigen::MatrixXd cap = gr.v.transpose() * gr.y;
       cap.diagonal().array() += 1.0;
       gr.cap.compute(cap);
@@ -852,7 +958,6 @@ class ReducedMarkerSchur {
   }
   void solve(const Eigen::VectorXd& b, Eigen::VectorXd& x) const {
     apply_pairs(pairs_, b, x);
-    const VelocitySystem& a = *a_;
     // Group by group: the groups follow disjoint particles (the union-find
     // joined any two that share one), so a group's correction leaves the
     // entries another group reads as they were, and threads take groups in turn.
@@ -861,32 +966,50 @@ class ReducedMarkerSchur {
     for (int gi = 0; gi < ngroups; ++gi) {
       const Group& gr = groups_[static_cast<std::size_t>(gi)];
       const auto m2 = static_cast<Eigen::Index>(2 * gr.members.size());
-      Eigen::VectorXd t(m2), kt, sv;
-      for (std::size_t l = 0; l < gr.members.size(); ++l) {  // Φ D⁻¹ b
-        const VelocitySystem::Constraint& c = a.constraints[static_cast<std::size_t>(gr.members[l])];
-        const auto [sx, sy] = a.followed(c, [&x](int j) { return std::pair{x[2 * j], x[2 * j + 1]}; });
-        t[static_cast<Eigen::Index>(2 * l)] = sx;
-        t[static_cast<Eigen::Index>(2 * l + 1)] = sy;
-      }
-      kt = gr.kb * t;
-      for (const auto& [sigma, g] : gr.rank) kt += (sigma * g.dot(t)) * g;
-      if (gr.lu) {
-        sv = gr.lu->solve(kt);
-        if (gr.y.cols() > 0) sv.noalias() -= gr.y * gr.cap.solve(gr.v.transpose() * sv);
-      } else {
-        sv = gr.dense.solve(kt);
-      }
-      const double* s = sv.data();
-      for (std::size_t k = 0; k < gr.particles.size(); ++k) {  // − D⁻¹ Φᵀ s, particle by particle
+      const auto np = gr.particles.size();
+      Scratch& w = gr.scratch;
+      w.xs.resize(static_cast<Eigen::Index>(2 * np));
+      for (std::size_t k = 0; k < np; ++k) {  // the group's D⁻¹ b
         const int j = gr.particles[k];
-        const double* e = pairs_.data() + 4 * j;
-        double xj = x[2 * j], yj = x[2 * j + 1];
+        w.xs[static_cast<Eigen::Index>(2 * k)] = x[2 * j];
+        w.xs[static_cast<Eigen::Index>(2 * k + 1)] = x[2 * j + 1];
+      }
+      const double* xs = w.xs.data();
+      w.t.resize(m2);
+      for (std::size_t l = 0; l < gr.members.size(); ++l) {  // Φ D⁻¹ b
+        double sx = 0.0, sy = 0.0;
+        for (int r = gr.member_start[l]; r < gr.member_start[l + 1]; ++r) {
+          const auto [k, wk] = gr.follows[static_cast<std::size_t>(r)];
+          sx += wk * xs[2 * k];
+          sy += wk * xs[2 * k + 1];
+        }
+        w.t[static_cast<Eigen::Index>(2 * l)] = sx;
+        w.t[static_cast<Eigen::Index>(2 * l + 1)] = sy;
+      }
+      w.kt = gr.kb_rows * w.t;
+      for (const auto& [sigma, g] : gr.rank) w.kt += (sigma * g.dot(w.t)) * g;
+      if (gr.band || gr.lu) {
+        if (gr.band) {
+          w.sv = w.kt;
+          gr.band->solve(w.sv, w.t);
+        } else {
+          w.sv = gr.lu->solve(w.kt);
+        }
+        if (gr.y.cols() > 0) w.sv.noalias() -= gr.y * gr.cap.solve(gr.v.transpose() * w.sv);
+      } else {
+        w.sv = gr.dense.solve(w.kt);
+      }
+      const double* s = w.sv.data();
+      for (std::size_t k = 0; k < np; ++k) {  // − D⁻¹ Φᵀ s, particle by particle
+        const double* e = gr.dinv.data() + 4 * k;
+        double xj = xs[2 * k], yj = xs[2 * k + 1];
         for (int r = gr.particle_start[k]; r < gr.particle_start[k + 1]; ++r) {
-          const auto [l, w] = gr.followed_by[static_cast<std::size_t>(r)];
-          const double fx = w * s[2 * l], fy = w * s[2 * l + 1];
+          const auto [l, wl] = gr.followed_by[static_cast<std::size_t>(r)];
+          const double fx = wl * s[2 * l], fy = wl * s[2 * l + 1];
           xj -= e[0] * fx + e[1] * fy;
           yj -= e[2] * fx + e[3] * fy;
         }
+        const int j = gr.particles[k];
         x[2 * j] = xj;
         x[2 * j + 1] = yj;
       }
@@ -894,22 +1017,32 @@ class ReducedMarkerSchur {
   }
 
  private:
-  // B is banded along the membrane (the markers in their order round it, plus
-  // the ring's closing corner): no fill-reducing ordering needed, and COLAMD's
-  // analysis each step cost as much as the factorisation.
-  using BandLu = Eigen::SparseLU<Eigen::SparseMatrix<double>, Eigen::NaturalOrdering<int>>;
+  // Several cells' B is banded along each membrane (the markers in their
+  // order round it, plus each ring's closing corner) with the cells'
+  // couplings: no fill-reducing ordering needed, and COLAMD's analysis each
+  // step cost as much as the factorisation.
+  using SparseBandLu = Eigen::SparseLU<Eigen::SparseMatrix<double>, Eigen::NaturalOrdering<int>>;
+  struct Scratch {
+    Eigen::VectorXd xs, t, kt, sv;
+  };
   struct Group {
     std::vector<int> members;                              ///< its constraints
     std::vector<int> particles, particle_start{0};         ///< the particles they follow
     std::vector<std::pair<int, double>> followed_by;       ///< particle k's (member, weight) from particle_start[k]
+    std::vector<int> member_start{0};                      ///< member l's followed particles from member_start[l]
+    std::vector<std::pair<int, double>> follows;           ///< (place in particles, weight), by member
+    std::vector<double> dinv;                              ///< the particles' D⁻¹ blocks, row-major, 4 each
+    mutable Scratch scratch;                               ///< solve()'s vectors (one thread a group)
     Eigen::SparseMatrix<double> kb;                        ///< K's band over them
+    Eigen::SparseMatrix<double, Eigen::RowMajor> kb_rows;  ///< the same by rows: its products sum in registers, in
+                                                           ///< the same order as by columns
     std::vector<std::pair<double, Eigen::VectorXd>> rank;  ///< K's rank-one parts σ g gᵀ, one per cell
-    std::unique_ptr<BandLu> lu;                            ///< of B = I + K_band G
+    std::unique_ptr<rbc::sph::BandLu> band;                ///< of B = I + K_band G, one cell's (zigzag round its ring)
+    std::unique_ptr<SparseBandLu> lu;                      ///< of B, several cells' (sharing fluid)
     Eigen::MatrixXd v, y;                                  ///< V = [Gᵀ g], Y = B⁻¹ [σ g]
     Eigen::PartialPivLU<Eigen::MatrixXd> cap;              ///< of I + Vᵀ Y
     Eigen::PartialPivLU<Eigen::MatrixXd> dense;            ///< of C, where SparseLU failed
   };
-  const VelocitySystem* a_ = nullptr;
   std::vector<double> pairs_;          ///< the inverted 2 × 2 blocks, row-major, 4 per particle
   std::vector<int> group_of_, local_;  ///< each constraint's group and place in it (−1: none)
   std::vector<Group> groups_;

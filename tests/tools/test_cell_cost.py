@@ -35,3 +35,36 @@ def test_the_cells_own_code_is_found_by_its_own_name():
                 "rbc::membrane::BendingTerm::add_forces",
                 "rbc::sph::VelocitySystem::expand"]:
         assert cell_cost.is_cells_code(sym), sym
+
+
+SCRIPT = """rbcflow  8432 11512.955022:    1250000 cpu-clock:ppp: 
+\t          1801b6 rbc::sph::BandLu::solve+0x336 (/work/rbcflow)
+\t          1826a4 rbc::sph::(anonymous namespace)::ReducedMarkerSchur::solve+0x3e4 (/work/rbcflow)
+\t          18717e rbc::sph::Simulation::step_implicit+0x87e (/work/rbcflow)
+
+rbcflow  8432 11512.956271:    1250000 cpu-clock:ppp: 
+\t          180173 _int_malloc+0x2f3 (/usr/lib/x86_64-linux-gnu/libc.so.6)
+\t          180174 rbc::sph::(anonymous namespace)::ReducedMarkerSchur::factorize(rbc::sph::VelocitySystem const&)+0x10 (/work/rbcflow)
+
+rbcflow  8432 11512.957531:    1250000 cpu-clock:ppp: 
+\t          17f508 rbc::sph::(anonymous namespace)::apply_pairs+0x198 (/work/rbcflow)
+\t          1816d4 rbc::sph::(anonymous namespace)::ReducedMarkerSchur::solve+0x2f4 (/work/rbcflow)
+
+rbcflow  8432 11512.958531:    1250000 cpu-clock:ppp: 
+\t          17f508 rbc::sph::VelocitySystem::apply+0x198 (/work/rbcflow)
+\t          1816d4 rbc::sph::(anonymous namespace)::ReducedSystem::apply+0x2f4 (/work/rbcflow)
+\t          1816d5 rbc::sph::(anonymous namespace)::bicgstab<rbc::sph::(anonymous namespace)::ReducedSystem, rbc::sph::(anonymous namespace)::ReducedMarkerSchur>+0x2f4 (/work/rbcflow)
+\t          1816d6 [unknown] ([unknown])
+"""
+
+
+def test_a_sample_is_the_cells_when_its_innermost_named_function_is():
+    stacks = list(cell_cost.stacks(SCRIPT))
+    assert len(stacks) == 4
+    assert stacks[0] == ["rbc::sph::BandLu::solve", ANON + "ReducedMarkerSchur::solve",
+                         "rbc::sph::Simulation::step_implicit"]
+    assert stacks[3][-1] == "[unknown]"
+    # the cells' code and what it calls (malloc) are the cells'; each particle's
+    # diagonal block applied inside the marker preconditioner, and the fluid's
+    # product inside the solver templated on it, are the fluid's
+    assert [cell_cost.is_cells_sample(s) for s in stacks] == [True, True, False, False]
