@@ -56,10 +56,17 @@ FLUID_SYMBOLS = [r"apply_pairs", r"scalar_diagonal_pairs", r"invert_pair"]
 STARTUP_S = 0.1  # the process's start before its setup clock (loading, reading the case), s, with room
 
 
+OPERATOR = re.compile(r"operator(<<=|>>=|<=>|<<|>>|<=|>=|->|\(\)|<|>)")
+OPERATOR_WORDS = {"<": "lt", ">": "gt", "=": "eq", "-": "minus", "(": "call", ")": ""}
+
+
 def bare_name(sym):
     """A symbol without its template arguments and parameter lists: a solver
     templated on the cells' preconditioner (bicgstab<..., ReducedMarkerSchur>)
     is the fluid's iteration, not the cells' code."""
+    # An operator's name holds the brackets the scan below takes for template
+    # arguments or parameters: kept whole, it is neither.
+    sym = OPERATOR.sub(lambda m: "operator" + "".join(OPERATOR_WORDS[c] for c in m.group(1)), sym)
     out, depth = [], 0
     for ch in sym:
         if ch in "<(":

@@ -17,7 +17,7 @@ def test_template_arguments_and_parameters_do_not_make_a_symbol_the_cells():
                 "ReducedSystem const&, " + ANON + "ReducedMarkerSchur const&, Eigen::Matrix<double, -1, 1, 0, -1, 1> "
                 "const&, Eigen::Matrix<double, -1, 1, 0, -1, 1>&, double, int)::{lambda(Eigen::Matrix<double, -1, 1, "
                 "0, -1, 1> const&, Eigen::Matrix<double, -1, 1, 0, -1, 1> const&)#2}::operator()")
-    assert cell_cost.bare_name(bicgstab) == ANON.replace("(anonymous namespace)", "") + "bicgstab::{lambda#2}::operator"
+    assert cell_cost.bare_name(bicgstab) == ANON.replace("(anonymous namespace)", "") + "bicgstab::{lambda#2}::operatorcall"
     assert not cell_cost.is_cells_code(bicgstab)
     assert not cell_cost.is_cells_code(ANON + "bicgstab<" + ANON + "ReducedSystem, " + ANON + "ReducedMarkerSchur>")
     assert not cell_cost.is_cells_code("rbc::sph::VelocitySystem::apply")
@@ -68,3 +68,13 @@ def test_a_sample_is_the_cells_when_its_innermost_named_function_is():
     # diagonal block applied inside the marker preconditioner, and the fluid's
     # product inside the solver templated on it, are the fluid's
     assert [cell_cost.is_cells_sample(s) for s in stacks] == [True, True, False, False]
+
+
+def test_an_operators_brackets_are_part_of_its_name():
+    assert cell_cost.bare_name("rbc::membrane::operator<(rbc::membrane::Node const&, rbc::membrane::Node const&)") \
+        == "rbc::membrane::operatorlt"
+    assert cell_cost.is_cells_code("rbc::membrane::operator<(rbc::membrane::Node const&, int)")
+    # what follows an operator< is still seen: a cell function called from it is found
+    assert cell_cost.bare_name("std::operator<< <char>(std::ostream&)::" + ANON + "ReducedMarkerSchur::solve") \
+        == "std::operatorltlt ::rbc::sph::::ReducedMarkerSchur::solve"
+    assert cell_cost.bare_name(ANON + "Group::operator()(int) const") == "rbc::sph::::Group::operatorcall const"
