@@ -282,8 +282,10 @@ TEST(LinearSolver, BandedMembraneBlockIsPreconditionedAsItsDenseForm) {
 // system finds; the markers end where their weights put them; spreading
 // conserves momentum; and the banded block's product is its assembled
 // matrix's.
-void expect_markers_eliminated(int shift) {
-  const int nx = 40, ny = 8, nf = nx * ny, nm = 12, n = nf + nm;
+void expect_markers_eliminated(int shift, int per = 6) {
+  // Longer chains in a longer strip: a marker then shares fluid only with
+  // its neighbours along the chain (none a row further on), as round a membrane.
+  const int nx = per > 6 ? 5 * per : 40, ny = 8, nf = nx * ny, nm = 2 * per, n = nf + nm;
   VelocitySystem v;
   {
     const SparseMatrix strip = poisson_strip(nx, ny, 5.0);
@@ -295,10 +297,9 @@ void expect_markers_eliminated(int shift) {
     v.scalar.setFromTriplets(t.begin(), t.end());
   }
   for (int i = 0; i < nx; ++i) v.pair_blocks.push_back({i, 3.0 + 0.1 * i, 0.5 + 0.01 * i, 2.0});
-  // Two cells of six markers each, side by side (shift 0: marker 5 of the
-  // first and marker 0 of the second follow one fluid particle in common, and
+  // Two cells of `per` markers each, side by side (shift 0: the first's last
+  // marker and the second's first follow one fluid particle in common, and
   // the preconditioner inverts them together) or apart (each alone).
-  const int per = nm / 2;
   for (int cell = 0; cell < 2; ++cell) {
     VelocitySystem::BandedBlock& m = v.banded_blocks.emplace_back();
     std::vector<Eigen::Triplet<double>> t;
@@ -386,14 +387,18 @@ void expect_markers_eliminated(int shift) {
   }
   // The chains' stiffness, spread onto the followed particles, is inverted
   // inside the preconditioner (against the fluid's diagonal): few iterations.
-  std::printf("markers eliminated (cells %s): %d iterations, |x - x_direct| / |x_direct| %.2g\n",
-              shift == 0 ? "touching" : "apart", r.iterations, (xs - x_ref).norm() / x_ref.norm());
+  std::printf("markers eliminated (cells %s, %d markers each): %d iterations, |x - x_direct| / |x_direct| %.2g\n",
+              shift == 0 ? "touching" : "apart", per, r.iterations, (xs - x_ref).norm() / x_ref.norm());
   EXPECT_LE(r.iterations, 30);
 }
 
 TEST(LinearSolver, ConstrainedMarkersAreEliminatedAsADirectSolveDoes) {
   expect_markers_eliminated(0);
   expect_markers_eliminated(10);
+  // Longer chains: their B is a band narrow enough for BandLu (kl = ku = 9
+  // of 48 and, touching, of 96 unknowns); the short ones' goes to SparseLU.
+  expect_markers_eliminated(0, 24);
+  expect_markers_eliminated(10, 24);
 }
 
 // A ring-banded matrix like one cell's B = I + K G (each node coupled to

@@ -641,7 +641,8 @@ class ReducedSystem {
 // stiffness (band and rank-one part) over the constrained unknowns, inverted
 // by the Woodbury formula in the markers' space:
 //   M⁻¹ = D⁻¹ − D⁻¹ Φᵀ (I + K G)⁻¹ K Φ D⁻¹,  G = Φ D⁻¹ Φᵀ,
-// one dense LU of 2m × 2m (m markers) per cell and solve. The membrane's stiffness,
+// (I + K G) factorised once a step for each group of cells sharing fluid
+// (m markers, 2m unknowns; one cell's by BandLu, below). The membrane's stiffness,
 // spread onto the fluid, is so inverted exactly against the fluid's diagonal;
 // the fluid's own couplings are left to the iteration, as for every other
 // particle. Measured on the CI case (docs/BENCHMARKS.md 17 part 7): 11.9
@@ -872,7 +873,8 @@ class ReducedMarkerSchur {
       // One cell's markers, numbered zigzag round the ring, are an open band
       // (BandLu), into which B = I + K_band G is summed directly, term by term
       // in the order of Eigen's sparse product. Several cells sharing fluid
-      // couple across their rings; their B goes to SparseLU.
+      // couple across their rings, and where that band would be more than
+      // half as wide as B (the suspension's groups), B goes to SparseLU.
       bool factorised = false;
       {
         std::vector<int> order = rbc::sph::BandLu::ring_order(static_cast<int>(m2 / 2), 2);
@@ -1041,7 +1043,7 @@ class ReducedMarkerSchur {
     std::unique_ptr<SparseBandLu> lu;                      ///< of B, several cells' (sharing fluid)
     Eigen::MatrixXd v, y;                                  ///< V = [Gᵀ g], Y = B⁻¹ [σ g]
     Eigen::PartialPivLU<Eigen::MatrixXd> cap;              ///< of I + Vᵀ Y
-    Eigen::PartialPivLU<Eigen::MatrixXd> dense;            ///< of C, where SparseLU failed
+    Eigen::PartialPivLU<Eigen::MatrixXd> dense;            ///< of C, where the band's or SparseLU's pivoting failed
   };
   std::vector<double> pairs_;          ///< the inverted 2 × 2 blocks, row-major, 4 per particle
   std::vector<int> group_of_, local_;  ///< each constraint's group and place in it (−1: none)
