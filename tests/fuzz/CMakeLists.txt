@@ -24,6 +24,7 @@ add_executable(fuzz_checkpoint_reader fuzz_checkpoint_reader.cpp
   ${PROJECT_SOURCE_DIR}/sph/src/simulation.cpp
   ${PROJECT_SOURCE_DIR}/sph/src/implicit.cpp
   ${PROJECT_SOURCE_DIR}/sph/src/linear_solver.cpp
+  ${PROJECT_SOURCE_DIR}/sph/src/band_lu.cpp
   ${PROJECT_SOURCE_DIR}/run/src/checkpoint.cpp)
 target_include_directories(fuzz_checkpoint_reader PRIVATE ${PROJECT_SOURCE_DIR}/sph/include
                            ${PROJECT_SOURCE_DIR}/run/include)
