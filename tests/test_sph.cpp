@@ -448,6 +448,8 @@ TEST(BandLu, SolvesARingBandAsDenseLuDoes) {
               (dense * x - b).norm() / b.norm());
   EXPECT_LT(err, 1e-10);
   EXPECT_LT((dense * x - b).norm() / b.norm(), 1e-12);
+  // Bandwidths narrower than the matrix's are refused, not written past.
+  EXPECT_THROW(lu.factorize(a, order, kl - 1, ku), std::invalid_argument);
   // A zero column is singular: reported, not divided by.
   Eigen::SparseMatrix<double> singular = a;
   for (Eigen::SparseMatrix<double>::InnerIterator it(singular, 5); it; ++it) it.valueRef() = 0.0;

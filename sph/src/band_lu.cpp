@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstddef>
+#include <stdexcept>
 #include <utility>
 
 namespace rbc::sph {
@@ -58,8 +59,12 @@ void BandLu::reset(int n, std::vector<int> order, int kl, int ku) {
 bool BandLu::factorize(const Eigen::SparseMatrix<double>& a, const std::vector<int>& order, int kl, int ku) {
   reset(static_cast<int>(a.rows()), order, kl, ku);
   for (int col = 0; col < a.outerSize(); ++col)
-    for (Eigen::SparseMatrix<double>::InnerIterator it(a, col); it; ++it)
+    for (Eigen::SparseMatrix<double>::InnerIterator it(a, col); it; ++it) {
+      const int d = inv_[static_cast<std::size_t>(it.row())] - inv_[static_cast<std::size_t>(col)];
+      if (d > kl || -d > ku)
+        throw std::invalid_argument("BandLu::factorize: an entry lies outside the bandwidths given");
       add(static_cast<int>(it.row()), col, it.value());
+    }
   return factorize();
 }
 

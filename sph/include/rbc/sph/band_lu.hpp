@@ -15,6 +15,7 @@
 #include <Eigen/Core>
 #include <Eigen/SparseCore>
 
+#include <utility>
 #include <vector>
 
 namespace rbc::sph {
@@ -31,15 +32,16 @@ class BandLu {
   static std::pair<int, int> bandwidths(const Eigen::SparseMatrix<double>& a, const std::vector<int>& order);
 
   /// Factorises P a Pᵀ, P the permutation `order` (new → old), with
-  /// bandwidths `kl`, `ku` (bandwidths() of the same pair; entries outside
-  /// them are an error of the caller's). False when a pivot column is zero
-  /// (the matrix is singular).
+  /// bandwidths `kl`, `ku` (at least bandwidths() of the same pair: an entry
+  /// outside them throws std::invalid_argument). False when a pivot column is
+  /// zero (the matrix is singular).
   bool factorize(const Eigen::SparseMatrix<double>& a, const std::vector<int>& order, int kl, int ku);
 
   /// Zeroed storage for an n × n matrix of bandwidths `kl`, `ku` in the order
   /// `order` (new → old), to be filled by add() and then factorize().
   void reset(int n, std::vector<int> order, int kl, int ku);
-  /// a(i, j) += v, i and j in a's own numbering (within the bandwidths).
+  /// a(i, j) += v, i and j in a's own numbering. The caller keeps (i, j)
+  /// within the bandwidths (not checked: this is the assembly's inner loop).
   void add(int i, int j, double v) {
     const int r = inv_[static_cast<std::size_t>(i)], c = inv_[static_cast<std::size_t>(j)];
     ab_[static_cast<std::size_t>(up_ + r - c) + static_cast<std::size_t>(c) * static_cast<std::size_t>(ld_)] += v;
