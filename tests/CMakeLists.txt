@@ -128,9 +128,9 @@ if(RBC_PYTHON)
   execute_process(COMMAND ${RBC_PYTHON} -c "import pytest, numpy, scipy" RESULT_VARIABLE _rbc_scipy OUTPUT_QUIET
                   ERROR_QUIET)
   if(_rbc_scipy EQUAL 0)
-    add_test(NAME Tools.StokesCheckMeetsPoiseuilleAndCellCostSplitsSamplesByName
+    add_test(NAME Tools.StokesCheckMeetsPoiseuilleAndCellCostSplitsSamplesByCallStack
              COMMAND ${RBC_PYTHON} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/tools)
-    set_tests_properties(Tools.StokesCheckMeetsPoiseuilleAndCellCostSplitsSamplesByName PROPERTIES
+    set_tests_properties(Tools.StokesCheckMeetsPoiseuilleAndCellCostSplitsSamplesByCallStack PROPERTIES
                          ENVIRONMENT "RBC_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
   else()
     message(STATUS "rbcflow: the tools' tests (tools/stokes_check.py) need python3-scipy")

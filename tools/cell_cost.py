@@ -78,20 +78,24 @@ def bare_name(sym):
     return "".join(out)
 
 
+def names_one_of(sym, patterns):
+    """Whether a function perf names (its bare name) matches one of the patterns."""
+    name = bare_name(sym)
+    return any(re.search(p, name) for p in patterns)
+
+
 def is_cells_code(sym):
     """Whether a function perf names is the cells' own code (CELL_SYMBOLS)."""
-    name = bare_name(sym)
-    return any(re.search(p, name) for p in CELL_SYMBOLS)
+    return names_one_of(sym, CELL_SYMBOLS)
 
 
 def is_cells_sample(stack):
     """Whether a sample is the cells': its call stack (innermost frame first)
     meets a cell function before any function of FLUID_SYMBOLS."""
     for sym in stack:
-        name = bare_name(sym)
-        if any(re.search(p, name) for p in FLUID_SYMBOLS):
+        if names_one_of(sym, FLUID_SYMBOLS):
             return False
-        if any(re.search(p, name) for p in CELL_SYMBOLS):
+        if is_cells_code(sym):
             return True
     return False
 

@@ -23,13 +23,11 @@ std::vector<int> BandLu::ring_order(int nodes, int per_node) {
   return order;
 }
 
-namespace {
-std::vector<int> inverse(const std::vector<int>& order) {
+std::vector<int> BandLu::inverse(const std::vector<int>& order) {
   std::vector<int> inv(order.size());
   for (std::size_t k = 0; k < order.size(); ++k) inv[static_cast<std::size_t>(order[k])] = static_cast<int>(k);
   return inv;
 }
-}  // namespace
 
 std::pair<int, int> BandLu::bandwidths(const Eigen::SparseMatrix<double>& a, const std::vector<int>& order) {
   const std::vector<int> inv = inverse(order);

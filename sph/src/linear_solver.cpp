@@ -878,8 +878,7 @@ class ReducedMarkerSchur {
       bool factorised = false;
       {
         std::vector<int> order = rbc::sph::BandLu::ring_order(static_cast<int>(m2 / 2), 2);
-        std::vector<int> inv(order.size());
-        for (std::size_t k = 0; k < order.size(); ++k) inv[static_cast<std::size_t>(order[k])] = static_cast<int>(k);
+        const std::vector<int> inv = rbc::sph::BandLu::inverse(order);
         // B's bandwidths from the patterns: column j holds j and the rows of
         // K's columns k over G's column j.
         std::vector<int> lo(static_cast<std::size_t>(m2)), hi(static_cast<std::size_t>(m2));

@@ -28,6 +28,9 @@ class BandLu {
   /// distance d round the ring end at most 2d + 1 places apart.
   static std::vector<int> ring_order(int nodes, int per_node);
 
+  /// The inverse of a permutation: old → new for `order`'s new → old.
+  static std::vector<int> inverse(const std::vector<int>& order);
+
   /// The lower and upper bandwidths of `a` in the order `order` (new → old).
   static std::pair<int, int> bandwidths(const Eigen::SparseMatrix<double>& a, const std::vector<int>& order);
 
@@ -52,8 +55,6 @@ class BandLu {
   /// x ← a⁻¹ x, in a's own numbering, after a factorize() that returned
   /// true; `work` is scratch of the same size.
   void solve(Eigen::Ref<Eigen::VectorXd> x, Eigen::VectorXd& work) const;
-
-  [[nodiscard]] int rows() const { return n_; }
 
  private:
   /// Column j of the factors from its diagonal: U's above at negative offsets, L's multipliers below.
