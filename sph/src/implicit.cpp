@@ -138,17 +138,26 @@ void compress_rows(int n, std::vector<Entry>& buf, const std::vector<int>& off, 
   }
 }
 
+// The pair pass's pairs within the support: moving particle i's are entries [start[i], end[i]) of j and f.
+struct PairsOf {
+  const std::vector<int>& start;
+  const std::vector<int>& end;
+  const std::vector<int>& j;
+  const std::vector<double>& f;  ///< (1/r) dW/dr
+  const ParticleArrays& p;
+  double length;
+};
+
 // Calls visit(j, r_x, r_y, (1/r) dW/dr) for every neighbour j of moving particle i inside the kernel's support,
-// taking (1/r) dW/dr from the pair pass at these positions (`pair_f`: zero outside the support).
+// in the neighbour list's order, taking j and (1/r) dW/dr from the pair pass at these positions.
 template <class Visit>
-void for_each_neighbour(const NeighbourLists& l, const ParticleArrays& p, const std::vector<double>& pair_f,
-                        double length, int i, Visit&& visit) {
-  const double xi = p.x[i], yi = p.y[i];
-  for (int k = l.start[i]; k < l.start[i + 1]; ++k) {
-    const double f = pair_f[static_cast<std::size_t>(k)];
-    if (f == 0.0) continue;
-    const int j = l.index[k];
-    visit(j, min_image(xi - p.x[j], length), yi - p.y[j], f);
+void for_each_neighbour(const PairsOf& pairs, int i, Visit&& visit) {
+  const auto a = static_cast<std::size_t>(i);
+  const double xi = pairs.p.x[a], yi = pairs.p.y[a];
+  const auto end = static_cast<std::size_t>(pairs.end[a]);
+  for (auto k = static_cast<std::size_t>(pairs.start[a]); k < end; ++k) {
+    const int j = pairs.j[k];
+    visit(j, min_image(xi - pairs.p.x[j], pairs.length), yi - pairs.p.y[j], pairs.f[k]);
   }
 }
 
@@ -209,6 +218,7 @@ void Simulation::assemble_velocity(double dt, double alpha2, Eigen::VectorXd& rh
   const int n = n_moving_;
   const double m = num_.mass, inv_m = 1.0 / m;
   const double length = channel_.length();
+  const PairsOf neighbours{lists_.start, pair_end_, pair_j_, pair_f_, p_, length};
   const WallWeights& ww = wall_w_;
   VelocitySystem& sys = sys_vel_;
   sys.pair_blocks.clear();
@@ -255,7 +265,7 @@ void Simulation::assemble_velocity(double dt, double alpha2, Eigen::VectorXd& rh
     double sxx = 0.0, sxy = 0.0, syy = 0.0;  // the wall repulsion's Σ k n nᵀ
     Entry* e = buf.data() + off[i];
     int c = 0;
-    for_each_neighbour(lists_, p_, pair_f_, length, i, [&](int j, double rx, double ry, double f) {
+    for_each_neighbour(neighbours, i, [&](int j, double rx, double ry, double f) {
       const double vj = m / rho[j];
       double eta = etai;
       if (j < n) {
@@ -391,7 +401,7 @@ void Simulation::assemble_velocity(double dt, double alpha2, Eigen::VectorXd& rh
         sys.tie_particles.push_back(pk);
         sys.tie_weights.push_back(1.0);
         double sw = 0.0;
-        for_each_neighbour(lists_, p_, pair_f_, length, pk, [&](int j, double rx, double ry, double) {
+        for_each_neighbour(neighbours, pk, [&](int j, double rx, double ry, double) {
           if (j >= n || p_.kind[j] == Kind::membrane) return;
           const double w = kernel_.w(std::sqrt(rx * rx + ry * ry)) * m / rho[j];
           sys.tie_particles.push_back(j);
@@ -415,6 +425,7 @@ void Simulation::assemble_pressure(double dt, double dte, const Eigen::VectorXd&
   const int n = n_moving_;
   const double m = num_.mass, inv_m = 1.0 / m;
   const double length = channel_.length();
+  const PairsOf neighbours{lists_.start, pair_end_, pair_j_, pair_f_, p_, length};
   const double inv_c2dt2 = 1.0 / (num_.c0 * num_.c0 * dt * dte);
   std::vector<double> gx, gy;
   ghost_velocities(v, gx, gy);
@@ -443,7 +454,7 @@ void Simulation::assemble_pressure(double dt, double dte, const Eigen::VectorXd&
     double diag = inv_c2dt2 / rho[i], div = 0.0, diff = 0.0;
     Entry* e = buf.data() + off[i];
     int c = 0;
-    for_each_neighbour(lists_, p_, pair_f_, length, i, [&](int j, double rx, double ry, double f) {
+    for_each_neighbour(neighbours, i, [&](int j, double rx, double ry, double f) {
       const double vj = m / rho[j];
       const double vxj = j < n ? v[2 * j] : gx[static_cast<std::size_t>(j - n)];
       const double vyj = j < n ? v[2 * j + 1] : gy[static_cast<std::size_t>(j - n)];
@@ -471,6 +482,7 @@ void Simulation::step_implicit() {
   const int n = n_moving_;
   const double m = num_.mass;
   const double length = channel_.length();
+  const PairsOf neighbours{lists_.start, pair_end_, pair_j_, pair_f_, p_, length};
   auto fail = [&](const char* what, const SolveReport& r) {
     char buf[200];
     std::snprintf(buf, sizeof buf, "the %s solve did not converge (%d iterations, relative residual %.3g, dt %.3g s)",
@@ -554,7 +566,7 @@ void Simulation::step_implicit() {
     const double rhoi = p_.rho[i];
     const double vi = m / rhoi;
     double gx = 0.0, gy = 0.0;
-    for_each_neighbour(lists_, p_, pair_f_, length, i, [&](int j, double rx, double ry, double f) {
+    for_each_neighbour(neighbours, i, [&](int j, double rx, double ry, double f) {
       const double rhoj = p_.rho[j];
       const double vj = m / rhoj;
       const double pij = j < n ? (rhoj * dp[i] + rhoi * dp[j]) / (rhoi + rhoj) : dp[i];

@@ -264,27 +264,27 @@ void Simulation::equation_of_state() {
 // (after its equation of state) separately.
 void Simulation::extrapolate_walls(WallFields which) {
   const bool velocities = which != WallFields::pressures, pressures = which != WallFields::velocities;
+  // The walls' kernel weights at these positions: found with the velocities
+  // and kept for the pressures, which the explicit step extrapolates after its
+  // continuity pass at the same positions.
+  if (velocities) wall_weights();
   const int n_wall = wall_count();
   const double gx = num_.body_force;
   const double rho0 = num_.rho0;
   const double inv_c2 = 1.0 / (num_.c0 * num_.c0);
   const double length = channel_.length();
-  const double s2 = kernel_.support() * kernel_.support();
-  const int* start = lists_.wall_start.data();
-  const int* index = lists_.wall_index.data();
+  const WallWeights& ww = wall_w_;
 #pragma omp parallel for schedule(static)
   for (int a = 0; a < n_wall; ++a) {
     const int w = n_moving_ + a;
-    double sw = 0.0, sp = 0.0, svx = 0.0, svy = 0.0;
-    for (int k = start[a]; k < start[a + 1]; ++k) {
-      const int j = index[k];
-      if (immersed_ && p_.kind[j] == Kind::membrane) continue;
+    const auto b = static_cast<std::size_t>(lists_.wall_start[a]);
+    const auto e = b + static_cast<std::size_t>(ww.count[static_cast<std::size_t>(a)]);
+    const double sw = ww.sum[static_cast<std::size_t>(a)];
+    double sp = 0.0, svx = 0.0, svy = 0.0;
+    for (std::size_t k = b; k < e; ++k) {
+      const int j = ww.index[k];
+      const double wk = ww.w[k];
       const double rx = min_image(p_.x[w] - p_.x[j], length);
-      const double ry = p_.y[w] - p_.y[j];
-      const double r2 = rx * rx + ry * ry;
-      if (r2 >= s2) continue;
-      const double wk = kernel_.w(std::sqrt(r2));
-      sw += wk;
       sp += (p_.p[j] + p_.rho[j] * gx * rx) * wk;
       svx += p_.vx[j] * wk;
       svy += p_.vy[j] * wk;
@@ -315,7 +315,8 @@ void Simulation::interactions_impl() {
   const double length = channel_.length();
   const double inv_wdx = 1.0 / w_dx_;
   const int* start = lists_.start.data();
-  const int* index = lists_.index.data();
+  const int* end = pair_end_.data();
+  const int* pj = pair_j_.data();
   const double* pw = pair_w_.data();
   const double* pf = pair_f_.data();
   const double* x = p_.x.data();
@@ -326,6 +327,7 @@ void Simulation::interactions_impl() {
   const double* vy = p_.vy.data();
   const Kind* kind = p_.kind.data();
   const int n_moving = n_moving_;
+  const double* vol = update_volumes();
   // Repulsion (the source's penetration control): Lennard-Jones-like, acting
   // between a fluid particle and a wall particle closer than r0 = dx.
   const double r0 = num_.spacing;
@@ -335,7 +337,7 @@ void Simulation::interactions_impl() {
   for (int i = 0; i < n_moving; ++i) {
     const double xi = x[i], yi = y[i];
     const double rhoi = rho[i];
-    const double vi = m / rhoi;
+    const double vi = vol[i];
     const double vi2 = vi * vi;
     const double pi = pr[i];
     const double di = gp * (length - xi);
@@ -343,16 +345,15 @@ void Simulation::interactions_impl() {
     const double etai = viscosity_of(ki);
     const double vxi = vx[i], vyi = vy[i];
     double axi = 0.0, ayi = 0.0, rep_x = 0.0, rep_y = 0.0, gcx = 0.0, gcy = 0.0;
-    for (int k = start[i]; k < start[i + 1]; ++k) {
+    for (int k = start[i]; k < end[i]; ++k) {
       const double f = pf[k];
-      if (f == 0.0) continue;  // beyond the support (the pair pass's mark)
-      const int j = index[k];
+      const int j = pj[k];
       const double rx = min_image(xi - x[j], length);
       const double ry = yi - y[j];
       const double w = pw[k];
       const double r2 = rx * rx + ry * ry;
       const double rhoj = rho[j];
-      const double vj = m / rhoj;
+      const double vj = vol[j];
       const double dvx = vxi - vx[j], dvy = vyi - vy[j];
       // Momentum (Adami 2012 eq. 8).
       double pij = (rhoj * pi + rhoi * pr[j]) / (rhoi + rhoj);
@@ -400,8 +401,9 @@ void Simulation::interactions_impl() {
   st_.a2max = a2max;
 }
 
-// The pair pass: W and (1/r) dW/dr of every listed pair (0 beyond the
-// support), kept for the interaction pass at the same positions, and with
+// The pair pass: the listed pairs within the support, each with W and
+// (1/r) dW/dr (pair_j_, pair_w_, pair_f_ up to pair_end_), kept for the
+// interaction pass and the implicit assembly at the same positions, and with
 // Rates the explicit step's dρ/dt: continuity, ρ_i Σ_j V_j v_ij · ∇_i W_ij,
 // plus δ-SPH density diffusion (Molteni & Colagrossi 2009), 2 δ h c0 Σ_j
 // (ρ_i − ρ_j) V_j F_ij, between moving particles of one kind only: across the
@@ -411,18 +413,32 @@ void Simulation::interactions_impl() {
 // 17), as multiphase δ-SPH keeps the diffusion within each phase. A pass of
 // its own because the step advances ρ with the half-step velocities before
 // the pressure that moves them is evaluated (see step()).
+const double* Simulation::update_volumes() {
+  const double m = num_.mass;
+  const int n = p_.size();
+  volume_.resize(static_cast<std::size_t>(n));
+  const double* rho = p_.rho.data();
+  double* v = volume_.data();
+#pragma omp parallel for schedule(static)
+  for (int i = 0; i < n; ++i) v[i] = m / rho[i];
+  return v;
+}
+
 template <bool Rates>
 void Simulation::pair_pass() {
-  const double m = num_.mass;
   const double length = channel_.length();
   const double s2 = kernel_.support() * kernel_.support();
   const double delta_term = 2.0 * par_.sph.density_diffusion * kernel_.h() * num_.c0;  // 2 δ h c0
   const int* start = lists_.start.data();
   const int* index = lists_.index.data();
+  pair_j_.resize(lists_.index.size());
   pair_w_.resize(lists_.index.size());
   pair_f_.resize(lists_.index.size());
+  pair_end_.resize(static_cast<std::size_t>(n_moving_));
+  int* pj = pair_j_.data();
   double* pw = pair_w_.data();
   double* pf = pair_f_.data();
+  int* end = pair_end_.data();
   const double* x = p_.x.data();
   const double* y = p_.y.data();
   const double* rho = p_.rho.data();
@@ -431,38 +447,70 @@ void Simulation::pair_pass() {
   const Kind* kind = p_.kind.data();
   const int* owner = owner_.data();
   const int n_moving = n_moving_;
-#pragma omp parallel for schedule(static)
-  for (int i = 0; i < n_moving; ++i) {
-    const double xi = x[i], yi = y[i], rhoi = rho[i], vxi = vx[i], vyi = vy[i];
-    const Kind ki = kind[i];
-    const int owner_i = owner[i];
-    double div = 0.0, diff = 0.0;
-    for (int k = start[i]; k < start[i + 1]; ++k) {
-      const int j = index[k];
-      const double rx = min_image(xi - x[j], length);
-      const double ry = yi - y[j];
-      const double r2 = rx * rx + ry * ry;
-      if (r2 >= s2) {
-        pw[k] = 0.0;
-        pf[k] = 0.0;
-        continue;
+  const bool immersed = immersed_;
+  if constexpr (Rates) update_volumes();
+#pragma omp parallel
+  {
+    // Each thread's scratch for one particle's candidates: j, r_x, r_y, r².
+    std::vector<int> cj;
+    std::vector<double> crx, cry, cr2;
+#pragma omp for schedule(static)
+    for (int i = 0; i < n_moving; ++i) {
+      const double xi = x[i], yi = y[i];
+      const bool marker_i = immersed && kind[i] == Kind::membrane;
+      const int b = start[i], len = start[i + 1] - b;
+      if (static_cast<int>(cj.size()) < len) {
+        cj.resize(static_cast<std::size_t>(len));
+        crx.resize(cj.size());
+        cry.resize(cj.size());
+        cr2.resize(cj.size());
       }
-      if (immersed_ && (ki == Kind::membrane || kind[j] == Kind::membrane)) {  // a marker is in no fluid sum
-        pw[k] = 0.0;
-        pf[k] = 0.0;
-        continue;
+      // The pairs within the support, found without a branch on where j
+      // lies: every entry is written, and only one within advances c.
+      int c = 0;
+      for (int k = 0; k < len; ++k) {
+        const int j = index[b + k];
+        const double rx = min_image(xi - x[j], length);
+        const double ry = yi - y[j];
+        const double r2 = rx * rx + ry * ry;
+        const bool marker = marker_i || (immersed && kind[j] == Kind::membrane);  // a marker is in no fluid sum
+        cj[static_cast<std::size_t>(c)] = j;
+        crx[static_cast<std::size_t>(c)] = rx;
+        cry[static_cast<std::size_t>(c)] = ry;
+        cr2[static_cast<std::size_t>(c)] = r2;
+        c += static_cast<int>(r2 < s2 && !marker);
       }
-      double w, f;
-      kernel_.both(std::sqrt(r2), w, f);
-      pw[k] = w;
-      pf[k] = f;
+      // Their kernel values; a pair whose q rounds to 2 has none and is dropped.
+      int e = 0;
+      for (int k = 0; k < c; ++k) {
+        const auto u = static_cast<std::size_t>(k), v = static_cast<std::size_t>(e);
+        double w, f;
+        const bool within = kernel_.both_within(std::sqrt(cr2[u]), w, f);
+        pj[b + e] = cj[u];
+        pw[b + e] = w;
+        pf[b + e] = f;
+        cj[v] = cj[u];
+        crx[v] = crx[u];
+        cry[v] = cry[u];
+        e += static_cast<int>(within);
+      }
+      end[i] = b + e;
       if constexpr (Rates) {
-        const double vjf = m / rho[j] * f;
-        div += vjf * ((vxi - vx[j]) * rx + (vyi - vy[j]) * ry);
-        if (one_body(ki, owner_i, kind, owner, n_moving, j)) diff += (rhoi - rho[j]) * vjf;
+        const double* vol = volume_.data();
+        const double rhoi = rho[i], vxi = vx[i], vyi = vy[i];
+        const Kind ki = kind[i];
+        const int owner_i = owner[i];
+        double div = 0.0, diff = 0.0;
+        for (int k = 0; k < e; ++k) {
+          const auto u = static_cast<std::size_t>(k);
+          const int j = cj[u];
+          const double vjf = vol[j] * pf[b + k];
+          div += vjf * ((vxi - vx[j]) * crx[u] + (vyi - vy[j]) * cry[u]);
+          if (one_body(ki, owner_i, kind, owner, n_moving, j)) diff += (rhoi - rho[j]) * vjf;
+        }
+        p_.drho[i] = rhoi * div + delta_term * diff;
       }
     }
-    if constexpr (Rates) p_.drho[i] = rhoi * div + delta_term * diff;
   }
 }
 

@@ -5,6 +5,8 @@
 ///   W(q) = σ (1 − 3/2 q² + 3/4 q³)   0 ≤ q < 1
 ///        = σ/4 (2 − q)³               1 ≤ q < 2,   q = r/h, σ = 10/(7π h²)
 
+#include <bit>
+#include <cstdint>
 #include <numbers>
 
 namespace rbc::sph {
@@ -38,7 +40,28 @@ class CubicSpline2D {
     return 0.0;
   }
 
-  /// \brief W and (1/r) dW/dr together (one q), the form the pair loop uses.
+  /// \brief W and (1/r) dW/dr for 0 < r, both branches evaluated and one
+  /// selected, without a branch on q for the pair pass's loop (where q < 1 or
+  /// not is unpredictable in a disordered flow). True when q < 2: then w and f
+  /// are both()'s; otherwise they are not the kernel's and are to be ignored.
+  bool both_within(double r, double& w, double& f) const {
+    const double q = r * inv_h_;
+    const double t = 2.0 - q;
+    const double w_inner = sigma_ * (1.0 - 1.5 * q * q + 0.75 * q * q * q);
+    const double f_inner = sigma_ * inv_h_ * inv_h_ * (-3.0 + 2.25 * q);
+    const double w_outer = 0.25 * sigma_ * t * t * t;
+    const double f_outer = -0.75 * sigma_ * inv_h_ * t * t / r;
+    // The selection by bit mask: a conditional on the values let the compiler
+    // branch again (it keeps the division to one side of the branch).
+    const std::uint64_t inner = -static_cast<std::uint64_t>(q < 1.0);
+    w = std::bit_cast<double>((inner & std::bit_cast<std::uint64_t>(w_inner)) |
+                              (~inner & std::bit_cast<std::uint64_t>(w_outer)));
+    f = std::bit_cast<double>((inner & std::bit_cast<std::uint64_t>(f_inner)) |
+                              (~inner & std::bit_cast<std::uint64_t>(f_outer)));
+    return q < 2.0;
+  }
+
+  /// \brief W and (1/r) dW/dr together (one q).
   void both(double r, double& w, double& f) const {
     const double q = r * inv_h_;
     if (q < 1.0) {

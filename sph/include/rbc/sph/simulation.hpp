@@ -237,7 +237,15 @@ class Simulation {
   void update_owners();
   NeighbourLists lists_;
   std::vector<double> grad_cx_, grad_cy_;  ///< ∇C_i of the last interaction pass
-  std::vector<double> pair_w_, pair_f_;    ///< W and (1/r) dW/dr per neighbour-list entry (pair_pass)
+  /// The pairs within the support (pair_pass): particle i's are entries
+  /// [lists_.start[i], pair_end_[i]), each with its neighbour j, W and
+  /// (1/r) dW/dr, in the neighbour list's order with the skin's pairs left out.
+  std::vector<int> pair_j_, pair_end_;
+  std::vector<double> pair_w_, pair_f_;
+  /// m/ρ of every particle, moving and wall, at the densities of the pass in
+  /// progress: one division a particle instead of one a pair.
+  std::vector<double> volume_;
+  const double* update_volumes();
   /// The largest |ρ/ρ0 − 1| at the last check(): its compressibility stop
   /// needs the density error to have risen over two checks.
   mutable double last_density_error_ = 0.0;
