@@ -401,6 +401,18 @@ void Simulation::interactions_impl() {
   st_.a2max = a2max;
 }
 
+// m/ρ of every particle at the present densities (volume_), for the pair loops.
+const double* Simulation::update_volumes() {
+  const double m = num_.mass;
+  const int n = p_.size();
+  volume_.resize(static_cast<std::size_t>(n));
+  const double* rho = p_.rho.data();
+  double* v = volume_.data();
+#pragma omp parallel for schedule(static)
+  for (int i = 0; i < n; ++i) v[i] = m / rho[i];
+  return v;
+}
+
 // The pair pass: the listed pairs within the support, each with W and
 // (1/r) dW/dr (pair_j_, pair_w_, pair_f_ up to pair_end_), kept for the
 // interaction pass and the implicit assembly at the same positions, and with
@@ -413,17 +425,6 @@ void Simulation::interactions_impl() {
 // 17), as multiphase δ-SPH keeps the diffusion within each phase. A pass of
 // its own because the step advances ρ with the half-step velocities before
 // the pressure that moves them is evaluated (see step()).
-const double* Simulation::update_volumes() {
-  const double m = num_.mass;
-  const int n = p_.size();
-  volume_.resize(static_cast<std::size_t>(n));
-  const double* rho = p_.rho.data();
-  double* v = volume_.data();
-#pragma omp parallel for schedule(static)
-  for (int i = 0; i < n; ++i) v[i] = m / rho[i];
-  return v;
-}
-
 template <bool Rates>
 void Simulation::pair_pass() {
   const double length = channel_.length();

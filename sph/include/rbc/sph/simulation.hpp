@@ -192,9 +192,10 @@ class Simulation {
   void equation_of_state();
   enum class WallFields { velocities, pressures, both };
   void extrapolate_walls(WallFields which = WallFields::both);
-  /// The pass over all pairs that keeps their kernel values (pair_w_,
-  /// pair_f_) for compute_interactions() at the same positions; with Rates
-  /// also the explicit step's dρ/dt (continuity and δ-SPH).
+  /// The pass over all listed pairs that keeps those within the support with
+  /// their kernel values (pair_j_, pair_w_, pair_f_ up to pair_end_) for
+  /// compute_interactions() and the implicit assembly at the same positions;
+  /// with Rates also the explicit step's dρ/dt (continuity and δ-SPH).
   template <bool Rates>
   void pair_pass();
   void continuity();    ///< pair_pass<true>
