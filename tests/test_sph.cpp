@@ -539,7 +539,7 @@ TEST(Kernel, GradientIsTheDerivativeOfTheKernel) {
     const double fd = (k.w(r + e) - k.w(r - e)) / (2 * e);
     EXPECT_NEAR(k.grad_factor(r) * r, fd, 1e-7 * std::abs(fd) + 1e-6 * k.w(0) / k.h()) << "q = " << q;
     double w = 0, f = 0;
-    k.both(r, w, f);
+    EXPECT_TRUE(k.both_within(r, w, f));
     EXPECT_DOUBLE_EQ(w, k.w(r));
     EXPECT_DOUBLE_EQ(f, k.grad_factor(r));
   }

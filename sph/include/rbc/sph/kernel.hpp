@@ -40,10 +40,10 @@ class CubicSpline2D {
     return 0.0;
   }
 
-  /// \brief W and (1/r) dW/dr for 0 < r, both branches evaluated and one
-  /// selected, without a branch on q for the pair pass's loop (where q < 1 or
+  /// \brief W and (1/r) dW/dr together (one q) for 0 < r, both branches
+  /// evaluated and one selected, without a branch on q for the pair pass's loop (where q < 1 or
   /// not is unpredictable in a disordered flow). True when q < 2: then w and f
-  /// are both()'s; otherwise they are not the kernel's and are to be ignored.
+  /// are w()'s and grad_factor()'s; otherwise they are not the kernel's and are to be ignored.
   bool both_within(double r, double& w, double& f) const {
     const double q = r * inv_h_;
     const double t = 2.0 - q;
@@ -59,22 +59,6 @@ class CubicSpline2D {
     f = std::bit_cast<double>((inner & std::bit_cast<std::uint64_t>(f_inner)) |
                               (~inner & std::bit_cast<std::uint64_t>(f_outer)));
     return q < 2.0;
-  }
-
-  /// \brief W and (1/r) dW/dr together (one q).
-  void both(double r, double& w, double& f) const {
-    const double q = r * inv_h_;
-    if (q < 1.0) {
-      w = sigma_ * (1.0 - 1.5 * q * q + 0.75 * q * q * q);
-      f = sigma_ * inv_h_ * inv_h_ * (-3.0 + 2.25 * q);
-    } else if (q < 2.0) {
-      const double t = 2.0 - q;
-      w = 0.25 * sigma_ * t * t * t;
-      f = -0.75 * sigma_ * inv_h_ * t * t / r;
-    } else {
-      w = 0.0;
-      f = 0.0;
-    }
   }
 
  private:
