@@ -13,10 +13,13 @@
 
 #include <omp.h>
 #include <algorithm>
+#include <bit>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <numbers>
 #include <sstream>
+#include <vector>
 
 namespace rbc::sph {
 namespace {
@@ -543,6 +546,37 @@ TEST(Kernel, GradientIsTheDerivativeOfTheKernel) {
     EXPECT_DOUBLE_EQ(w, k.w(r));
     EXPECT_DOUBLE_EQ(f, k.grad_factor(r));
   }
+}
+
+TEST(Kernel, ValuesWithinAreBothWithinToTheBit) {
+  // The pair pass's vector form against the scalar one: every W and (1/r)
+  // dW/dr bit for bit, the count of pairs within, for lengths that leave a
+  // remainder, across q = 1 and q = 2 and beyond the support.
+  const CubicSpline2D k(0.3e-6);
+  std::vector<double> r2;
+  for (int i = 1; i <= 4001; ++i) {
+    const double q = 2.1 * i / 4001.0;
+    r2.push_back(q * k.h() * q * k.h());
+  }
+  for (const double q : {1.0, 2.0, std::nextafter(1.0, 0.0), std::nextafter(2.0, 0.0), std::nextafter(2.0, 3.0)})
+    r2.push_back(q * k.h() * q * k.h());
+  for (const int n : {0, 1, 2, 7, static_cast<int>(r2.size())}) {
+    std::vector<double> w(static_cast<std::size_t>(n)), f(static_cast<std::size_t>(n));
+    const int hits = k.values_within(n, r2.data(), w.data(), f.data());
+    int expected = 0;
+    for (int i = 0; i < n; ++i) {
+      const auto u = static_cast<std::size_t>(i);
+      double we = 0, fe = 0;
+      expected += static_cast<int>(k.both_within(std::sqrt(r2[u]), we, fe));
+      EXPECT_EQ(std::bit_cast<std::uint64_t>(w[u]), std::bit_cast<std::uint64_t>(we)) << "r² = " << r2[u];
+      EXPECT_EQ(std::bit_cast<std::uint64_t>(f[u]), std::bit_cast<std::uint64_t>(fe)) << "r² = " << r2[u];
+      EXPECT_EQ(k.within(std::sqrt(r2[u])), k.both_within(std::sqrt(r2[u]), we, fe));
+    }
+    EXPECT_EQ(hits, expected) << "n = " << n;
+  }
+  EXPECT_LT(k.values_within(static_cast<int>(r2.size()), r2.data(), std::vector<double>(r2.size()).data(),
+                            std::vector<double>(r2.size()).data()),
+            static_cast<int>(r2.size()));  // some lie beyond the support
 }
 
 TEST(Kernel, LatticeSumsAreConsistent) {

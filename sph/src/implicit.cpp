@@ -251,6 +251,7 @@ void Simulation::assemble_velocity(double dt, double alpha2, Eigen::VectorXd& rh
   using Entry = RowBuffer::Entry;
   rhs.resize(2 * n);
   const double* rho = p_.rho.data();
+  const double* vol = volume_.data();
   // The wall repulsion's stiffness, linearised like the membrane force: a
   // wall neighbour closer than dx adds βΔt k n nᵀ to the particle's own 2 × 2 block.
   const bool wall_rep = par_.sph.wall_repulsion;
@@ -259,14 +260,14 @@ void Simulation::assemble_velocity(double dt, double alpha2, Eigen::VectorXd& rh
   pairs_scratch_.assign(static_cast<std::size_t>(n), {-1, 0.0, 0.0, 0.0});
 #pragma omp parallel for schedule(static)
   for (int i = 0; i < n; ++i) {
-    const double vi = m / rho[i];
+    const double vi = vol[i];
     const double etai = viscosity_of(p_.kind[i]);
     double diag = 1.0 / dt, bx = 0.0;
     double sxx = 0.0, sxy = 0.0, syy = 0.0;  // the wall repulsion's Σ k n nᵀ
     Entry* e = buf.data() + off[i];
     int c = 0;
     for_each_neighbour(neighbours, i, [&](int j, double rx, double ry, double f) {
-      const double vj = m / rho[j];
+      const double vj = vol[j];
       double eta = etai;
       if (j < n) {
         const double etaj = viscosity_of(p_.kind[j]);
@@ -438,6 +439,7 @@ void Simulation::assemble_pressure(double dt, double dte, const Eigen::VectorXd&
   using Entry = RowBuffer::Entry;
   rhs.resize(n);
   const double* rho = p_.rho.data();
+  const double* vol = volume_.data();
   const double* p = p_.p.data();
   const Kind* kind = p_.kind.data();
   const int* owner = owner_.data();
@@ -448,14 +450,14 @@ void Simulation::assemble_pressure(double dt, double dte, const Eigen::VectorXd&
   const double dd = 2.0 * par_.sph.density_diffusion * kernel_.h() * num_.c0 / (num_.c0 * num_.c0 * dte);
 #pragma omp parallel for schedule(static)
   for (int i = 0; i < n; ++i) {
-    const double vi = m / rho[i];
+    const double vi = vol[i];
     const Kind ki = kind[i];
     const int owner_i = owner[i];
     double diag = inv_c2dt2 / rho[i], div = 0.0, diff = 0.0;
     Entry* e = buf.data() + off[i];
     int c = 0;
     for_each_neighbour(neighbours, i, [&](int j, double rx, double ry, double f) {
-      const double vj = m / rho[j];
+      const double vj = vol[j];
       const double vxj = j < n ? v[2 * j] : gx[static_cast<std::size_t>(j - n)];
       const double vyj = j < n ? v[2 * j + 1] : gy[static_cast<std::size_t>(j - n)];
       div += vj * f * ((v[2 * i] - vxj) * rx + (v[2 * i + 1] - vyj) * ry);  // −∇·v
@@ -492,7 +494,10 @@ void Simulation::step_implicit() {
 
   // 1. Velocity predictor.
   auto t0 = Clock::now();
-  wall_weights();
+  // The walls' kernel weights (wall_w_) and the volumes m/ρ (volume_) at
+  // these positions and densities are the last step's: its extrapolation and
+  // interaction pass found them after the drift (the constructor and
+  // restore() as well).
   // BDF2 with a variable step (ω = Δt/Δt_prev): (vⁿ⁺¹ − v_h)/(β Δt) = f(vⁿ⁺¹),
   // β = (1+ω)/(1+2ω), v_h = α1 vⁿ − α2 vⁿ⁻¹, α1 = (1+ω)²/(1+2ω), α2 = ω²/(1+2ω);
   // backward Euler (β = α1 = 1, α2 = 0) on the first step.
@@ -564,11 +569,11 @@ void Simulation::step_implicit() {
 #pragma omp parallel for schedule(static) reduction(max : v2max)
   for (int i = 0; i < n; ++i) {
     const double rhoi = p_.rho[i];
-    const double vi = m / rhoi;
+    const double vi = volume_[static_cast<std::size_t>(i)];
     double gx = 0.0, gy = 0.0;
     for_each_neighbour(neighbours, i, [&](int j, double rx, double ry, double f) {
       const double rhoj = p_.rho[j];
-      const double vj = m / rhoj;
+      const double vj = volume_[static_cast<std::size_t>(j)];
       const double pij = j < n ? (rhoj * dp[i] + rhoi * dp[j]) / (rhoi + rhoj) : dp[i];
       const double c = (vi * vi + vj * vj) * f * pij;
       gx += c * rx;

@@ -10,7 +10,9 @@
 #include "repulsion.hpp"
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <limits>
 #include <numbers>
@@ -229,8 +231,8 @@ SimulationState SimulationState::load(const io::Record& r) {
 }
 
 void Simulation::update_owners() {
-  owner_.resize(static_cast<std::size_t>(n_moving_));
-  for (int i = 0; i < n_moving_; ++i)
+  owner_.resize(static_cast<std::size_t>(p_.size()));
+  for (int i = 0; i < p_.size(); ++i)
     owner_[static_cast<std::size_t>(i)] = owner_by_id_[static_cast<std::size_t>(p_.id[i])];
 }
 
@@ -449,6 +451,7 @@ void Simulation::pair_pass() {
   const int* owner = owner_.data();
   const int n_moving = n_moving_;
   const bool immersed = immersed_;
+  const CubicSpline2D kernel = kernel_;  // a copy in registers: the stores below cannot alias it
   if constexpr (Rates) update_volumes();
 #pragma omp parallel
   {
@@ -481,19 +484,25 @@ void Simulation::pair_pass() {
         cr2[static_cast<std::size_t>(c)] = r2;
         c += static_cast<int>(r2 < s2 && !marker);
       }
-      // Their kernel values; a pair whose q rounds to 2 has none and is dropped.
-      int e = 0;
-      for (int k = 0; k < c; ++k) {
-        const auto u = static_cast<std::size_t>(k), v = static_cast<std::size_t>(e);
-        double w, f;
-        const bool within = kernel_.both_within(std::sqrt(cr2[u]), w, f);
-        pj[b + e] = cj[u];
-        pw[b + e] = w;
-        pf[b + e] = f;
-        cj[v] = cj[u];
-        crx[v] = crx[u];
-        cry[v] = cry[u];
-        e += static_cast<int>(within);
+      // Their kernel values, each pair in its place (no pair depends on
+      // another: CubicSpline2D::values_within() takes two at a time).
+      for (int k = 0; k < c; ++k) pj[b + k] = cj[static_cast<std::size_t>(k)];
+      int e = kernel.values_within(c, cr2.data(), pw + b, pf + b);
+      // A pair whose q rounds to 2 has no kernel value and is dropped (rare:
+      // the candidates were taken within the support).
+      if (e < c) {
+        e = 0;
+        for (int k = 0; k < c; ++k) {
+          const auto u = static_cast<std::size_t>(k), v = static_cast<std::size_t>(e);
+          const bool within = kernel.within(std::sqrt(cr2[u]));
+          pj[b + e] = pj[b + k];
+          pw[b + e] = pw[b + k];
+          pf[b + e] = pf[b + k];
+          cj[v] = cj[u];
+          crx[v] = crx[u];
+          cry[v] = cry[u];
+          e += static_cast<int>(within);
+        }
       }
       end[i] = b + e;
       if constexpr (Rates) {
@@ -507,7 +516,10 @@ void Simulation::pair_pass() {
           const int j = cj[u];
           const double vjf = vol[j] * pf[b + k];
           div += vjf * ((vxi - vx[j]) * crx[u] + (vyi - vy[j]) * cry[u]);
-          if (one_body(ki, owner_i, kind, owner, n_moving, j)) diff += (rhoi - rho[j]) * vjf;
+          // Added as +0 outside one body, without a branch: diff starts at +0
+          // and a sum is −0 only of two −0, so +0 leaves every bit of it.
+          const auto keep = -static_cast<std::uint64_t>(one_body(ki, owner_i, kind, owner, n_moving, j));
+          diff += std::bit_cast<double>(keep & std::bit_cast<std::uint64_t>((rhoi - rho[j]) * vjf));
         }
         p_.drho[i] = rhoi * div + delta_term * diff;
       }

@@ -6,8 +6,13 @@
 ///        = σ/4 (2 − q)³               1 ≤ q < 2,   q = r/h, σ = 10/(7π h²)
 
 #include <bit>
+#include <cmath>
 #include <cstdint>
 #include <numbers>
+
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 namespace rbc::sph {
 
@@ -59,6 +64,44 @@ class CubicSpline2D {
     f = std::bit_cast<double>((inner & std::bit_cast<std::uint64_t>(f_inner)) |
                               (~inner & std::bit_cast<std::uint64_t>(f_outer)));
     return q < 2.0;
+  }
+  /// \brief Whether r lies within the support, by both_within()'s test.
+  [[nodiscard]] bool within(double r) const { return r * inv_h_ < 2.0; }
+
+  /// \brief both_within(√r2[k], w[k], f[k]) for k < n, returning how many
+  /// lie within. On x86-64 two pairs at a time (SSE2, part of every x86-64
+  /// CPU), each operation the one both_within() does, in its order: every
+  /// result is the same to the bit.
+  int values_within(int n, const double* __restrict r2, double* __restrict w, double* __restrict f) const {
+    int hits = 0, k = 0;
+#if defined(__SSE2__)
+    // both_within()'s products of constants, formed as its expressions form them (left to right).
+    const __m128d inv_h = _mm_set1_pd(inv_h_), sigma = _mm_set1_pd(sigma_);
+    const __m128d one = _mm_set1_pd(1.0), two = _mm_set1_pd(2.0);
+    const __m128d c15 = _mm_set1_pd(1.5), c075 = _mm_set1_pd(0.75), c225 = _mm_set1_pd(2.25);
+    const __m128d m3 = _mm_set1_pd(-3.0);
+    const __m128d f_in = _mm_set1_pd(sigma_ * inv_h_ * inv_h_);
+    const __m128d w_out = _mm_set1_pd(0.25 * sigma_);
+    const __m128d f_out = _mm_set1_pd(-0.75 * sigma_ * inv_h_);
+    for (; k + 1 < n; k += 2) {
+      const __m128d r = _mm_sqrt_pd(_mm_loadu_pd(r2 + k));
+      const __m128d q = _mm_mul_pd(r, inv_h);
+      const __m128d t = _mm_sub_pd(two, q);
+      // σ ((1 − (1.5 q) q) + ((0.75 q) q) q)
+      const __m128d wi = _mm_mul_pd(sigma, _mm_add_pd(_mm_sub_pd(one, _mm_mul_pd(_mm_mul_pd(c15, q), q)),
+                                                      _mm_mul_pd(_mm_mul_pd(_mm_mul_pd(c075, q), q), q)));
+      const __m128d fi = _mm_mul_pd(f_in, _mm_add_pd(m3, _mm_mul_pd(c225, q)));  // ((σ/h)/h) (−3 + 2.25 q)
+      const __m128d wo = _mm_mul_pd(_mm_mul_pd(_mm_mul_pd(w_out, t), t), t);     // (((σ/4) t) t) t
+      const __m128d fo = _mm_div_pd(_mm_mul_pd(_mm_mul_pd(f_out, t), t), r);     // (((−3σ/4)/h) t) t / r
+      const __m128d inner = _mm_cmplt_pd(q, one);
+      _mm_storeu_pd(w + k, _mm_or_pd(_mm_and_pd(inner, wi), _mm_andnot_pd(inner, wo)));
+      _mm_storeu_pd(f + k, _mm_or_pd(_mm_and_pd(inner, fi), _mm_andnot_pd(inner, fo)));
+      const int within = _mm_movemask_pd(_mm_cmplt_pd(q, two));
+      hits += (within & 1) + (within >> 1);
+    }
+#endif
+    for (; k < n; ++k) hits += static_cast<int>(both_within(std::sqrt(r2[k]), w[k], f[k]));
+    return hits;
   }
 
  private:

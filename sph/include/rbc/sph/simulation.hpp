@@ -158,7 +158,9 @@ class Simulation {
   /// values and the arrays so that the pair passes' inner loops keep them in
   /// registers and their raw pointers.
   [[nodiscard]] static bool one_body(Kind ki, int owner_i, const Kind* kind, const int* owner, int n_moving, int j) {
-    return j < n_moving && kind[j] == ki && (ki != Kind::cytoplasm || owner[j] == owner_i);
+    // Without short circuits (kind and owner cover the walls too): the pair
+    // passes ask it of pairs in no predictable order.
+    return (j < n_moving) & (kind[j] == ki) & ((ki != Kind::cytoplasm) | (owner[j] == owner_i));
   }
   /// \brief The same by particle id (walls: −1).
   [[nodiscard]] int owner_of_id(int id) const;
@@ -234,7 +236,7 @@ class Simulation {
   std::vector<double> wall_u_;  ///< prescribed wall x-velocity, by wall index
   std::vector<CellCoupling> cells_;
   std::vector<int> owner_by_id_;  ///< by particle id: the cell of a cytoplasm or membrane particle, −1 otherwise
-  std::vector<int> owner_;        ///< the same by particle index, moving particles (set at every sort)
+  std::vector<int> owner_;        ///< the same by particle index, every particle (set at every sort)
   void update_owners();
   NeighbourLists lists_;
   std::vector<double> grad_cx_, grad_cy_;  ///< ∇C_i of the last interaction pass
