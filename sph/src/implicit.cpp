@@ -565,15 +565,16 @@ void Simulation::step_implicit() {
 
   // 3. Correction, pressure and density, drift.
   const double c2 = num_.c0 * num_.c0;
+  const double* vol = volume_.data();  // m/ρ at these densities (the last interaction pass's)
   double v2max = 0.0;
 #pragma omp parallel for schedule(static) reduction(max : v2max)
   for (int i = 0; i < n; ++i) {
     const double rhoi = p_.rho[i];
-    const double vi = volume_[static_cast<std::size_t>(i)];
+    const double vi = vol[i];
     double gx = 0.0, gy = 0.0;
     for_each_neighbour(neighbours, i, [&](int j, double rx, double ry, double f) {
       const double rhoj = p_.rho[j];
-      const double vj = volume_[static_cast<std::size_t>(j)];
+      const double vj = vol[j];
       const double pij = j < n ? (rhoj * dp[i] + rhoi * dp[j]) / (rhoi + rhoj) : dp[i];
       const double c = (vi * vi + vj * vj) * f * pij;
       gx += c * rx;

@@ -455,19 +455,18 @@ void Simulation::pair_pass() {
   if constexpr (Rates) update_volumes();
 #pragma omp parallel
   {
-    // Each thread's scratch for one particle's candidates: j, r_x, r_y, r².
-    std::vector<int> cj;
+    // Each thread's scratch for one particle's candidates: r_x, r_y, r² (j
+    // goes straight to the particle's own range of pair_j_).
     std::vector<double> crx, cry, cr2;
 #pragma omp for schedule(static)
     for (int i = 0; i < n_moving; ++i) {
       const double xi = x[i], yi = y[i];
       const bool marker_i = immersed && kind[i] == Kind::membrane;
       const int b = start[i], len = start[i + 1] - b;
-      if (static_cast<int>(cj.size()) < len) {
-        cj.resize(static_cast<std::size_t>(len));
-        crx.resize(cj.size());
-        cry.resize(cj.size());
-        cr2.resize(cj.size());
+      if (static_cast<int>(cr2.size()) < len) {
+        crx.resize(static_cast<std::size_t>(len));
+        cry.resize(crx.size());
+        cr2.resize(crx.size());
       }
       // The pairs within the support, found without a branch on where j
       // lies: every entry is written, and only one within advances c.
@@ -478,7 +477,7 @@ void Simulation::pair_pass() {
         const double ry = yi - y[j];
         const double r2 = rx * rx + ry * ry;
         const bool marker = marker_i || (immersed && kind[j] == Kind::membrane);  // a marker is in no fluid sum
-        cj[static_cast<std::size_t>(c)] = j;
+        pj[b + c] = j;
         crx[static_cast<std::size_t>(c)] = rx;
         cry[static_cast<std::size_t>(c)] = ry;
         cr2[static_cast<std::size_t>(c)] = r2;
@@ -486,7 +485,6 @@ void Simulation::pair_pass() {
       }
       // Their kernel values, each pair in its place (no pair depends on
       // another: CubicSpline2D::values_within() takes two at a time).
-      for (int k = 0; k < c; ++k) pj[b + k] = cj[static_cast<std::size_t>(k)];
       int e = kernel.values_within(c, cr2.data(), pw + b, pf + b);
       // A pair whose q rounds to 2 has no kernel value and is dropped (rare:
       // the candidates were taken within the support).
@@ -498,7 +496,6 @@ void Simulation::pair_pass() {
           pj[b + e] = pj[b + k];
           pw[b + e] = pw[b + k];
           pf[b + e] = pf[b + k];
-          cj[v] = cj[u];
           crx[v] = crx[u];
           cry[v] = cry[u];
           e += static_cast<int>(within);
@@ -513,7 +510,7 @@ void Simulation::pair_pass() {
         double div = 0.0, diff = 0.0;
         for (int k = 0; k < e; ++k) {
           const auto u = static_cast<std::size_t>(k);
-          const int j = cj[u];
+          const int j = pj[b + k];
           const double vjf = vol[j] * pf[b + k];
           div += vjf * ((vxi - vx[j]) * crx[u] + (vyi - vy[j]) * cry[u]);
           // Added as +0 outside one body, without a branch: diff starts at +0
