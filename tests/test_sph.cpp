@@ -4,6 +4,7 @@
 #include <rbc/sph/band_lu.hpp>
 #include <rbc/sph/kernel.hpp>
 #include <rbc/sph/linear_solver.hpp>
+#include <rbc/sph/row_product.hpp>
 #include <rbc/sph/setup.hpp>
 #include <rbc/sph/simulation.hpp>
 
@@ -546,6 +547,52 @@ TEST(Kernel, GradientIsTheDerivativeOfTheKernel) {
     EXPECT_DOUBLE_EQ(w, k.w(r));
     EXPECT_DOUBLE_EQ(f, k.grad_factor(r));
   }
+}
+
+TEST(RowProduct, SumsEachRowInItsOwnOrderToTheBit) {
+  // The solves' product four rows at a time against the one-row loop, bit for
+  // bit, for one and for two interleaved components: rows of 0 to 45 entries
+  // (rows shorter and longer than their group's common length), values over
+  // six decades so that another order of addition would show, and a row count
+  // that leaves a group of three.
+  const int n = 203;
+  std::vector<Eigen::Triplet<double>> t;
+  std::uint64_t s = 12345;
+  auto next = [&s] {  // a 64-bit LCG: the same matrix on every platform
+    s = s * 6364136223846793005ULL + 1442695040888963407ULL;
+    return static_cast<double>(s >> 11) / 9007199254740992.0;
+  };
+  for (int r = 0; r < n; ++r) {
+    const int len = r % 17 == 5 ? 0 : static_cast<int>(46 * next());
+    for (int k = 0; k < len; ++k)
+      t.emplace_back(r, static_cast<int>(n * next()), (next() - 0.5) * std::pow(10.0, 6.0 * next() - 3.0));
+  }
+  SparseMatrix a(n, n);
+  a.setFromTriplets(t.begin(), t.end());
+  a.makeCompressed();
+  std::vector<double> x(2 * n);
+  for (double& v : x) v = (next() - 0.5) * std::pow(10.0, 4.0 * next() - 2.0);
+  std::vector<double> y1(n), y2(2 * n);
+  row_product<1>(a, x.data(), y1.data());
+  row_product<2>(a, x.data(), y2.data());
+  const int* outer = a.outerIndexPtr();
+  const int* inner = a.innerIndexPtr();
+  const double* val = a.valuePtr();
+  int reversed_differs = 0;
+  for (int r = 0; r < n; ++r) {
+    double s1 = 0.0, sx = 0.0, sy = 0.0, back = 0.0;
+    for (int k = outer[r]; k < outer[r + 1]; ++k) {
+      s1 += val[k] * x[inner[k]];
+      sx += val[k] * x[2 * inner[k]];
+      sy += val[k] * x[2 * inner[k] + 1];
+    }
+    for (int k = outer[r + 1] - 1; k >= outer[r]; --k) back += val[k] * x[inner[k]];
+    reversed_differs += static_cast<int>(back != s1);
+    EXPECT_EQ(std::bit_cast<std::uint64_t>(y1[r]), std::bit_cast<std::uint64_t>(s1)) << "row " << r;
+    EXPECT_EQ(std::bit_cast<std::uint64_t>(y2[2 * r]), std::bit_cast<std::uint64_t>(sx)) << "row " << r;
+    EXPECT_EQ(std::bit_cast<std::uint64_t>(y2[2 * r + 1]), std::bit_cast<std::uint64_t>(sy)) << "row " << r;
+  }
+  EXPECT_GT(reversed_differs, n / 4);  // the order of addition does show in these sums
 }
 
 TEST(Kernel, ValuesWithinAreBothWithinToTheBit) {

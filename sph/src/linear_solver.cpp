@@ -1,6 +1,7 @@
 #include <rbc/sph/linear_solver.hpp>
 
 #include <rbc/sph/band_lu.hpp>
+#include <rbc/sph/row_product.hpp>
 
 #include <Eigen/IterativeLinearSolvers>
 #include <Eigen/LU>
@@ -1151,14 +1152,10 @@ SolveReport conjugate_gradients(const SparseMatrix& a, const TwoLevel& m, const 
   double rz = m.apply(r, p, rc);
   int i = 0;
   while (i < max_iter) {
-    double pq = 0.0;
+    row_product<1>(a, p.data(), q.data());
+    double pq = 0.0;  // over the rows as the threads took them when the product was fused with it
 #pragma omp parallel for schedule(static) reduction(+ : pq)
-    for (int row = 0; row < n; ++row) {
-      double s = 0.0;
-      for (int k = outer[row]; k < outer[row + 1]; ++k) s += val[k] * p[inner[k]];
-      q[row] = s;
-      pq += p[row] * s;
-    }
+    for (int row = 0; row < n; ++row) pq += p[row] * q[row];
     const double alpha = rz / pq;
     r2 = 0.0;
 #pragma omp parallel for schedule(static) reduction(+ : r2)
@@ -1254,22 +1251,8 @@ class BlockSolver final : public EigenSolver<Eigen::BiCGSTAB<SparseMatrix, Block
 }  // namespace
 
 void VelocitySystem::apply(const Eigen::VectorXd& x, Eigen::VectorXd& y) const {
-  const int n = static_cast<int>(scalar.rows());
-  const int* outer = scalar.outerIndexPtr();
-  const int* inner = scalar.innerIndexPtr();
-  const double* val = scalar.valuePtr();
-  y.resize(2 * n);
-#pragma omp parallel for schedule(static)
-  for (int r = 0; r < n; ++r) {
-    double sx = 0.0, sy = 0.0;
-    for (int k = outer[r]; k < outer[r + 1]; ++k) {
-      const int c = inner[k];
-      sx += val[k] * x[2 * c];
-      sy += val[k] * x[2 * c + 1];
-    }
-    y[2 * r] = sx;
-    y[2 * r + 1] = sy;
-  }
+  y.resize(2 * scalar.rows());
+  row_product<2>(scalar, x.data(), y.data());
   add_extra(*this, 1.0, x, y);
 }
 
