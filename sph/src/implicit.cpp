@@ -258,21 +258,19 @@ void Simulation::assemble_velocity(double dt, double alpha2, Eigen::VectorXd& rh
   const double r0_sq = num_.spacing * num_.spacing, d_rep = num_.c0 * num_.c0;
   std::vector<VelocitySystem::PairBlock>& pairs = sys.pair_blocks;
   pairs_scratch_.assign(static_cast<std::size_t>(n), {-1, 0.0, 0.0, 0.0});
+  const PairViscosity pair_eta = pair_viscosity();
 #pragma omp parallel for schedule(static)
   for (int i = 0; i < n; ++i) {
     const double vi = vol[i];
-    const double etai = viscosity_of(p_.kind[i]);
+    const Kind ki = p_.kind[i];
+    const double etai = viscosity_of(ki);
     double diag = 1.0 / dt, bx = 0.0;
     double sxx = 0.0, sxy = 0.0, syy = 0.0;  // the wall repulsion's Σ k n nᵀ
     Entry* e = buf.data() + off[i];
     int c = 0;
     for_each_neighbour(neighbours, i, [&](int j, double rx, double ry, double f) {
       const double vj = vol[j];
-      double eta = etai;
-      if (j < n) {
-        const double etaj = viscosity_of(p_.kind[j]);
-        eta = 2.0 * etai * etaj / (etai + etaj);
-      }
+      const double eta = j < n ? pair_eta(ki, p_.kind[j]) : etai;
       const double kij = -(vi * vi + vj * vj) * f * eta * inv_m;  // ≥ 0
       diag += kij;
       if (j < n) {

@@ -242,6 +242,16 @@ double Simulation::viscosity_of(Kind k) const {
   return k == Kind::cytoplasm ? par_.fluid.cytoplasm_viscosity : par_.fluid.viscosity;
 }
 
+Simulation::PairViscosity Simulation::pair_viscosity() const {
+  PairViscosity v;
+  for (const Kind ki : {Kind::plasma, Kind::cytoplasm, Kind::membrane, Kind::wall})
+    for (const Kind kj : {Kind::plasma, Kind::cytoplasm, Kind::membrane, Kind::wall}) {
+      const double etai = viscosity_of(ki), etaj = kj == Kind::wall ? etai : viscosity_of(kj);
+      v.eta[4 * static_cast<std::size_t>(ki) + static_cast<std::size_t>(kj)] = 2.0 * etai * etaj / (etai + etaj);
+    }
+  return v;
+}
+
 void Simulation::rebuild_lists() {
   // Sorting permutes the moving particles; the shift gradients follow them.
   lists_.rebuild(p_, n_moving_);
@@ -330,6 +340,7 @@ void Simulation::interactions_impl() {
   const Kind* kind = p_.kind.data();
   const int n_moving = n_moving_;
   const double* vol = update_volumes();
+  const PairViscosity pair_eta = pair_viscosity();
   // Repulsion (the source's penetration control): Lennard-Jones-like, acting
   // between a fluid particle and a wall particle closer than r0 = dx.
   const double r0 = num_.spacing;
@@ -366,10 +377,7 @@ void Simulation::interactions_impl() {
           pij += rhoj * di / (rhoi + rhoj);
       }
       double eta = etai;
-      if constexpr (!UniformViscosity) {
-        const double etaj = j >= n_moving ? etai : viscosity_of(kind[j]);
-        eta = 2.0 * etai * etaj / (etai + etaj);
-      }
+      if constexpr (!UniformViscosity) eta = pair_eta(ki, j >= n_moving ? Kind::wall : kind[j]);
       const double c = (vi2 + vj * vj) * f;
       if constexpr (Viscous) {
         axi += c * (-pij * rx + eta * dvx);

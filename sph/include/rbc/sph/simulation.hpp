@@ -37,6 +37,7 @@
 
 #include <Eigen/Core>
 
+#include <array>
 #include <memory>
 #include <optional>
 #include <string>
@@ -226,6 +227,16 @@ class Simulation {
   void membrane_repulsion();
   void choose_dt(double limit_to);
   [[nodiscard]] double viscosity_of(Kind k) const;
+  /// The viscosity of a pair of kinds, the harmonic mean 2 η_i η_j / (η_i + η_j)
+  /// of their viscosities, each pair's division done once (a pair of kinds,
+  /// not of particles); a wall takes the other particle's viscosity.
+  struct PairViscosity {
+    std::array<double, 16> eta{};
+    [[nodiscard]] double operator()(Kind i, Kind j) const {
+      return eta[4 * static_cast<std::size_t>(i) + static_cast<std::size_t>(j)];
+    }
+  };
+  [[nodiscard]] PairViscosity pair_viscosity() const;
 
   cases::ChannelGeometry channel_;
   CubicSpline2D kernel_;
