@@ -8,7 +8,7 @@
 /// pressure's S p and the velocity's S ⊗ I₂ v, about 30 entries a row). The
 /// one-row loop waits on every addition for the one before it; summing four
 /// rows side by side lets those additions overlap. No bit of any result
-/// changes; study A's velocity solves take 5-10 % less time (docs/BENCHMARKS.md 14).
+/// changes; study A's velocity solves took 5-20 % less time (docs/BENCHMARKS.md 14).
 
 #include <rbc/sph/linear_solver.hpp>
 
