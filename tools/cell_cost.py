@@ -7,7 +7,7 @@ study A's without the stenosis (45 um long, 9.8 um high, everything else
 study A's); --channel stenosis keeps the throat (up to 4 cells).
 
     tools/cell_cost.py RBCFLOW OUTDIR [--end 0.02ms] [--counts 0,1,2,4,8] [--methods sph,ib]
-                       [--channel straight|stenosis] [--repeat 1] [--perf] [--set KEY=VALUE ...]
+                       [--channel straight|stenosis] [--repeat 1] [--perf [--by-function N]] [--set KEY=VALUE ...]
 
 The cells' own cost is (time per step with n cells − without) / (with n
 cells), and beyond the first cell (with n − with one) / (with n): the membrane forces, the coupling (SPH: node particles, membrane
@@ -23,9 +23,12 @@ substeps, the membrane-fluid repulsion, the contact, the markers' constraint
 and preconditioner, the cells' checks and bookkeeping, and whatever library
 code they call) against the fluid's passes. Code the compiler inlined into a
 fluid function (the membrane blocks' assembly into the velocity system) is
-counted as the fluid's."""
+counted as the fluid's. --by-function N then lists, for each SPH run with
+cells, the N cell functions its cells' samples were charged to (a sample to
+the innermost cell function of its stack), as shares of all its samples."""
 
 import argparse
+import collections
 import json
 import os
 import re
@@ -121,14 +124,33 @@ def stacks(script_text):
 PERF_RECORD = ["perf", "record", "-q", "--call-graph", "dwarf,32768", "-F", "1000"]
 
 
-def perf_shares(data):
-    """Samples of a perf.data file recorded with call stacks: (cells' own, all)."""
-    out = subprocess.run(["perf", "script", "-i", data], capture_output=True, text=True, check=True).stdout
-    cells = total = 0
-    for stack in stacks(out):
+def innermost_cells_function(stack):
+    """The cells' function a cells' sample is charged to (the innermost frame
+    of its stack that is the cells' code, its bare name), or None for a
+    fluid's sample."""
+    if not is_cells_sample(stack):
+        return None
+    return next(bare_name(sym) for sym in stack if is_cells_code(sym))
+
+
+def split_samples(script_text):
+    """(cells' own, all, the cells' samples counted by innermost cell function)
+    of `perf script`'s text."""
+    by_function = collections.Counter()
+    total = 0
+    for stack in stacks(script_text):
         total += 1
-        cells += is_cells_sample(stack)
-    return cells, total
+        name = innermost_cells_function(stack)
+        if name is not None:
+            by_function[name] += 1
+    return sum(by_function.values()), total, by_function
+
+
+def perf_shares(data):
+    """Samples of a perf.data file recorded with call stacks: (cells' own, all,
+    the cells' by function)."""
+    out = subprocess.run(["perf", "script", "-i", data], capture_output=True, text=True, check=True).stdout
+    return split_samples(out)
 
 
 STRAIGHT = """[geometry]
@@ -187,15 +209,21 @@ def main():
     ap.add_argument("--channel", choices=["straight", "stenosis"], default="straight")
     ap.add_argument("--repeat", type=int, default=1, help="runs of each point; the fastest counts (timing noise)")
     ap.add_argument("--perf", action="store_true", help="SPH: also the cells' own share of each run's samples")
+    ap.add_argument("--by-function", type=int, default=0, metavar="N",
+                    help="with --perf: after the table, each SPH run's N largest cell functions "
+                         "(the innermost cell function of a sample's stack) as shares of its samples")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="a case key for every run (repeatable), e.g. sph.membrane_coupling=immersed")
     a = ap.parse_args()
+    if a.by_function > 0 and not a.perf:
+        sys.exit("--by-function splits the samples --perf records: give --perf too")
     if a.perf and shutil.which("perf") is None:
         sys.exit("--perf needs perf (apt-get install linux-perf)")
     counts = [int(c) for c in a.counts.split(",")]
     own = " cells' own code (perf) |" if a.perf else ""
     print("| method | cells | steps | loop (s) | per step (ms) | share beyond no cell | share beyond one cell |" + own)
     print("|---|---|---|---|---|---|---|" + ("---|" if a.perf else ""))
+    splits = []  # (number of cells, samples, the cells' samples by function) of each SPH run with cells
     for method in a.methods.split(","):
         base = one = None
         for n in counts:
@@ -211,8 +239,10 @@ def main():
                     # among it, runs once per run, not per step).
                     delay = int(1000 * (setup + STARTUP_S))
                     run(a.rbcflow, method, n, a.end, folder, a.channel, perf=True, sets=a.set, delay_ms=delay)
-                    cells, total = perf_shares(os.path.join(folder, "perf.data"))
+                    cells, total, by_function = perf_shares(os.path.join(folder, "perf.data"))
                     col = f" {100 * cells / max(1, total):.1f} % of {total} |"
+                    if n > 0:
+                        splits.append((n, total, by_function))
             per = loop / steps
             if n == 0:
                 base = per
@@ -221,6 +251,12 @@ def main():
             share = "—" if base is None or n == 0 else f"{100 * (per - base) / per:.1f} %"
             beyond = "—" if one is None or n <= 1 else f"{100 * (per - one) / per:.1f} %"
             print(f"| {method} | {n} | {steps} | {loop:.2f} | {1e3 * per:.3f} | {share} | {beyond} |" + col, flush=True)
+    for n, total, by_function in splits if a.by_function > 0 else []:
+        print(f"\nsph, {n} cells: the cells' own code by function ({total} samples)\n")
+        print("| function | share of the samples | samples |")
+        print("|---|---|---|")
+        for name, count in by_function.most_common(a.by_function):
+            print(f"| `{name}` | {100 * count / max(1, total):.2f} % | {count} |")
     return 0
 
 

@@ -78,3 +78,12 @@ def test_an_operators_brackets_are_part_of_its_name():
     assert cell_cost.bare_name("std::operator<< <char>(std::ostream&)::" + ANON + "ReducedMarkerSchur::solve") \
         == "std::operatorltlt ::rbc::sph::::ReducedMarkerSchur::solve"
     assert cell_cost.bare_name(ANON + "Group::operator()(int) const") == "rbc::sph::::Group::operatorcall const"
+
+
+def test_the_cells_samples_are_split_by_their_innermost_cell_function():
+    cells, total, by_function = cell_cost.split_samples(SCRIPT)
+    assert (cells, total) == (2, 4)
+    # BandLu::solve called from ReducedMarkerSchur::solve is BandLu's; malloc
+    # called from the factorisation is the factorisation's; the fluid's two
+    # samples are charged to no cell function
+    assert dict(by_function) == {"rbc::sph::BandLu::solve": 1, "rbc::sph::::ReducedMarkerSchur::factorize": 1}
