@@ -216,7 +216,7 @@ def main():
                     help="a case key for every run (repeatable), e.g. sph.membrane_coupling=immersed")
     a = ap.parse_args()
     if a.by_function > 0 and not a.perf:
-        sys.exit("--by-function splits the samples --perf records: give --perf too")
+        ap.error("--by-function splits the samples --perf records: give --perf too")
     if a.perf and shutil.which("perf") is None:
         sys.exit("--perf needs perf (apt-get install linux-perf)")
     counts = [int(c) for c in a.counts.split(",")]
