@@ -85,7 +85,12 @@ void compress_rows(int n, std::vector<Entry>& buf, const std::vector<int>& off, 
             b[q] = e;
           }
         }
-      } else if (l > 96) {  // the long rows (membrane nodes: all nodes' columns) take std::sort
+      } else if (l > 96) {
+        // The long rows take std::sort: with sph.membrane_coupling = "particles"
+        // the membrane nodes' (all nodes' columns); in study A by the default,
+        // about 280 fluid rows a step next to the walls (97-118 entries: each
+        // wall neighbour's no-slip velocity brings its extrapolation's fluid
+        // particles again).
         std::sort(b, b + len[r], [](const Entry& x, const Entry& y) { return x.col < y.col; });
         for (int k = 0; k < len[r]; ++k) {
           if (m > 0 && b[m - 1].col == b[k].col)
