@@ -92,15 +92,21 @@ def is_cells_code(sym):
     return names_one_of(sym, CELL_SYMBOLS)
 
 
-def is_cells_sample(stack):
-    """Whether a sample is the cells': its call stack (innermost frame first)
-    meets a cell function before any function of FLUID_SYMBOLS."""
+def innermost_cells_function(stack):
+    """The cells' function a sample is charged to: the bare name of the first
+    cell function its call stack (innermost frame first) meets before any
+    function of FLUID_SYMBOLS, or None (a fluid's sample)."""
     for sym in stack:
         if names_one_of(sym, FLUID_SYMBOLS):
-            return False
+            return None
         if is_cells_code(sym):
-            return True
-    return False
+            return bare_name(sym)
+    return None
+
+
+def is_cells_sample(stack):
+    """Whether a sample is the cells' (innermost_cells_function finds one)."""
+    return innermost_cells_function(stack) is not None
 
 
 FRAME = re.compile(r"\s+[0-9a-f]+ (.*?)(\+0x[0-9a-f]+)? \(")
@@ -122,15 +128,6 @@ def stacks(script_text):
 
 
 PERF_RECORD = ["perf", "record", "-q", "--call-graph", "dwarf,32768", "-F", "1000"]
-
-
-def innermost_cells_function(stack):
-    """The cells' function a cells' sample is charged to (the innermost frame
-    of its stack that is the cells' code, its bare name), or None for a
-    fluid's sample."""
-    if not is_cells_sample(stack):
-        return None
-    return next(bare_name(sym) for sym in stack if is_cells_code(sym))
 
 
 def split_samples(script_text):

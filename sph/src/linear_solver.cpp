@@ -1130,16 +1130,12 @@ SolveReport bicgstab(const Operator& a, const Preconditioner& m, const Eigen::Ve
 SolveReport conjugate_gradients(const SparseMatrix& a, const TwoLevel& m, const Eigen::VectorXd& b, Eigen::VectorXd& x,
                                 double tol, int max_iter) {
   const auto n = static_cast<int>(b.size());
-  const int* outer = a.outerIndexPtr();
-  const int* inner = a.innerIndexPtr();
-  const double* val = a.valuePtr();
   Eigen::VectorXd r(n), p(n), z(n), q(n), rc;
+  row_product<1>(a, x.data(), r.data());  // A x, then r = b − A x
   double b2 = 0.0, r2 = 0.0;
 #pragma omp parallel for schedule(static) reduction(+ : b2, r2)
   for (int i = 0; i < n; ++i) {
-    double ax = 0.0;
-    for (int k = outer[i]; k < outer[i + 1]; ++k) ax += val[k] * x[inner[k]];
-    r[i] = b[i] - ax;
+    r[i] = b[i] - r[i];
     b2 += b[i] * b[i];
     r2 += r[i] * r[i];
   }
