@@ -248,12 +248,13 @@ def main():
             share = "—" if base is None or n == 0 else f"{100 * (per - base) / per:.1f} %"
             beyond = "—" if one is None or n <= 1 else f"{100 * (per - one) / per:.1f} %"
             print(f"| {method} | {n} | {steps} | {loop:.2f} | {1e3 * per:.3f} | {share} | {beyond} |" + col, flush=True)
-    for n, total, by_function in splits if a.by_function > 0 else []:
-        print(f"\nsph, {n} cells: the cells' own code by function ({total} samples)\n")
-        print("| function | share of the samples | samples |")
-        print("|---|---|---|")
-        for name, count in by_function.most_common(a.by_function):
-            print(f"| `{name}` | {100 * count / max(1, total):.2f} % | {count} |")
+    if a.by_function > 0:
+        for n, total, by_function in splits:
+            print(f"\nsph, {n} cells: the cells' own code by function ({total} samples)\n")
+            print("| function | share of the samples | samples |")
+            print("|---|---|---|")
+            for name, count in by_function.most_common(a.by_function):
+                print(f"| `{name}` | {100 * count / max(1, total):.2f} % | {count} |")
     return 0
 
 
