@@ -22,9 +22,13 @@ if(RBC_BUILD_TESTS)
            COMMAND bench_stress --quick --scheme implicit --coupling immersed)
   # The combined grid's CI subset (six of its 100 combinations, a coarse resolution).
   add_test(NAME StressSuite.GridSubsetHasNoUncaughtNonPhysicalRun COMMAND bench_stress --grid 100 --quick)
-  set(_stress_tests StressSuite.QuickSubsetHasNoUncaughtNonPhysicalRun
-                    StressSuite.ImplicitQuickSubsetHasNoUncaughtNonPhysicalRun
-                    StressSuite.ImmersedQuickSubsetHasNoUncaughtNonPhysicalRun StressSuite.GridSubsetHasNoUncaughtNonPhysicalRun)
+  # The same six by the product's default scheme and coupling.
+  add_test(NAME StressSuite.DefaultGridSubsetHasNoUncaughtNonPhysicalRun
+           COMMAND bench_stress --grid 100 --quick --scheme implicit --coupling immersed)
+  set(_stress_tests
+      StressSuite.QuickSubsetHasNoUncaughtNonPhysicalRun StressSuite.ImplicitQuickSubsetHasNoUncaughtNonPhysicalRun
+      StressSuite.ImmersedQuickSubsetHasNoUncaughtNonPhysicalRun StressSuite.GridSubsetHasNoUncaughtNonPhysicalRun
+      StressSuite.DefaultGridSubsetHasNoUncaughtNonPhysicalRun)
   if(TARGET rbc_ib)
     add_test(NAME StressSuite.IbQuickSubsetHasNoUncaughtNonPhysicalRun COMMAND bench_stress --quick --method ib)
     add_test(NAME StressSuite.IbGridSubsetHasNoUncaughtNonPhysicalRun COMMAND bench_stress --grid 100 --quick --method

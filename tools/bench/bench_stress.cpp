@@ -40,6 +40,10 @@
 //   bench_stress [--quick] [--end-ms 0.15] [--method sph|ib] [--scheme explicit|implicit]
 //                [--coupling particles|immersed]
 //   bench_stress --grid N [--seed S] [--runs K-L] [--quick] [--end-ms 0.1] [--method sph|ib]
+//                [--scheme explicit|implicit] [--coupling particles|immersed]
+//
+// The product's default (sph.time_integration = "implicit", membrane_coupling
+// = "immersed") is `--scheme implicit --coupling immersed`, in either mode.
 #include <rbc/cases/reader.hpp>
 #include <rbc/membrane/metrics.hpp>
 #include <rbc/sph/simulation.hpp>
@@ -222,8 +226,8 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "bench_stress: --coupling particles or immersed, and immersed only with --scheme implicit\n");
     return 2;
   }
-  if (grid < 0 || (grid > 0 && implicit)) {
-    std::fprintf(stderr, "bench_stress: --grid N takes N >= 1 runs, explicit SPH or IB\n");
+  if (grid < 0) {
+    std::fprintf(stderr, "bench_stress: --grid N takes N >= 1 runs\n");
     return 2;
   }
   if (grid > 0 && !end_given) end_ms = quick ? 0.05 : 0.1;
