@@ -231,6 +231,25 @@ TEST(Reader, StudyValuesAreCheckedUpFront) {
   expect_message_has(error_of(kMinimal + "[study]\nparameter = \"membrane.kbx\"\nvalues = [1]\n"), "not a case key");
 }
 
+// rbcflow run --value K: a value's text, its index, or the same quantity
+// ("5e-9" for the "5e-9 J/m" the study lists, as its error message prints it).
+TEST(Reader, AStudyValueIsNamedByItsTextItsIndexOrItsQuantity) {
+  const StudyParams st{"membrane.kb", {"5e-9 J/m", "5e-10 J/m", "5e-11 J/m"}};
+  EXPECT_EQ(study_value_index(st, "5e-10 J/m"), 1u);
+  EXPECT_EQ(study_value_index(st, "2"), 2u);
+  EXPECT_EQ(study_value_index(st, "5e-9"), 0u);
+  EXPECT_EQ(study_value_index(st, "5 nJ/m"), 0u);
+  EXPECT_EQ(study_value_index(st, "0.5 nJ/m"), 1u);
+  EXPECT_EQ(study_value_index(st, "5.0e-11 J/m"), 2u);
+  EXPECT_FALSE(study_value_index(st, "5e-8").has_value());
+  EXPECT_FALSE(study_value_index(st, "5e-9 Pa").has_value()) << "another dimension names no value";
+  EXPECT_FALSE(study_value_index(st, "3").has_value()) << "an index past the end, and no value 3";
+  EXPECT_FALSE(study_value_index(st, "stiff").has_value());
+  const StudyParams names{"sph.time_integration", {"explicit", "implicit"}};
+  EXPECT_EQ(study_value_index(names, "implicit"), 1u);
+  EXPECT_FALSE(study_value_index(names, "1e-3").has_value());
+}
+
 TEST(Reader, UsedCaseReadsBackToTheSameScene) {
   const Scene a =
       read_case_text(kMinimal + "[membrane]\nkb = \"5e-9 J/m\"\n[geometry]\nthroat_height = \"5 um\"\n", "a.toml");

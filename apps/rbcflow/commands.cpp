@@ -799,23 +799,14 @@ void initialise_mpi() {
 #endif
 }
 
-// The study's index of --value K: K itself (from 0), or the value whose text is K.
+// The study's index of --value K (cases::study_value_index), or exit 2 naming the values.
 std::size_t value_index(const cases::StudyParams& st, const std::string& k, const std::string& file) {
-  for (std::size_t i = 0; i < st.values.size(); ++i) {
-    if (st.values[i] == k) return i;
-  }
+  if (const auto i = cases::study_value_index(st, k)) return *i;
   std::string list;
   for (std::size_t i = 0; i < st.values.size(); ++i) list += (i ? ", " : "") + std::to_string(i) + ": " + st.values[i];
-  std::size_t used = 0;
-  long i = -1;
-  try {
-    i = std::stol(k, &used);
-  } catch (const std::exception&) {
-  }
-  if (used != k.size() || i < 0 || static_cast<std::size_t>(i) >= st.values.size()) {
-    throw cases::CaseError(file, 0, "study.values", "--value " + k + ": not one of the study's values (" + list + ")");
-  }
-  return static_cast<std::size_t>(i);
+  throw cases::CaseError(file, 0, "study.values",
+                         "--value " + k + ": not one of the study's values (" + list +
+                             "; --value takes a value's index, its text, or the same quantity)");
 }
 
 // --without-cells: the scene less its cells (nothing else changes).

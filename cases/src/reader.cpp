@@ -1271,6 +1271,36 @@ Scene read_case_text(std::string_view toml_text, std::string_view name, const st
   return read_parsed(root, std::string(name), overrides);
 }
 
+std::optional<std::size_t> study_value_index(const StudyParams& study, std::string_view text) {
+  const auto& values = study.values;
+  for (std::size_t i = 0; i < values.size(); ++i)
+    if (values[i] == text) return i;
+  std::size_t used = 0;
+  long index = -1;
+  try {
+    index = std::stol(std::string(text), &used);
+  } catch (const std::exception&) {
+  }
+  if (used == text.size() && index >= 0 && static_cast<std::size_t>(index) < values.size())
+    return static_cast<std::size_t>(index);
+  std::optional<Quantity> q;
+  try {
+    q = parse_quantity(text);
+  } catch (const UnitError&) {
+    return std::nullopt;
+  }
+  for (std::size_t i = 0; i < values.size(); ++i) {
+    try {
+      const Quantity v = parse_quantity(values[i]);
+      if ((q->dimension == v.dimension || q->dimension == dim::none) &&
+          std::abs(q->value - v.value) <= 1e-12 * std::max(std::abs(q->value), std::abs(v.value)))
+        return i;
+    } catch (const UnitError&) {  // a value that is no quantity (a scheme's name) matches by its text only
+    }
+  }
+  return std::nullopt;
+}
+
 Scene read_case(const std::filesystem::path& file, const std::vector<std::string>& overrides) {
   std::ifstream in(file, std::ios::binary);
   if (!in) throw CaseError(file.string(), 0, "", "cannot open the case file");

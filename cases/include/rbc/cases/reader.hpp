@@ -40,6 +40,12 @@ class CaseError : public std::runtime_error {
 /// the same scene.
 [[nodiscard]] std::string to_case_toml(const Scene& scene);
 
+/// \brief Which of a study's values `text` names (`rbcflow run --value`): a
+/// value written exactly so, else an index from 0, else a quantity equal to
+/// a value (to 1e-12 relative; a bare number is SI, so "5e-9" names
+/// "5e-9 J/m", and so does "5 nJ/m"). std::nullopt if none does.
+[[nodiscard]] std::optional<std::size_t> study_value_index(const StudyParams& study, std::string_view text);
+
 /// \brief A numeric key's limits as the key table holds them (for tests that
 /// try every key at its extremes).
 struct NumericKey {
