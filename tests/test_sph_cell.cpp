@@ -282,5 +282,37 @@ TEST(SphCell, ACoarseCytoplasmWhoseDensityGrowsIsToldToRefine) {
   EXPECT_NEAR(t, 0.05e-3, 1e-12);
 }
 
+// The stress suite's stiff cell (K_b = 5e-8 J/m, docs/STABILITY.md "Markers
+// next to a wall") jams in study B's throat and squeezes the plasma film
+// towards nothing. The immersed markers take the walls' no-slip ghost
+// velocities into their mean, as the fluid's operators do, so the markers
+// next to a wall slow down with the fluid there and the cell stays off the
+// wall, as in IB (film 33 nm). With the fluid's mean alone the markers were
+// carried into the wall (at dx 0.3 um: stopped at 0.14 ms, step 293, "membrane
+// particle inside the wall"). Measured with the walls: 311 steps, film
+// 0.064 um at 0.15 ms.
+TEST(SphCell, AJammedStiffCellsMarkersStayOffTheWall) {
+  const auto s = cases::read_case(std::string(RBC_SOURCE_DIR) + "/cases/stenosis_35um.toml",
+                                  {"membrane.x0=14 um", "membrane.kb=5e-8", "time.end=0.15 ms", "output.shape_times=[]",
+                                   "sph.spacing=0.3 um", "sph.threads=1", "sph.time_integration=implicit",
+                                   "sph.membrane_coupling=immersed"});
+  Simulation sim(s);
+  double gap = 1.0, worst_area = 0.0, x_end = 0.0;
+  for (int k = 1; k <= 60; ++k) {
+    sim.advance_to(k * 2.5e-6);
+    const auto bad = sim.check();
+    ASSERT_FALSE(bad.has_value()) << bad->message();
+    const auto c = sim.cell_diagnostics().value();
+    gap = std::min(gap, c.gap);
+    worst_area = std::max(worst_area, std::abs(c.area / kSe - 1.0));
+    x_end = c.centroid.x();
+  }
+  std::printf("jammed stiff cell, dx 0.3 um: %ld steps, smallest film %.4g um, area error %.3g, centroid x %.4g um\n",
+              sim.steps(), gap * 1e6, worst_area, x_end * 1e6);
+  EXPECT_GT(gap, 0.0);
+  EXPECT_LT(gap, 0.15e-6) << "the case should squeeze the film below half a spacing (the jam it tests)";
+  EXPECT_LT(worst_area, 0.01);
+}
+
 }  // namespace
 }  // namespace rbc::sph

@@ -350,29 +350,67 @@ void Simulation::assemble_velocity(double dt, double alpha2, Eigen::VectorXd& rh
     sys.subtract_extra(alpha2 / dt, mn, rhs);
   }
   // Immersed markers (sph.membrane_coupling = "immersed"): marker k moves
-  // with the Shepard mean of the fluid around it, v_k = Σ_j φ_kj v_j
+  // with the Shepard mean of the velocity around it, v_k = Σ_j φ_kj v_j
   // (φ ∝ W_kj V_j, Σ φ = 1), a constraint the solve eliminates (P below), so
   // its membrane force, with its exact Jacobian, is spread to the fluid with
-  // the same φ: interpolation and spreading are adjoint, momentum is
-  // conserved, and the velocity system keeps the fluid's unknowns only.
+  // the same φ: interpolation and spreading are adjoint, and the velocity
+  // system keeps the fluid's unknowns only. The mean takes the walls as the
+  // fluid's operators take them: a wall particle at rest within the support
+  // carries its no-slip ghost velocity v_w = −Σ_f a_wf v_f (wall_weights()),
+  // so a marker next to a wall follows the fluid's velocity there, which
+  // vanishes at the wall, instead of the mean of the faster fluid on one
+  // side. Without the walls a stiff cell jammed in a throat was carried into
+  // the wall (docs/STABILITY.md, "Markers next to a wall"). Those ghost
+  // weights are negative, so momentum goes to the walls as it does through
+  // the viscous terms; away from the walls the mean is the fluid's alone,
+  // bit for bit as before. (A moving wall's ghost velocity has a part
+  // 2 u_w that no fluid particle carries, which the constraint cannot hold:
+  // moving walls stay out of the mean.)
   if (immersed_) {
     const double s2 = kernel_.support() * kernel_.support();
+    std::vector<std::pair<int, double>> walls;  // one marker's wall neighbours at rest, with W_kw V_w
     for (const CellCoupling& cell : cells_) {
       for (int k = 0; k < cell.node_count(); ++k) {
         const int pk = cell.particle_index(k);
         VelocitySystem::Constraint c{pk, static_cast<int>(sys.constraint_particles.size()), 0};
         double sw = 0.0;
+        walls.clear();
         for (int q = lists_.start[pk]; q < lists_.start[pk + 1]; ++q) {
           const int j = lists_.index[q];
-          if (j >= n || p_.kind[j] == Kind::membrane) continue;
+          if (j < n && p_.kind[j] == Kind::membrane) continue;
+          if (j >= n && wall_u_[static_cast<std::size_t>(j - n)] != 0.0) continue;
           const double rx = min_image(p_.x[pk] - p_.x[j], length), ry = p_.y[pk] - p_.y[j];
           const double r2 = rx * rx + ry * ry;
           if (r2 >= s2) continue;
           const double w = kernel_.w(std::sqrt(r2)) * m / rho[j];
+          sw += w;
+          if (j >= n) {
+            walls.emplace_back(j - n, w);
+            continue;
+          }
           sys.constraint_particles.push_back(j);
           sys.constraint_weights.push_back(w);
-          sw += w;
           ++c.count;
+        }
+        // Each wall neighbour's −W_kw V_w a_wf on the fluid particles its
+        // ghost velocity is extrapolated from, added to a particle already
+        // followed or appended.
+        for (const auto& [a, w] : walls) {
+          const auto ua = static_cast<std::size_t>(a);
+          const auto b = static_cast<std::size_t>(lists_.wall_start[ua]);
+          for (std::size_t t = b; t < b + static_cast<std::size_t>(ww.count[ua]); ++t) {
+            const int f = ww.index[t];
+            const double wf = -w * ww.w[t] / ww.sum[ua];
+            const auto first = sys.constraint_particles.begin() + c.first;
+            const auto at = std::find(first, first + c.count, f);
+            if (at != first + c.count) {
+              sys.constraint_weights[static_cast<std::size_t>(at - sys.constraint_particles.begin())] += wf;
+            } else {
+              sys.constraint_particles.push_back(f);
+              sys.constraint_weights.push_back(wf);
+              ++c.count;
+            }
+          }
         }
         if (c.count == 0) {  // the membrane has left the fluid: a failed run, not a solve
           solve_failure_ = cases::Failure{"an immersed membrane marker has no fluid within the kernel's support",
