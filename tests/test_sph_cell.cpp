@@ -292,10 +292,10 @@ TEST(SphCell, ACoarseCytoplasmWhoseDensityGrowsIsToldToRefine) {
 // particle inside the wall"). Measured with the walls: 311 steps, film
 // 0.064 um at 0.15 ms.
 TEST(SphCell, AJammedStiffCellsMarkersStayOffTheWall) {
-  const auto s = cases::read_case(std::string(RBC_SOURCE_DIR) + "/cases/stenosis_35um.toml",
-                                  {"membrane.x0=14 um", "membrane.kb=5e-8", "time.end=0.15 ms", "output.shape_times=[]",
-                                   "sph.spacing=0.3 um", "sph.threads=1", "sph.time_integration=implicit",
-                                   "sph.membrane_coupling=immersed"});
+  const auto s = cases::read_case(
+      std::string(RBC_SOURCE_DIR) + "/cases/stenosis_35um.toml",
+      {"membrane.x0=14 um", "membrane.kb=5e-8", "time.end=0.15 ms", "output.shape_times=[]", "sph.spacing=0.3 um",
+       "sph.threads=1", "sph.time_integration=implicit", "sph.membrane_coupling=immersed"});
   Simulation sim(s);
   double gap = 1.0, worst_area = 0.0, x_end = 0.0;
   for (int k = 1; k <= 60; ++k) {
