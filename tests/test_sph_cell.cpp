@@ -287,10 +287,12 @@ TEST(SphCell, ACoarseCytoplasmWhoseDensityGrowsIsToldToRefine) {
 // towards nothing. The immersed markers take the walls' no-slip ghost
 // velocities into their mean, as the fluid's operators do, so the markers
 // next to a wall slow down with the fluid there and the cell stays off the
-// wall, as in IB (film 33 nm). With the fluid's mean alone the markers were
-// carried into the wall (at dx 0.3 um: stopped at 0.14 ms, step 293, "membrane
-// particle inside the wall"). Measured with the walls: 311 steps, film
-// 0.064 um at 0.15 ms.
+// wall over these 0.15 ms, as in IB (film 33 nm). With the fluid's mean alone
+// the markers were carried into the wall (at dx 0.3 um: stopped at 0.14 ms,
+// step 293, "membrane particle inside the wall"). Measured with the walls:
+// 311 steps, film 0.064 um at 0.15 ms. (Later the plugged cell, which no
+// fluid passes in SPH, still creeps into the wall: the fix delays that stop,
+// docs/STABILITY.md.)
 TEST(SphCell, AJammedStiffCellsMarkersStayOffTheWall) {
   const auto s = cases::read_case(
       std::string(RBC_SOURCE_DIR) + "/cases/stenosis_35um.toml",

@@ -360,7 +360,7 @@ void Simulation::assemble_velocity(double dt, double alpha2, Eigen::VectorXd& rh
   // so a marker next to a wall follows the fluid's velocity there, which
   // vanishes at the wall, instead of the mean of the faster fluid on one
   // side. Without the walls a stiff cell jammed in a throat was carried into
-  // the wall (docs/STABILITY.md, "Markers next to a wall"). Those ghost
+  // the wall sooner (docs/STABILITY.md, "Markers next to a wall"). Those ghost
   // weights are negative, so momentum goes to the walls as it does through
   // the viscous terms; away from the walls the mean is the fluid's alone,
   // bit for bit as before. (A moving wall's ghost velocity has a part
