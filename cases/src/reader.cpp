@@ -1283,7 +1283,7 @@ std::optional<std::size_t> study_value_index(const StudyParams& study, std::stri
   }
   if (used == text.size() && index >= 0 && static_cast<std::size_t>(index) < values.size())
     return static_cast<std::size_t>(index);
-  std::optional<Quantity> q;
+  Quantity q;
   try {
     q = parse_quantity(text);
   } catch (const UnitError&) {
@@ -1292,8 +1292,8 @@ std::optional<std::size_t> study_value_index(const StudyParams& study, std::stri
   for (std::size_t i = 0; i < values.size(); ++i) {
     try {
       const Quantity v = parse_quantity(values[i]);
-      if ((q->dimension == v.dimension || q->dimension == dim::none) &&
-          std::abs(q->value - v.value) <= 1e-12 * std::max(std::abs(q->value), std::abs(v.value)))
+      if ((q.dimension == v.dimension || q.dimension == dim::none) &&
+          std::abs(q.value - v.value) <= 1e-12 * std::max(std::abs(q.value), std::abs(v.value)))
         return i;
     } catch (const UnitError&) {  // a value that is no quantity (a scheme's name) matches by its text only
     }
