@@ -284,35 +284,39 @@ TEST(SphCell, ACoarseCytoplasmWhoseDensityGrowsIsToldToRefine) {
 
 // The stress suite's stiff cell (K_b = 5e-8 J/m, docs/STABILITY.md "Markers
 // next to a wall") jams in study B's throat and squeezes the plasma film
-// towards nothing. The immersed markers take the walls' no-slip ghost
-// velocities into their mean, as the fluid's operators do, so the markers
-// next to a wall slow down with the fluid there and the cell stays off the
-// wall over these 0.15 ms, as in IB (film 33 nm). With the fluid's mean alone
-// the markers were carried into the wall (at dx 0.3 um: stopped at 0.14 ms,
-// step 293, "membrane particle inside the wall"). Measured with the walls:
-// 311 steps, film 0.064 um at 0.15 ms. (Later the plugged cell, which no
-// fluid passes in SPH, still creeps into the wall: the fix delays that stop,
-// docs/STABILITY.md.)
+// towards nothing. Two things keep its immersed markers out of the wall:
+// their mean takes the walls' no-slip ghost velocities, as the fluid's
+// operators do (without them, at dx 0.3 um: stopped at 0.14 ms, step 293,
+// "membrane particle inside the wall"), and a marker closer than dx to a wall
+// particle feels the wall repulsion a membrane particle feels (without it the
+// plugged cell still crept into the wall: stopped at 0.19 ms, step 391).
+// Measured with both: the cell stops at x = 17.76 um, film 0.122 um from
+// 0.2 ms on, 811 steps to 0.4 ms. Run to 0.3 ms, past the old stop.
 TEST(SphCell, AJammedStiffCellsMarkersStayOffTheWall) {
   const auto s = cases::read_case(
       std::string(RBC_SOURCE_DIR) + "/cases/stenosis_35um.toml",
-      {"membrane.x0=14 um", "membrane.kb=5e-8", "time.end=0.15 ms", "output.shape_times=[]", "sph.spacing=0.3 um",
+      {"membrane.x0=14 um", "membrane.kb=5e-8", "time.end=0.3 ms", "output.shape_times=[]", "sph.spacing=0.3 um",
        "sph.threads=1", "sph.time_integration=implicit", "sph.membrane_coupling=immersed"});
   Simulation sim(s);
-  double gap = 1.0, worst_area = 0.0, x_end = 0.0;
-  for (int k = 1; k <= 60; ++k) {
+  double gap = 1.0, late_gap = 1.0, worst_area = 0.0, x_200 = 0.0, x_end = 0.0;
+  for (int k = 1; k <= 120; ++k) {
     sim.advance_to(k * 2.5e-6);
     const auto bad = sim.check();
     ASSERT_FALSE(bad.has_value()) << bad->message();
     const auto c = sim.cell_diagnostics().value();
     gap = std::min(gap, c.gap);
+    if (k > 80) late_gap = std::min(late_gap, c.gap);
     worst_area = std::max(worst_area, std::abs(c.area / kSe - 1.0));
+    if (k == 80) x_200 = c.centroid.x();
     x_end = c.centroid.x();
   }
-  std::printf("jammed stiff cell, dx 0.3 um: %ld steps, smallest film %.4g um, area error %.3g, centroid x %.4g um\n",
-              sim.steps(), gap * 1e6, worst_area, x_end * 1e6);
-  EXPECT_GT(gap, 0.0);
-  EXPECT_LT(gap, 0.15e-6) << "the case should squeeze the film below half a spacing (the jam it tests)";
+  std::printf(
+      "jammed stiff cell, dx 0.3 um: %ld steps, smallest film %.4g um (%.4g um after 0.2 ms), area error %.3g, "
+      "centroid x %.4g um at 0.2 ms, %.4g um at 0.3 ms\n",
+      sim.steps(), gap * 1e6, late_gap * 1e6, worst_area, x_200 * 1e6, x_end * 1e6);
+  EXPECT_LT(gap, 0.15e-6) << "the case should squeeze the film into the repulsion's range (the jam it tests)";
+  EXPECT_GT(late_gap, 0.1e-6) << "the wall repulsion holds the markers off the wall (0.122 um measured)";
+  EXPECT_LT(std::abs(x_end - x_200), 0.02e-6) << "the plugged cell stays where it stopped";
   EXPECT_LT(worst_area, 0.01);
 }
 

@@ -453,8 +453,9 @@ const std::vector<KeySpec>& key_table() {
     }
     t.push_back(flag(
         "sph.wall_repulsion",
-        "the source's pairwise repulsive force between fluid and wall particles closer than dx (penetration control; "
-        "zero at the lattice spacing, so it leaves straight-wall flows unchanged)",
+        "the source's pairwise repulsive force between a wall particle and a fluid particle, a membrane particle or "
+        "an immersed marker closer than dx (penetration control; zero at the lattice spacing, so it leaves "
+        "straight-wall flows unchanged; a marker's force is spread to the fluid as its membrane force is)",
         [](Scene& s) -> bool& { return s.sph.wall_repulsion; }, [](const Scene& s) { return s.sph.wall_repulsion; }));
     {
       KeySpec k{"sph.time_integration",

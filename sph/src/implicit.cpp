@@ -38,6 +38,7 @@
 #include "repulsion.hpp"
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -320,19 +321,63 @@ void Simulation::assemble_velocity(double dt, double alpha2, Eigen::VectorXd& rh
   // the right-hand side.
   // (Immersed markers keep J as its band and rank-one part, as the reduced
   // system's preconditioner uses them.)
+  // An immersed marker closer than dx to a wall particle feels the wall
+  // repulsion a membrane particle feels (MODEL.md 3: no membrane in the
+  // wall): m a on its row, spread to the fluid by the constraint below as the
+  // membrane's force is, and its stiffness βΔt k n nᵀ on the node's own block
+  // of K, which the markers' preconditioner inverts with the membrane's.
+  // (The pair pass lists no pair of a marker: its walls come from the
+  // neighbour list. No marker within dx of a wall, nothing changes.)
+  const bool marker_walls = immersed_ && wall_rep;
+  std::vector<std::array<double, 4>> marker_wall;  // one cell's nodes: (xx, xy, yy) of Σ k n nᵀ, and a flag
   for (const CellCoupling& cell : cells_) {
     std::vector<int> particles;
+    marker_wall.clear();
     for (int k = 0; k < cell.node_count(); ++k) {
       const int pk = cell.particle_index(k);
       particles.push_back(pk);
       rhs[2 * pk] += cell.forces()(0, k) * inv_m;
       rhs[2 * pk + 1] += cell.forces()(1, k) * inv_m;
+      if (!marker_walls) continue;
+      double ax = 0.0, ay = 0.0, sxx = 0.0, sxy = 0.0, syy = 0.0;
+      bool near = false;
+      for (int q = lists_.start[pk]; q < lists_.start[pk + 1]; ++q) {
+        const int w = lists_.index[q];
+        if (w < n) continue;
+        const double rx = min_image(p_.x[pk] - p_.x[w], length), ry = p_.y[pk] - p_.y[w];
+        const double r2 = rx * rx + ry * ry;
+        if (r2 >= r0_sq) continue;
+        near = true;
+        const double g = repulsion::acceleration(d_rep, r0_sq, r2);
+        ax += g * rx;
+        ay += g * ry;
+        const double kw = repulsion::stiffness(d_rep, r0_sq, r2) / r2;
+        sxx += kw * rx * rx;
+        sxy += kw * rx * ry;
+        syy += kw * ry * ry;
+      }
+      if (!near) continue;
+      rhs[2 * pk] += ax;
+      rhs[2 * pk + 1] += ay;
+      marker_wall.resize(static_cast<std::size_t>(cell.node_count()), {0.0, 0.0, 0.0, 0.0});
+      marker_wall[static_cast<std::size_t>(k)] = {dt * sxx, dt * sxy, dt * syy, 1.0};
     }
     // K = −βΔt J/m with J = band − κ g gᵀ (shared_membrane's form): a
     // product reads the band, and the preconditioner factorises the band
     // sparsely and adds the rank-one part by Woodbury.
     membrane::ForceJacobian j = cell.jacobian();
-    sys.banded_blocks.push_back({std::move(particles), (-dt * inv_m) * j.band, dt * inv_m * j.kappa, std::move(j.g)});
+    Eigen::SparseMatrix<double> band = (-dt * inv_m) * j.band;
+    for (std::size_t k = 0; k < marker_wall.size(); ++k) {
+      const auto& [xx, xy, yy, on] = marker_wall[k];
+      if (on == 0.0) continue;
+      const auto u = static_cast<Eigen::Index>(2 * k);
+      band.coeffRef(u, u) += xx;
+      band.coeffRef(u, u + 1) += xy;
+      band.coeffRef(u + 1, u) += xy;
+      band.coeffRef(u + 1, u + 1) += yy;
+    }
+    if (!marker_wall.empty()) band.makeCompressed();  // coeffRef may have inserted
+    sys.banded_blocks.push_back({std::move(particles), std::move(band), dt * inv_m * j.kappa, std::move(j.g)});
   }
   // A membrane contact ties the fluid particle and the segment's nodes:
   // −βΔt ∂a/∂x = βΔt k (w wᵀ ⊗ n nᵀ), w = (1, −(1 − t), −t) (the foot
