@@ -124,13 +124,14 @@ if(RBC_PYTHON)
     message(STATUS "rbcflow: the Python package's tests need python3-pytest, python3-h5py and pybind11-dev")
   endif()
   # The tools' own tests: the third estimate of the plasma flux (issue #15;
-  # tools/stokes_check.py, numpy and scipy) and cell_cost.py's split of perf samples.
+  # tools/stokes_check.py, numpy and scipy), cell_cost.py's split of perf samples and
+  # blockage.py's "stopped".
   execute_process(COMMAND ${RBC_PYTHON} -c "import pytest, numpy, scipy" RESULT_VARIABLE _rbc_scipy OUTPUT_QUIET
                   ERROR_QUIET)
   if(_rbc_scipy EQUAL 0)
-    add_test(NAME Tools.StokesCheckMeetsPoiseuilleAndCellCostSplitsSamplesByCallStack
+    add_test(NAME Tools.StokesCheckCellCostAndBlockageTestThemselves
              COMMAND ${RBC_PYTHON} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/tools)
-    set_tests_properties(Tools.StokesCheckMeetsPoiseuilleAndCellCostSplitsSamplesByCallStack PROPERTIES
+    set_tests_properties(Tools.StokesCheckCellCostAndBlockageTestThemselves PROPERTIES
                          ENVIRONMENT "RBC_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
   else()
     message(STATUS "rbcflow: the tools' tests (tools/stokes_check.py) need python3-scipy")

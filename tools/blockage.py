@@ -15,8 +15,9 @@ both attempts are listed. A run whose summary.json says completed is not run
 again. Prints a markdown table and writes OUTDIR/blockage.csv: per run the
 outcome, peak DI, smallest membrane-wall gap, when the centroid reaches the
 throat's middle (x = 19.9 um; "-" if it does not), where the centroid is at the
-end and the cell's speed there against the plasma's mean speed ("stopped"
-below 5 %).
+end, and the cell's and the plasma's mean speeds over the run's last tenth
+("stopped": the cell's below 5 % of the plasma's largest mean speed in the
+run).
 """
 import argparse
 import csv
@@ -59,9 +60,24 @@ def metrics(out, summary):
     m["t_throat_ms"] = next((1e3 * t[i] for i in range(len(t)) if x[i] >= THROAT_X), None)
     m["x_end_um"] = 1e6 * x[-1]
     m["t_end_ms"] = 1e3 * t[-1]
-    u_mean = ts["u_mean_mps"][-1]
-    m["u_ratio"] = ts["u_cell_mps"][-1] / u_mean if u_mean else float("nan")
+    m.update(end_speeds(t, ts["u_cell_mps"], ts["u_mean_mps"]))
     return m
+
+
+def end_speeds(t, u_cell, u_mean):
+    """The cell's and the plasma's mean speed over the run's last tenth (m/s),
+    and whether the cell is stopped: its speed there below 5 % of the largest
+    plasma mean speed of the run. (A plugged channel's plasma slows down too,
+    so the ratio of the two speeds at the end would be a ratio of two numbers
+    near zero.)"""
+    if not t:
+        return {}
+    last = [i for i in range(len(t)) if t[i] >= 0.9 * t[-1]]
+    uc = sum(u_cell[i] for i in last) / len(last)
+    um = sum(u_mean[i] for i in last) / len(last)
+    peak = max(u_mean)
+    return {"u_cell_end_mps": uc, "u_mean_end_mps": um, "u_mean_peak_mps": peak,
+            "stopped": peak > 0.0 and abs(uc) < 0.05 * peak}
 
 
 def needed_c0(message):
@@ -101,7 +117,7 @@ def main():
                         attempts.append((f"{name}_c{c:g}", sets + [f"sph.sound_speed={c:g} m/s"], f"{c:g} m/s"))
     outdir.mkdir(parents=True, exist_ok=True)
     keys = ["method", "kb", "throat", "c0", "status", "peak_di", "min_gap_um", "t_throat_ms", "x_end_um", "t_end_ms",
-            "u_ratio", "wall_s", "message"]
+            "u_cell_end_mps", "u_mean_end_mps", "u_mean_peak_mps", "stopped", "wall_s", "message"]
     with open(outdir / "blockage.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=keys, extrasaction="ignore")
         w.writeheader()
@@ -111,14 +127,16 @@ def main():
         return "-" if v is None or v != v else format(v, fmt)
 
     print("\n| throat um | K_b J/m | method | c0 | outcome | peak DI | smallest gap um | t at throat ms | "
-          "centroid x at end um | t end ms | u_cell / u_mean at end | wall s |")
+          "centroid x at end um | t end ms | cell / plasma mean speed, last tenth (mm/s) | wall s |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for m in rows:
-        stopped = " (stopped)" if m.get("u_ratio", 1) == m.get("u_ratio", 1) and m.get("u_ratio", 1) < 0.05 else ""
+        speeds = "-"
+        if "u_cell_end_mps" in m:
+            speeds = f"{1e3 * m['u_cell_end_mps']:.2f} / {1e3 * m['u_mean_end_mps']:.2f}"
+            speeds += " (stopped)" if m["stopped"] else ""
         print(f"| {m['throat']} | {m['kb']} | {m['method']} | {m['c0']} | {m['status']} | {f(m.get('peak_di'), '.3f')} | "
               f"{f(m.get('min_gap_um'), '.3f')} | {f(m.get('t_throat_ms'), '.3f')} | {f(m.get('x_end_um'), '.2f')} | "
-              f"{f(m.get('t_end_ms'), '.3f')} | {f(m.get('u_ratio'), '.3f')}{stopped} | {f(m['wall_s'], '.0f')} |")
-
+              f"{f(m.get('t_end_ms'), '.3f')} | {speeds} | {f(m['wall_s'], '.0f')} |")
 
 if __name__ == "__main__":
     main()
