@@ -143,6 +143,43 @@ TEST(IbCell, DeformedCellRelaxesToTheRestShapeInFluidAtRest) {
   EXPECT_LT(drift, 1e-2) << "area drift (IB leakage)";
 }
 
+// No membrane node in the wall (MODEL.md 3): the exact wall decides, not the
+// mesh, whose boundary only approximates the stenosis's arcs. A plugged stiff
+// cell with the refined band had a node 17 pm beyond the wall and ran on
+// (docs/STABILITY.md, "The plugged cell's tilt"); now every step checks the
+// nodes it would move and the nodes it starts from. Here study B's cell, in a
+// shallow stenosis where it fits (throat 9 um), is moved onto the entry's
+// second arc and up until one node is 20 pm beyond the wall. (On this coarse
+// mesh the node is also outside the mesh, which the old solver reported as
+// "left the fluid domain"; the band's run is the case the mesh missed.)
+TEST(IbCell, AMembraneNodeInTheWallIsCaughtAndTheStateKept) {
+  const cases::Scene s = cases::read_case(std::string(RBC_SOURCE_DIR) + "/cases/stenosis_35um_throat.toml",
+                                          {"geometry.throat_height=9 um"});
+  Solver solver(s, MPI_COMM_WORLD);
+  const cases::ChannelGeometry& channel = solver.channel();
+  membrane::Nodes x = *solver.cell();
+  const Eigen::Vector2d c = membrane::centroid(x);
+  x.row(0).array() += 18.3e-6 - c.x();  // the entry transition runs from 14.5 to 19.6 um, its second arc from 17.05
+  Eigen::Index top = 0;
+  double over = -1.0;
+  for (Eigen::Index k = 0; k < x.cols(); ++k) {
+    const double o = x(1, k) - channel.half_height(x(0, k));
+    if (o > over) {
+      over = o;
+      top = k;
+    }
+  }
+  x.row(1).array() += 2e-11 - over;
+  solver.set_cell(x);
+  const auto bad = solver.step();
+  ASSERT_TRUE(bad.has_value()) << "a node 20 pm beyond the wall was not caught";
+  std::printf("%s\n", bad->message().c_str());
+  EXPECT_NE(bad->what.find("membrane node " + std::to_string(top) + " is "), std::string::npos) << bad->what;
+  EXPECT_NE(bad->what.find(" um inside the wall"), std::string::npos) << bad->what;
+  EXPECT_EQ(solver.steps(), 0);
+  EXPECT_DOUBLE_EQ((*solver.cell())(1, top), x(1, top)) << "the state before the step is kept";
+}
+
 TEST(IbCell, RefinedBandFollowsTheCellAndMatchesTheUniformMesh) {
   // Study A's cell in the reduced stenosed channel, 40 us: uniform refinement 2
   // against refinement 1 plus one level in a band around the membrane.

@@ -39,6 +39,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <limits>
@@ -142,6 +143,7 @@ struct Solver::Impl {
   void solve();
   membrane::Nodes interpolate(const std::vector<Stencil>& st) const;  // collective
   std::optional<Failure> step();
+  [[nodiscard]] std::optional<std::string> in_the_wall(const membrane::Nodes& nodes, const char* verb) const;
 
   MPI_Comm comm;
   int rank = 0, ranks = 1;
@@ -839,8 +841,30 @@ membrane::Nodes Solver::Impl::interpolate(const std::vector<Stencil>& st) const 
   return sum;
 }
 
+// No membrane in the wall (MODEL.md 3). The mesh's boundary only
+// approximates a curved wall, so a node can lie beyond the wall and still in
+// a cell of the mesh: the exact wall decides (a plugged stiff cell with the
+// refined band was pressed 17 pm into it, docs/STABILITY.md). The message for
+// the first node beyond the wall, or nothing.
+std::optional<std::string> Solver::Impl::in_the_wall(const membrane::Nodes& nodes, const char* verb) const {
+  for (Eigen::Index k = 0; k < nodes.cols(); ++k) {
+    const double d = channel.signed_distance(nodes.col(k));
+    if (d < 0.0) {
+      char buf[200];
+      std::snprintf(buf, sizeof buf, "membrane node %ld %s %.3g um inside the wall, at (%.4g, %.4g) um",
+                    static_cast<long>(k), verb, -d * 1e6, nodes(0, k) * 1e6, nodes(1, k) * 1e6);
+      return std::string(buf);
+    }
+  }
+  return std::nullopt;
+}
+
 std::optional<Failure> Solver::Impl::step() {
   auto fail = [&](const std::string& what) { return Failure{what, t, n_steps + 1, std::nullopt, {0.0, 0.0}}; };
+  // A state set from outside (set_cell, restore) is checked too: every step checks the nodes it moves.
+  if (!mems.empty()) {
+    if (auto inside = in_the_wall(x, "is")) return fail(*inside);
+  }
   // The refined band follows the cell: re-fitted once a node has moved half its width.
   if (!mems.empty() && scene.ib.membrane_refinement > 0 &&
       (x - x_at_adapt).colwise().norm().maxCoeff() > 0.5 * scene.ib.membrane_band) {
@@ -931,6 +955,10 @@ std::optional<Failure> Solver::Impl::step() {
                   " um in one step, more than the smallest cell (" + std::to_string(num.h_min * 1e6) + " um)");
     }
     const membrane::Nodes x_new = x + dt * u;
+    if (auto inside = in_the_wall(x_new, "would be")) {
+      solution = before;
+      return fail(*inside);
+    }
     // The bounds of the SPH check and of the stress suite's independent
     // checks: the model holds the area to 0.01 % (the stress suite's worst
     // completed run drifted 0.17 %), so 5 % means the coupling has failed (the
