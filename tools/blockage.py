@@ -138,5 +138,6 @@ def main():
               f"{f(m.get('min_gap_um'), '.3f')} | {f(m.get('t_throat_ms'), '.3f')} | {f(m.get('x_end_um'), '.2f')} | "
               f"{f(m.get('t_end_ms'), '.3f')} | {speeds} | {f(m['wall_s'], '.0f')} |")
 
+
 if __name__ == "__main__":
     main()

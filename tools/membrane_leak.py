@@ -24,7 +24,10 @@ lets plasma through has leak near Q_inside. Fluxes per unit depth in um^2/ms
 import csv
 import json
 import sys
+import tomllib
 from pathlib import Path
+
+import h5py
 
 
 def fail(msg):
@@ -34,7 +37,6 @@ def fail(msg):
 
 def ring(run):
     """The membrane's nodes in ring order at the checkpoint's time, and that time."""
-    import h5py
     with h5py.File(run / "checkpoint.h5", "r") as f:
         t = float(f["scalars/time"][0])
         if "reals/membrane" in f:  # SPH: the cell's nodes, interleaved (x, y)
@@ -48,7 +50,6 @@ def ring(run):
 
 def channel_length(run):
     """geometry.length of the case the run used, m."""
-    import tomllib
     path = run / "case.used.toml"
     if not path.exists():
         fail(f"{run}: no case.used.toml")
@@ -108,9 +109,9 @@ def leak(run):
     if not rows:
         fail(f"{run / 'profile.csv'}: empty")
     xc = float(rows[0]["x_m"])  # the first line is the one through the centroid
-    line = [(float(r["y_m"]), float(r["u_mps"])) for r in rows if float(r["x_m"]) == xc]
-    y = [p[0] for p in line]
-    u = [p[1] for p in line]
+    line = [r for r in rows if float(r["x_m"]) == xc]
+    y = [float(r["y_m"]) for r in line]
+    u = [float(r["u_mps"]) for r in line]
     # The profile's x is taken into the periodic channel, the nodes are not.
     period = channel_length(run)
     mean_x = sum(n[0] for n in nodes) / len(nodes)

@@ -38,7 +38,6 @@
 #include "repulsion.hpp"
 
 #include <algorithm>
-#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -329,7 +328,11 @@ void Simulation::assemble_velocity(double dt, double alpha2, Eigen::VectorXd& rh
   // (The pair pass lists no pair of a marker: its walls come from the
   // neighbour list. No marker within dx of a wall, nothing changes.)
   const bool marker_walls = immersed_ && wall_rep;
-  std::vector<std::array<double, 4>> marker_wall;  // one cell's nodes: (xx, xy, yy) of Σ k n nᵀ, and a flag
+  struct MarkerWall {
+    Eigen::Index node;
+    double xx, xy, yy;  // βΔt Σ k n nᵀ
+  };
+  std::vector<MarkerWall> marker_wall;  // one cell's nodes within dx of a wall
   for (const CellCoupling& cell : cells_) {
     std::vector<int> particles;
     marker_wall.clear();
@@ -359,22 +362,19 @@ void Simulation::assemble_velocity(double dt, double alpha2, Eigen::VectorXd& rh
       if (!near) continue;
       rhs[2 * pk] += ax;
       rhs[2 * pk + 1] += ay;
-      marker_wall.resize(static_cast<std::size_t>(cell.node_count()), {0.0, 0.0, 0.0, 0.0});
-      marker_wall[static_cast<std::size_t>(k)] = {dt * sxx, dt * sxy, dt * syy, 1.0};
+      marker_wall.push_back({k, dt * sxx, dt * sxy, dt * syy});
     }
     // K = −βΔt J/m with J = band − κ g gᵀ (shared_membrane's form): a
     // product reads the band, and the preconditioner factorises the band
     // sparsely and adds the rank-one part by Woodbury.
     membrane::ForceJacobian j = cell.jacobian();
     Eigen::SparseMatrix<double> band = (-dt * inv_m) * j.band;
-    for (std::size_t k = 0; k < marker_wall.size(); ++k) {
-      const auto& [xx, xy, yy, on] = marker_wall[k];
-      if (on == 0.0) continue;
-      const auto u = static_cast<Eigen::Index>(2 * k);
-      band.coeffRef(u, u) += xx;
-      band.coeffRef(u, u + 1) += xy;
-      band.coeffRef(u + 1, u) += xy;
-      band.coeffRef(u + 1, u + 1) += yy;
+    for (const MarkerWall& w : marker_wall) {
+      const Eigen::Index u = 2 * w.node;
+      band.coeffRef(u, u) += w.xx;
+      band.coeffRef(u, u + 1) += w.xy;
+      band.coeffRef(u + 1, u) += w.xy;
+      band.coeffRef(u + 1, u + 1) += w.yy;
     }
     if (!marker_wall.empty()) band.makeCompressed();  // coeffRef may have inserted
     sys.banded_blocks.push_back({std::move(particles), std::move(band), dt * inv_m * j.kappa, std::move(j.g)});
