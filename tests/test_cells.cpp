@@ -115,6 +115,71 @@ TEST(Contact, ForceIsMinusTheGradientOfTheEnergyAndConservesMomentum) {
   EXPECT_GT(fb.row(0).sum(), 0.0);
 }
 
+// A ring against study A's entry arc, its nearest node `gap` from the wall.
+Nodes ring_at_the_wall(const cases::ChannelGeometry& g, double gap) {
+  Nodes a = membrane::circle(40, 1e-6, {27e-6, 0.0}, 0.05);
+  double top = 1e300;
+  for (int k = 0; k < a.cols(); ++k) top = std::min(top, g.signed_distance(a.col(k)));
+  for (int it = 0; it < 60 && std::abs(top - gap) > 1e-13; ++it) {  // slide up the normal until the gap is met
+    a.row(1).array() += top - gap;
+    top = 1e300;
+    for (int k = 0; k < a.cols(); ++k) top = std::min(top, g.signed_distance(a.col(k)));
+  }
+  return a;
+}
+
+TEST(Contact, AWallPushesNodesOffAsTheOtherRingWouldByTheEnergysGradient) {
+  const cases::ChannelGeometry g(cases::ChannelParams{});
+  const membrane::ContactLaw law{0.2e-6, 5e-4};
+  const auto wall = [&g](const Eigen::Vector2d& p) {
+    const cases::ChannelGeometry::WallFoot w = g.nearest_wall(p);
+    return membrane::WallDistance{w.distance, w.normal};
+  };
+  Nodes x = ring_at_the_wall(g, 0.05e-6);
+  Nodes f = Nodes::Zero(2, x.cols());
+  const membrane::ContactStats s = membrane::add_wall_contact_forces(x, wall, law, f);
+  ASSERT_GE(s.contacts, 3);
+  EXPECT_EQ(s.ring_pairs, 0);
+  EXPECT_NEAR(s.min_distance, 0.05e-6, 1e-12);
+  const auto energy = [&](const Nodes& y) {
+    Nodes unused = Nodes::Zero(2, y.cols());
+    return membrane::add_wall_contact_forces(y, wall, law, unused).energy;
+  };
+  const double eps = 1e-5 * law.range;
+  double worst = 0.0, largest = 0.0;
+  int pushed = 0;
+  for (int i = 0; i < x.cols(); ++i) {
+    const cases::ChannelGeometry::WallFoot w = g.nearest_wall(x.col(i));
+    if (w.distance >= law.range) {
+      EXPECT_EQ(f.col(i).norm(), 0.0) << "node " << i << " is beyond the range";
+    } else {
+      EXPECT_GT(f.col(i).dot(w.normal), 0.0) << "node " << i << " is pushed into the fluid";
+      EXPECT_NEAR(f.col(i).norm(), law.strength * std::pow(1.0 - w.distance / law.range, 2), 1e-12 * law.strength);
+      ++pushed;
+    }
+    for (int c = 0; c < 2; ++c) {
+      const double keep = x(c, i);
+      x(c, i) = keep + eps;
+      const double ep = energy(x);
+      x(c, i) = keep - eps;
+      const double em = energy(x);
+      x(c, i) = keep;
+      worst = std::max(worst, std::abs(-(ep - em) / (2 * eps) - f(c, i)));
+    }
+    largest = std::max(largest, f.col(i).norm());
+  }
+  EXPECT_EQ(pushed, s.contacts);
+  EXPECT_GT(largest, 0.5 * law.strength);
+  EXPECT_LT(worst / largest, 1e-5);
+  // The force's energy: strength range/3 (1 - d/range)^3 summed, the same as the stats.
+  Nodes far = ring_at_the_wall(g, 0.25e-6);
+  Nodes ff = Nodes::Zero(2, far.cols());
+  const membrane::ContactStats sf = membrane::add_wall_contact_forces(far, wall, law, ff);
+  EXPECT_EQ(sf.contacts, 0);
+  EXPECT_EQ(ff.norm(), 0.0);
+  EXPECT_NEAR(sf.min_distance, 0.25e-6, 1e-12);
+}
+
 TEST(Contact, NothingBeyondTheRangeAndFarRingsAreNeverComparedNodeByNode) {
   const membrane::ContactLaw law{0.2e-6, 5e-4};
   auto [a, b] = two_rings(0.25e-6);  // beyond the range, boxes within it

@@ -73,6 +73,39 @@ TEST(Channel, SignedDistanceIsPositiveInsideAndExactOnLinesAndArcs) {
               1e-18);
 }
 
+TEST(Channel, NearestWallPointLiesOnTheWallAlongTheDistancesGradient) {
+  const ChannelGeometry g(ChannelParams{});
+  // Points on both walls' lines and arcs, inside and beyond the wall, and
+  // across the periodic seam (x < 0 and x > L stay at their own image).
+  const double xs[] = {-0.3e-6, 1e-6, 25.1e-6, 27.0e-6, 28.9e-6, 29.9e-6, 31.0e-6, 33.5e-6, 45.2e-6};
+  const double offsets[] = {-0.05e-6, 0.01e-6, 0.1e-6, 0.6e-6};
+  const double e = 1e-10;
+  int checked = 0;
+  for (const double x : xs) {
+    for (const double side : {1.0, -1.0}) {
+      for (const double o : offsets) {
+        const Eigen::Vector2d p(x, side * (g.half_height(x) - o));
+        const ChannelGeometry::WallFoot w = g.nearest_wall(p);
+        EXPECT_DOUBLE_EQ(w.distance, g.signed_distance(p));
+        EXPECT_NEAR(w.normal.norm(), 1.0, 1e-12);
+        // The foot is on the wall, at the distance, along the normal.
+        EXPECT_NEAR(g.signed_distance(w.point), 0.0, 1e-15) << x << " " << side << " " << o;
+        EXPECT_NEAR((p - (w.point + w.distance * w.normal)).norm(), 0.0, 1e-14) << x << " " << side << " " << o;
+        EXPECT_LT(std::abs(w.point.x() - p.x()), 1e-6) << "the foot is at p's own periodic image";
+        // The normal is the signed distance's gradient (central differences).
+        const Eigen::Vector2d grad(
+            (g.signed_distance(p + Eigen::Vector2d(e, 0)) - g.signed_distance(p - Eigen::Vector2d(e, 0))) / (2 * e),
+            (g.signed_distance(p + Eigen::Vector2d(0, e)) - g.signed_distance(p - Eigen::Vector2d(0, e))) / (2 * e));
+        EXPECT_NEAR((grad - w.normal).norm(), 0.0, 1e-5) << x << " " << side << " " << o;
+        // Into the fluid: a small step along it from the wall is in the fluid.
+        EXPECT_GT(g.signed_distance(w.point + 1e-9 * w.normal), 0.0);
+        ++checked;
+      }
+    }
+  }
+  EXPECT_EQ(checked, 72);
+}
+
 TEST(Channel, PoiseuillePeakMatchesTheModel) {
   // MODEL.md §2: u_max = 0.12005 m/s, Re = 1.17649.
   const double u = poiseuille_u_max(1e7, 9.8e-6, 1e-3);

@@ -580,6 +580,13 @@ const std::vector<KeySpec>& key_table() {
     t.push_back(flag(
         "ib.convection", "include the Navier-Stokes convective term", [](Scene& s) -> bool& { return s.ib.convection; },
         [](const Scene& s) { return s.ib.convection; }));
+    t.push_back(flag(
+        "ib.wall_contact",
+        "push every membrane node nearer than contact.range to a wall off it by the cells' contact law "
+        "(contact.range, contact.strength), the wall counting as another cell; the mesh does not resolve a "
+        "thinner plasma film, and without it a stiff cell's film closed and the cell stuck to the wall "
+        "(docs/STABILITY.md, the blockage trend). SPH keeps the source's wall repulsion, sph.wall_repulsion",
+        [](Scene& s) -> bool& { return s.ib.wall_contact; }, [](const Scene& s) { return s.ib.wall_contact; }));
     // ---- [resources]
     {
       KeySpec k = RBC_Q("resources.memory_gib", none, "",

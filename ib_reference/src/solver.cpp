@@ -929,6 +929,20 @@ std::optional<Failure> Solver::Impl::step() {
       (void)membrane::add_contact_forces(xs, length, contact, fs);
       for (std::size_t c = 0; c < fcs.size(); ++c) f.middleCols(first[c], fcs[c].cols()) += fcs[c];
     }
+    // The walls, as one more ring of the same contact law (ib.wall_contact):
+    // the mesh does not resolve a plasma film thinner than its cells, and
+    // without it a stiff cell's film closed (14 nm; 0.4 nm refined) and the
+    // cell stuck to the wall where SPH's, held off by its wall repulsion,
+    // passed (docs/STABILITY.md). Explicit, as between cells.
+    if (scene.ib.wall_contact) {
+      (void)membrane::add_wall_contact_forces(
+          x,
+          [this](const Eigen::Vector2d& p) {
+            const cases::ChannelGeometry::WallFoot w = channel.nearest_wall(p);
+            return membrane::WallDistance{w.distance, w.normal};
+          },
+          contact, f);
+    }
     if (coupling > 0.0) {
       const std::vector<Eigen::MatrixXd> h = force_jacobians(x);
       assemble_matrix(&st, &h);

@@ -183,4 +183,19 @@ ContactStats add_contact_forces(const std::vector<const Nodes*>& x, double perio
   return s;
 }
 
+ContactStats add_wall_contact_forces(const Nodes& x, const std::function<WallDistance(const Eigen::Vector2d&)>& wall,
+                                     const ContactLaw& law, Nodes& f) {
+  ContactStats s;
+  for (Eigen::Index k = 0; k < x.cols(); ++k) {
+    const WallDistance w = wall(x.col(k));
+    if (s.min_distance < 0.0 || w.distance < s.min_distance) s.min_distance = w.distance;
+    if (!(w.distance < law.range)) continue;
+    const double u = 1.0 - w.distance / law.range;
+    f.col(k) += law.strength * u * u * w.normal;
+    ++s.contacts;
+    s.energy += law.strength * law.range / 3.0 * u * u * u;
+  }
+  return s;
+}
+
 }  // namespace rbc::membrane

@@ -47,6 +47,15 @@ class ChannelGeometry {
   [[nodiscard]] double half_height(double x) const;
   /// \brief Signed distance to the nearest wall: positive in the fluid.
   [[nodiscard]] double signed_distance(const Eigen::Vector2d& p) const;
+  /// \brief The nearest wall point to p: `distance` is signed_distance(p), `normal` the unit
+  /// normal of the wall there, pointing into the fluid, `point` the wall point itself (at p's
+  /// periodic image nearest to it, not wrapped).
+  struct WallFoot {
+    double distance = 0.0;
+    Eigen::Vector2d normal{0.0, 0.0};
+    Eigen::Vector2d point{0.0, 0.0};
+  };
+  [[nodiscard]] WallFoot nearest_wall(const Eigen::Vector2d& p) const;
   /// \brief Wraps x into [0, L).
   [[nodiscard]] double wrap_x(double x) const;
   /// \brief Upper-wall outline sampled at `n` points (for plots).

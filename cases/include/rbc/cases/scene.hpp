@@ -162,7 +162,8 @@ struct IbParams {
   double time_step = 1e-6;        ///< s (semi-implicit coupling: ~350x the explicit limit here)
   IbCoupling coupling = IbCoupling::semi_implicit;
   IbDriving driving = IbDriving::periodic_body_force;
-  bool convection = true;  ///< Navier–Stokes convective term (explicit)
+  bool convection = true;    ///< Navier–Stokes convective term (explicit)
+  bool wall_contact = true;  ///< the contact law ([contact]) between every membrane node and the walls
 };
 
 /// \brief What a run may use of the machine.

@@ -18,7 +18,9 @@
 /// backward Euler step of the membrane, stable at steps far above the
 /// explicit limit Δt ~ μ h /(K_l/l0). c = 0 is the explicit coupling, whose
 /// matrix never changes and is factorised once. The convective term, when
-/// asked for, is explicit (Re ≈ 1 here).
+/// asked for, is explicit (Re ≈ 1 here). F also holds the explicit contact
+/// forces (shared_membrane's contact law): between cells, and between every
+/// node and the walls when ib.wall_contact is on (the default).
 
 #include <rbc/cases/channel.hpp>
 #include <rbc/cases/failure.hpp>

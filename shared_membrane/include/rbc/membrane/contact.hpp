@@ -19,6 +19,7 @@
 
 #include <rbc/membrane/terms.hpp>
 
+#include <functional>
 #include <limits>
 #include <optional>
 #include <utility>
@@ -78,5 +79,21 @@ struct ContactStats {
 /// (nearest periodic image in x, period ≤ 0: none) to f[i], f[j] (sized as x).
 ContactStats add_contact_forces(const std::vector<const Nodes*>& x, double period, const ContactLaw& law,
                                 const std::vector<Nodes*>& f);
+
+/// \brief Where a node stands against a wall, as the solver's geometry gives it:
+/// its signed distance (positive in the fluid) and the wall's unit normal at
+/// the nearest wall point, pointing into the fluid (the distance's gradient).
+struct WallDistance {
+  double distance = 0.0;
+  Eigen::Vector2d normal{0.0, 0.0};
+};
+
+/// \brief The same law against a wall: the wall counts as the other ring.
+/// Every node of x nearer than law.range to it gets f += strength (1 −
+/// d/range)² n (d its signed distance, n the normal), the gradient of the
+/// energy strength · range/3 · (1 − d/range)³; the wall takes the reaction.
+/// `ring_pairs` is 0; `min_distance` is the smallest d of any node.
+ContactStats add_wall_contact_forces(const Nodes& x, const std::function<WallDistance(const Eigen::Vector2d&)>& wall,
+                                     const ContactLaw& law, Nodes& f);
 
 }  // namespace rbc::membrane
