@@ -180,6 +180,36 @@ TEST(IbCell, AMembraneNodeInTheWallIsCaughtAndTheStateKept) {
   EXPECT_DOUBLE_EQ((*solver.cell())(1, top), x(1, top)) << "the state before the step is kept";
 }
 
+TEST(IbCell, TheWallContactKeepsAStiffCellsFilmOpenAndItPassesTheThroat) {
+  // K_b = 1.5e-8 J/m at the nominal throat, the blockage trend's cell at the
+  // threshold (docs/STABILITY.md): without a wall force its film closes to
+  // ~0.02 um and it sticks in the throat; the contact holds the film open.
+  auto run = [](bool contact) {
+    const cases::Scene s =
+        cases::read_case(std::string(RBC_SOURCE_DIR) + "/cases/stenosis_35um_throat.toml",
+                         {"membrane.kb=1.5e-8 J/m", "geometry.throat_height=5.72 um", "time.end=0.3 ms",
+                          std::string("ib.wall_contact=") + (contact ? "true" : "false")});
+    Solver solver(s, MPI_COMM_WORLD);
+    double gap = 1.0;
+    while (solver.time() < 0.3e-3 - 1e-12) {
+      const auto bad = solver.step();
+      EXPECT_FALSE(bad.has_value()) << bad->message();
+      if (bad) break;
+      const membrane::Nodes& x = *solver.cell();
+      for (Eigen::Index k = 0; k < x.cols(); ++k) gap = std::min(gap, solver.channel().signed_distance(x.col(k)));
+    }
+    return std::pair{membrane::centroid(*solver.cell()).x(), gap};
+  };
+  const auto [x_on, gap_on] = run(true);
+  const auto [x_off, gap_off] = run(false);
+  std::printf("with the contact: x %.3f um, smallest film %.4f um; without: x %.3f um, film %.4f um\n", x_on * 1e6,
+              gap_on * 1e6, x_off * 1e6, gap_off * 1e6);
+  EXPECT_GT(gap_on, 0.05e-6) << "the contact holds the film open";
+  EXPECT_LT(gap_off, 0.025e-6) << "without it the film closes";
+  EXPECT_GT(x_on, 23.0e-6) << "and the cell gets through the throat (its middle at 19.9 um)";
+  EXPECT_LT(x_off, 22.0e-6) << "where it sticks without";
+}
+
 TEST(IbCell, RefinedBandFollowsTheCellAndMatchesTheUniformMesh) {
   // Study A's cell in the reduced stenosed channel, 40 us: uniform refinement 2
   // against refinement 1 plus one level in a band around the membrane.
