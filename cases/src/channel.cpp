@@ -28,23 +28,16 @@ double piece_y(const WallPiece& w, double x) {
   return w.y;
 }
 
-// The point of a piece nearest to p, its distance from p and the piece's unit
-// normal there, pointing into the fluid (below the upper wall).
+// The point of a piece nearest to p and its distance from p.
 struct PieceFoot {
   double distance;
-  Eigen::Vector2d point, normal;
+  Eigen::Vector2d point;
 };
 
 PieceFoot foot_on_piece(const WallPiece& w, const Eigen::Vector2d& p) {
-  // The fluid lies towards an arc's centre below the wall, away from one above it.
-  auto normal_at = [&w](const Eigen::Vector2d& f) -> Eigen::Vector2d {
-    if (w.kind == WallPiece::Kind::line) return {0.0, -1.0};
-    const Eigen::Vector2d r = (f - w.centre).normalized();
-    return w.kind == WallPiece::Kind::arc_centre_below ? Eigen::Vector2d(-r) : r;
-  };
   if (w.kind == WallPiece::Kind::line) {
     const Eigen::Vector2d f(std::clamp(p.x(), w.x_begin, w.x_end), w.y);
-    return {(p - f).norm(), f, normal_at(f)};
+    return {(p - f).norm(), f};
   }
   const Eigen::Vector2d q = p - w.centre;
   const double qn = q.norm();
@@ -52,13 +45,20 @@ PieceFoot foot_on_piece(const WallPiece& w, const Eigen::Vector2d& p) {
     const Eigen::Vector2d foot = w.centre + (w.radius / qn) * q;
     const bool upper_half = foot.y() >= w.centre.y();
     const bool right_half = (w.kind == WallPiece::Kind::arc_centre_below) == upper_half;
-    if (right_half && foot.x() >= w.x_begin && foot.x() <= w.x_end)
-      return {std::abs(qn - w.radius), foot, normal_at(foot)};
+    if (right_half && foot.x() >= w.x_begin && foot.x() <= w.x_end) return {std::abs(qn - w.radius), foot};
   }
   const Eigen::Vector2d a(w.x_begin, piece_y(w, w.x_begin));
   const Eigen::Vector2d b(w.x_end, piece_y(w, w.x_end));
   const double da = (p - a).norm(), db = (p - b).norm();
-  return da <= db ? PieceFoot{da, a, normal_at(a)} : PieceFoot{db, b, normal_at(b)};
+  return da <= db ? PieceFoot{da, a} : PieceFoot{db, b};
+}
+
+// The piece's unit normal at its point f, pointing into the fluid (below the
+// upper wall): towards an arc's centre below the wall, away from one above it.
+Eigen::Vector2d normal_on_piece(const WallPiece& w, const Eigen::Vector2d& f) {
+  if (w.kind == WallPiece::Kind::line) return {0.0, -1.0};
+  const Eigen::Vector2d r = (f - w.centre).normalized();
+  return w.kind == WallPiece::Kind::arc_centre_below ? Eigen::Vector2d(-r) : r;
 }
 
 double distance_to_piece(const WallPiece& w, const Eigen::Vector2d& p) { return foot_on_piece(w, p).distance; }
@@ -166,27 +166,32 @@ double ChannelGeometry::signed_distance(const Eigen::Vector2d& p) const {
 }
 
 ChannelGeometry::WallFoot ChannelGeometry::nearest_wall(const Eigen::Vector2d& p) const {
-  // The upper wall of (x, |y|), as signed_distance, mirrored back for y < 0.
-  const double shift0 = p.x() - wrap_x(p.x());
-  const Eigen::Vector2d q(p.x() - shift0, std::abs(p.y()));
-  double best = std::numeric_limits<double>::infinity();
-  WallFoot out;
+  // The upper wall of (x, |y|), as signed_distance measures it, mirrored back for y < 0.
+  const Eigen::Vector2d q(wrap_x(p.x()), std::abs(p.y()));
+  const double shift0 = p.x() - q.x();  // back to p's own periodic image
+  double best = std::numeric_limits<double>::infinity(), best_shift = 0.0;
+  const WallPiece* piece = nullptr;
+  Eigen::Vector2d foot{0.0, 0.0};  // in the piece's own frame
   for (const double shift : {-length_, 0.0, length_}) {
     const Eigen::Vector2d qs(q.x() - shift, q.y());
     for (const auto& w : pieces_) {
       const PieceFoot f = foot_on_piece(w, qs);
       if (f.distance < best) {
         best = f.distance;
-        out.point = Eigen::Vector2d(f.point.x() + shift + shift0, f.point.y());
-        out.normal = f.normal;
+        best_shift = shift;
+        piece = &w;
+        foot = f.point;
       }
     }
   }
+  WallFoot out;
+  out.normal = normal_on_piece(*piece, foot);
+  out.point = Eigen::Vector2d(foot.x() + best_shift + shift0, foot.y());
   if (p.y() < 0.0) {
     out.point.y() = -out.point.y();
     out.normal.y() = -out.normal.y();
   }
-  out.distance = signed_distance(p);
+  out.distance = q.y() < half_height(q.x()) ? best : -best;  // signed_distance(p), without its second search
   return out;
 }
 
