@@ -184,11 +184,11 @@ TEST(IbCell, TheWallContactKeepsAStiffCellsFilmOpenAndItPassesTheThroat) {
   // K_b = 1.5e-8 J/m at the nominal throat, the blockage trend's cell at the
   // threshold (docs/STABILITY.md): without a wall force its film closes to
   // ~0.02 um and it sticks in the throat; the contact holds the film open.
-  auto run = [](bool contact) {
-    const cases::Scene s =
-        cases::read_case(std::string(RBC_SOURCE_DIR) + "/cases/stenosis_35um_throat.toml",
-                         {"membrane.kb=1.5e-8 J/m", "geometry.throat_height=5.72 um", "time.end=0.3 ms",
-                          std::string("ib.wall_contact=") + (contact ? "true" : "false")});
+  auto run = [](bool contact, const std::string& strength = "") {
+    std::vector<std::string> o{"membrane.kb=1.5e-8 J/m", "geometry.throat_height=5.72 um", "time.end=0.3 ms",
+                               std::string("ib.wall_contact=") + (contact ? "true" : "false")};
+    if (!strength.empty()) o.push_back("ib.wall_contact_strength=" + strength);
+    const cases::Scene s = cases::read_case(std::string(RBC_SOURCE_DIR) + "/cases/stenosis_35um_throat.toml", o);
     Solver solver(s, MPI_COMM_WORLD);
     double gap = 1.0;
     while (solver.time() < 0.3e-3 - 1e-12) {
@@ -202,12 +202,17 @@ TEST(IbCell, TheWallContactKeepsAStiffCellsFilmOpenAndItPassesTheThroat) {
   };
   const auto [x_on, gap_on] = run(true);
   const auto [x_off, gap_off] = run(false);
-  std::printf("with the contact: x %.3f um, smallest film %.4f um; without: x %.3f um, film %.4f um\n", x_on * 1e6,
-              gap_on * 1e6, x_off * 1e6, gap_off * 1e6);
+  const auto [x_strong, gap_strong] = run(true, "2e-3 N/m");  // the walls' own strength, 4x the cells'
+  std::printf(
+      "with the contact: x %.3f um, smallest film %.4f um; without: x %.3f um, film %.4f um; "
+      "the walls at 2e-3 N/m: x %.3f um, film %.4f um\n",
+      x_on * 1e6, gap_on * 1e6, x_off * 1e6, gap_off * 1e6, x_strong * 1e6, gap_strong * 1e6);
   EXPECT_GT(gap_on, 0.05e-6) << "the contact holds the film open";
   EXPECT_LT(gap_off, 0.025e-6) << "without it the film closes";
   EXPECT_GT(x_on, 23.0e-6) << "and the cell gets through the throat (its middle at 19.9 um)";
   EXPECT_LT(x_off, 22.0e-6) << "where it sticks without";
+  EXPECT_GT(gap_strong, 1.3 * gap_on) << "ib.wall_contact_strength is the walls' force: 4x it opens the film wider";
+  EXPECT_GT(x_strong, x_on) << "and the cell, held further off the walls, moves faster";
 }
 
 TEST(IbCell, RefinedBandFollowsTheCellAndMatchesTheUniformMesh) {

@@ -156,6 +156,22 @@ TEST(Reader, NonPhysicalValues) {
   expect_message_has(e, "must be <= 1");
 }
 
+// IB's walls take the cells' contact strength unless the case gives their own.
+TEST(Reader, TheWallsContactStrengthIsTheCellsUnlessGiven) {
+  const Scene d = read_case_text(kMinimal + "[contact]\nstrength = \"7e-4 N/m\"\n", "min.toml");
+  EXPECT_FALSE(d.ib.wall_contact_strength.has_value());
+  EXPECT_DOUBLE_EQ(d.ib.wall_strength(d.contact), 7e-4);
+  const Scene g = read_case_text(kMinimal, "min.toml", {"ib.wall_contact_strength=2 mN/m"});
+  EXPECT_DOUBLE_EQ(g.ib.wall_strength(g.contact), 2e-3);
+  EXPECT_DOUBLE_EQ(g.contact.strength, 5e-4) << "the cells' law is left as it was";
+  CaseError e = error_of(kMinimal + "[ib]\nwall_contact_strength = \"0 N/m\"\n");
+  EXPECT_EQ(e.key(), "ib.wall_contact_strength");
+  expect_message_has(e, "must be > 0");
+  e = error_of(kMinimal + "[ib]\nwall_contact = false\nwall_contact_strength = \"1e-3 N/m\"\n");
+  EXPECT_EQ(e.key(), "ib.wall_contact_strength");
+  expect_message_has(e, "no meaning");
+}
+
 TEST(Reader, IntegerKeysAreHeldToTheirRange) {
   // The key table's bounds held for quantities only: ib.refinement = 12 went
   // through to a mesh of 4^12 x 288 cells and an uncaught std::bad_alloc.

@@ -587,6 +587,25 @@ const std::vector<KeySpec>& key_table() {
         "thinner plasma film, and without it a stiff cell's film closed and the cell stuck to the wall "
         "(docs/STABILITY.md, the blockage trend). SPH keeps the source's wall repulsion, sph.wall_repulsion",
         [](Scene& s) -> bool& { return s.ib.wall_contact; }, [](const Scene& s) { return s.ib.wall_contact; }));
+    {
+      KeySpec k{"ib.wall_contact_strength",
+                ValueType::quantity,
+                force_per_depth,
+                "N/m",
+                false,
+                "the walls' contact force at touching (ib.wall_contact), when it should differ from the cells' "
+                "contact.strength (the default); the range stays contact.range. A plugging study can so hold a "
+                "stiff cell's film open without changing the cell-cell law (docs/STABILITY.md, how long a plug "
+                "holds)"};
+      k.min = 0.0;
+      k.min_exclusive = true;
+      k.set = [](Scene& s, const Value& v) { s.ib.wall_contact_strength = std::get<double>(v); };
+      k.get = [](const Scene& s) -> std::optional<Value> {
+        if (s.ib.wall_contact_strength) return Value(*s.ib.wall_contact_strength);
+        return std::nullopt;
+      };
+      t.push_back(k);
+    }
     // ---- [resources]
     {
       KeySpec k = RBC_Q("resources.memory_gib", none, "",
@@ -1038,6 +1057,8 @@ class Reader {
 
   // Cross-key checks: the physical sense of the scene as a whole.
   void check(const Scene& s) const {
+    if (!s.ib.wall_contact && given("ib.wall_contact_strength"))
+      fail_at("ib.wall_contact_strength", "has no meaning with ib.wall_contact = false (the walls' contact is off)");
     const auto& c = s.channel;
     if (c.shape == ChannelShape::straight) {
       for (const char* k : {"geometry.l2", "geometry.l3", "geometry.l4", "geometry.r1", "geometry.r2", "geometry.r3",

@@ -196,6 +196,7 @@ struct Solver::Impl {
   std::vector<Eigen::Index> first{0};   // first column of each cell in x, and the total
   std::vector<membrane::Nodes> blocks;  // several cells: each cell's nodes (refresh_blocks)
   membrane::ContactLaw contact;
+  membrane::ContactLaw wall_contact;  // the same law with the walls' strength (ib.wall_contact_strength)
   membrane::Nodes x, v;
   membrane::Nodes x_at_adapt;              // node positions when the band was last fitted
   std::vector<membrane::Nodes> band_fits;  // x at every re-fit, for a restore to replay
@@ -231,6 +232,7 @@ Solver::Impl::Impl(const cases::Scene& s, MPI_Comm c)
   make_channel_mesh(tria, channel, s.ib.cells_across, s.ib.refinement, periodic);
   phase.tick(std::to_string(tria.n_global_active_cells()) + " cells after the global refinements");
   contact = {s.contact.range, s.contact.strength};
+  wall_contact = {s.contact.range, s.ib.wall_strength(s.contact)};
   if (s.membrane) {
     // The clearance from the mesh's formula, which `rbcflow check` applies
     // too (test IbEstimate.WallClearanceIsHalfTheBuiltMeshsSmallestCell).
@@ -933,7 +935,8 @@ std::optional<Failure> Solver::Impl::step() {
     // the mesh does not resolve a plasma film thinner than its cells, and
     // without it a stiff cell's film closed (14 nm; 0.4 nm refined) and the
     // cell stuck to the wall where SPH's, held off by its wall repulsion,
-    // passed (docs/STABILITY.md). Explicit, as between cells.
+    // passed (docs/STABILITY.md). Explicit, as between cells; its strength
+    // may differ from the cells' (ib.wall_contact_strength).
     if (scene.ib.wall_contact) {
       (void)membrane::add_wall_contact_forces(
           x,
@@ -941,7 +944,7 @@ std::optional<Failure> Solver::Impl::step() {
             const cases::ChannelGeometry::WallFoot w = channel.nearest_wall(p);
             return membrane::WallDistance{w.distance, w.normal};
           },
-          contact, f);
+          wall_contact, f);
     }
     if (coupling > 0.0) {
       const std::vector<Eigen::MatrixXd> h = force_jacobians(x);

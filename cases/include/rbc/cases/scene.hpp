@@ -164,6 +164,13 @@ struct IbParams {
   IbDriving driving = IbDriving::periodic_body_force;
   bool convection = true;    ///< Navier–Stokes convective term (explicit)
   bool wall_contact = true;  ///< the contact law ([contact]) between every membrane node and the walls
+  /// N/m: the walls' contact force at touching, when it differs from the
+  /// cells' (contact.strength); unset, the walls take contact.strength.
+  std::optional<double> wall_contact_strength;
+  /// N/m: the strength the walls' contact uses.
+  [[nodiscard]] double wall_strength(const ContactParams& c) const {
+    return wall_contact_strength.value_or(c.strength);
+  }
 };
 
 /// \brief What a run may use of the machine.
