@@ -124,8 +124,8 @@ if(RBC_PYTHON)
     message(STATUS "rbcflow: the Python package's tests need python3-pytest, python3-h5py and pybind11-dev")
   endif()
   # The tools' own tests: the third estimate of the plasma flux (issue #15;
-  # tools/stokes_check.py, numpy and scipy), cell_cost.py's split of perf samples and
-  # blockage.py's "stopped".
+  # tools/stokes_check.py, numpy and scipy), cell_cost.py's split of perf samples,
+  # blockage.py's "stopped" and cell_speed.py's window speed and fit.
   execute_process(COMMAND ${RBC_PYTHON} -c "import pytest, numpy, scipy" RESULT_VARIABLE _rbc_scipy OUTPUT_QUIET
                   ERROR_QUIET)
   if(_rbc_scipy EQUAL 0)

@@ -7,7 +7,9 @@ wall time against error (docs/BENCHMARKS.md section 9).
         the start-up series solution at the same time. SPH by both time
         integrations, IB.
   cell: cases/compare_ci.toml (study A's stenosis, 0.25 ms); error = RMS of
-        DI(t) - DI_ref(t) and |peak DI - peak DI_ref| against two references:
+        DI(t) - DI_ref(t), RMS of DI(x) - DI_ref(x) over the centroids' common
+        range (the shape at each place, the cell's timing left out) and
+        |peak DI - peak DI_ref| against two references:
         the model's own finest run and the other method's finest run (SPH against
         IB's, IB against SPH's). The membrane is refined with the fluid (N = 88,
         176, 352 nodes, the same continuous membrane). Finest runs: IB N 352 with
@@ -27,7 +29,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from rbc_plotlib import di_error, read_csv
+from rbc_plotlib import di_error, di_x_error, read_csv
 
 HERE = Path(__file__).resolve().parent.parent
 SCHEMES = ("explicit", "implicit")
@@ -138,6 +140,9 @@ def main(rbcflow, outdir, quick):
             rms, _ = di_error(ts, r)
             head = ["cell", method, setting, s["wall_time_s"], s["steps"], size]
             rows.append(head + [f"rms_di_vs_{kind}_ref", rms])
+            dx = di_x_error(ts, r)  # the shape at each place, the timing left out (docs/BENCHMARKS.md 9)
+            if dx is not None:
+                rows.append(head + [f"rms_dix_vs_{kind}_ref", dx[0]])
             rows.append(head + [f"peak_di_vs_{kind}_ref", abs(max(ts["di"]) - max(r["di"]))])
     with open(outdir / "work_precision.csv", "w", newline="") as f:
         w = csv.writer(f)
@@ -159,8 +164,10 @@ def plot(outdir, rows):
     panels = [("flow", "rms_rel_u", "Poiseuille start-up: RMS |u - u_series| / u_max"),
               ("cell", "rms_di_vs_own_ref", "cell: RMS DI(t) error vs the method's finest run"),
               ("cell", "peak_di_vs_own_ref", "cell: |peak DI - peak DI of the method's finest run|"),
-              ("cell", "rms_di_vs_other_ref", "cell: RMS DI(t) difference vs the other method's finest run")]
-    fig, axes = plt.subplots(2, 2, figsize=(12, 8.4))
+              ("cell", "rms_di_vs_other_ref", "cell: RMS DI(t) difference vs the other method's finest run"),
+              ("cell", "rms_dix_vs_own_ref", "cell: RMS DI(x) error vs the method's finest run (shape at each place)"),
+              ("cell", "rms_dix_vs_other_ref", "cell: RMS DI(x) difference vs the other method's finest run")]
+    fig, axes = plt.subplots(3, 2, figsize=(12, 12.6))
     colours = {"sph-explicit": "tab:blue", "sph-explicit-particles": "tab:blue", "sph-implicit": "tab:green",
                "sph-implicit-particles": "tab:olive",
                "ib": "tab:red"}
