@@ -310,9 +310,9 @@ TEST(Reader, UsedCaseReadsBackBitForBit) {
 }
 
 TEST(Reader, ShippedCasesReadAndTheCellFits) {
-  for (const char* name :
-       {"stenosis_45um.toml", "stenosis_35um.toml", "poiseuille.toml", "stenosis_45um_train.toml",
-        "stenosis_45um_stiff_leader.toml", "compare_ci_two_cells.toml", "suspension_straight.toml"}) {
+  for (const char* name : {"stenosis_45um.toml", "stenosis_35um.toml", "poiseuille.toml", "stenosis_45um_train.toml",
+                           "stenosis_45um_stiff_leader.toml", "compare_ci_two_cells.toml", "suspension_straight.toml",
+                           "straight_45um_cell.toml"}) {
     const std::string path = std::string(RBC_SOURCE_DIR) + "/cases/" + name;
     Scene s;
     ASSERT_NO_THROW(s = read_case(path)) << path;
