@@ -117,6 +117,26 @@ KeySpec quantity(std::string key, Dimension d, std::string unit, std::string mea
   return k;
 }
 
+// A positive quantity a case may leave out (unset: derived, or another key's
+// value), written back only when given.
+KeySpec optional_quantity(std::string key, Dimension d, std::string unit, std::string meaning,
+                          std::function<std::optional<double>&(Scene&)> ref,
+                          std::function<const std::optional<double>&(const Scene&)> cref) {
+  KeySpec k{std::move(key), ValueType::quantity, d, std::move(unit), false, std::move(meaning)};
+  k.min = 0.0;
+  k.min_exclusive = true;
+  k.set = [ref](Scene& s, const Value& v) { ref(s) = std::get<double>(v); };
+  k.get = [cref](const Scene& s) -> std::optional<Value> {
+    if (const std::optional<double>& x = cref(s)) return Value(*x);
+    return std::nullopt;
+  };
+  return k;
+}
+
+#define RBC_OQ(KEY, DIM, UNIT, MEANING, EXPR)                                             \
+  optional_quantity(                                                                      \
+      KEY, DIM, UNIT, MEANING, [](Scene& s) -> std::optional<double>& { return s.EXPR; }, \
+      [](const Scene& s) -> const std::optional<double>& { return s.EXPR; })
 #define RBC_Q(KEY, DIM, UNIT, MEANING, EXPR, ...)                          \
   quantity(                                                                \
       KEY, DIM, UNIT, MEANING, [](Scene& s) -> double& { return s.EXPR; }, \
@@ -194,23 +214,10 @@ const std::vector<KeySpec>& key_table() {
     t.push_back(RBC_Q("geometry.r2", length, "um", "entry arc 2 radius (centre outside the fluid)", channel.r2));
     t.push_back(RBC_Q("geometry.r3", length, "um", "exit arc 1 radius (centre outside the fluid)", channel.r3));
     t.push_back(RBC_Q("geometry.r4", length, "um", "exit arc 2 radius (centre on the fluid side)", channel.r4));
-    {
-      KeySpec k{"geometry.throat_height",
-                ValueType::quantity,
-                length,
-                "um",
-                false,
-                "throat height h3; when given, the arc radii are derived from it (then give no r1..r4). "
-                "Default: derived from the radii"};
-      k.min = 0.0;
-      k.min_exclusive = true;
-      k.set = [](Scene& s, const Value& v) { s.channel.throat_height = std::get<double>(v); };
-      k.get = [](const Scene& s) -> std::optional<Value> {
-        if (s.channel.throat_height) return Value(*s.channel.throat_height);
-        return std::nullopt;
-      };
-      t.push_back(k);
-    }
+    t.push_back(RBC_OQ("geometry.throat_height", length, "um",
+                       "throat height h3; when given, the arc radii are derived from it (then give no r1..r4). "
+                       "Default: derived from the radii",
+                       channel.throat_height));
     // ---- [fluid]
     t.push_back(RBC_Q("fluid.density", density, "kg/m^3", "density rho of plasma and cytoplasm", fluid.density));
     t.push_back(RBC_Q("fluid.viscosity", viscosity, "Pa s", "dynamic viscosity mu of the plasma", fluid.viscosity));
@@ -357,23 +364,10 @@ const std::vector<KeySpec>& key_table() {
       k.max = 3.0;
       t.push_back(k);
     }
-    {
-      KeySpec k{"sph.sound_speed",
-                ValueType::quantity,
-                velocity,
-                "m/s",
-                false,
-                "artificial sound speed c0; default: the smallest that keeps density variations to 1 % (flow speed, "
-                "viscous stress, obstructed body force; see sph/src/simulation.cpp)"};
-      k.min = 0.0;
-      k.min_exclusive = true;
-      k.set = [](Scene& s, const Value& v) { s.sph.sound_speed = std::get<double>(v); };
-      k.get = [](const Scene& s) -> std::optional<Value> {
-        if (s.sph.sound_speed) return Value(*s.sph.sound_speed);
-        return std::nullopt;
-      };
-      t.push_back(k);
-    }
+    t.push_back(RBC_OQ("sph.sound_speed", velocity, "m/s",
+                       "artificial sound speed c0; default: the smallest that keeps density variations to 1 % (flow "
+                       "speed, viscous stress, obstructed body force; see sph/src/simulation.cpp)",
+                       sph.sound_speed));
     {
       KeySpec k = RBC_Q("sph.background_pressure", pressure, "Pa",
                         "background pressure p_b added to the equation of state (positive pressure everywhere); "
@@ -587,25 +581,12 @@ const std::vector<KeySpec>& key_table() {
         "thinner plasma film, and without it a stiff cell's film closed and the cell stuck to the wall "
         "(docs/STABILITY.md, the blockage trend). SPH keeps the source's wall repulsion, sph.wall_repulsion",
         [](Scene& s) -> bool& { return s.ib.wall_contact; }, [](const Scene& s) { return s.ib.wall_contact; }));
-    {
-      KeySpec k{"ib.wall_contact_strength",
-                ValueType::quantity,
-                force_per_depth,
-                "N/m",
-                false,
-                "the walls' contact force at touching (ib.wall_contact), when it should differ from the cells' "
-                "contact.strength (the default); the range stays contact.range. A plugging study can so hold a "
-                "stiff cell's film open without changing the cell-cell law (docs/STABILITY.md, how long a plug "
-                "holds)"};
-      k.min = 0.0;
-      k.min_exclusive = true;
-      k.set = [](Scene& s, const Value& v) { s.ib.wall_contact_strength = std::get<double>(v); };
-      k.get = [](const Scene& s) -> std::optional<Value> {
-        if (s.ib.wall_contact_strength) return Value(*s.ib.wall_contact_strength);
-        return std::nullopt;
-      };
-      t.push_back(k);
-    }
+    t.push_back(RBC_OQ("ib.wall_contact_strength", force_per_depth, "N/m",
+                       "the walls' contact force at touching (ib.wall_contact), when it should differ from the cells' "
+                       "contact.strength (the default); the range stays contact.range. A plugging study can so hold "
+                       "a stiff cell's film open without changing the cell-cell law (docs/STABILITY.md, how long a "
+                       "plug holds)",
+                       ib.wall_contact_strength));
     // ---- [resources]
     {
       KeySpec k = RBC_Q("resources.memory_gib", none, "",
@@ -648,6 +629,7 @@ const std::vector<KeySpec>& key_table() {
 }
 
 #undef RBC_Q
+#undef RBC_OQ
 #undef RBC_MQ
 #undef RBC_LQ
 
