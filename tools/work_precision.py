@@ -29,7 +29,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from rbc_plotlib import di_error, di_x_error, read_csv
+from rbc_plotlib import di_error, di_t_split, di_x_error, read_csv
 
 HERE = Path(__file__).resolve().parent.parent
 SCHEMES = ("explicit", "implicit")
@@ -143,6 +143,10 @@ def main(rbcflow, outdir, quick):
             dx = di_x_error(ts, r)  # the shape at each place, the timing left out (docs/BENCHMARKS.md 9)
             if dx is not None:
                 rows.append(head + [f"rms_dix_vs_{kind}_ref", dx[0]])
+            split = di_t_split(ts, r)  # DI(t)'s error as timing + shape, which may cancel (BENCHMARKS 9, session 39)
+            if split is not None:
+                rows.append(head + [f"rms_di_timing_vs_{kind}_ref", split[1]])
+                rows.append(head + [f"rms_di_shape_vs_{kind}_ref", split[2]])
             rows.append(head + [f"peak_di_vs_{kind}_ref", abs(max(ts["di"]) - max(r["di"]))])
     with open(outdir / "work_precision.csv", "w", newline="") as f:
         w = csv.writer(f)
