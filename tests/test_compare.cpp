@@ -166,6 +166,57 @@ TEST(Compare, SphAndIbAgreeOnTheReducedStenosisCase) {
       << "the explicit step's error, against the same model in the implicit scheme";
 }
 
+// rbcflow compare on two finished folders whose cells follow made-up paths:
+// its split of the DI(t) difference into the cell's timing and its shape at
+// each place (docs/BENCHMARKS.md 9, session 39). Both cells run along x at
+// constant speeds, the "SPH" one 2 % slower; their DI is the same function of
+// the time (the two parts then cancel exactly) or of the place (then all of
+// the difference is timing).
+TEST(Compare, SplitsTheDiDifferenceIntoTimingAndShape) {
+  const auto root = std::filesystem::path(RBC_TEST_TMP) / "rbcflow_test_compare_split";
+  std::filesystem::remove_all(root);
+  auto bump = [](double s) { return 0.3 + 0.9 * std::max(0.0, 1.0 - std::abs(s - 0.5) / 0.3); };
+  auto folder = [&](const std::string& name, double speed, bool on_time) {
+    const auto d = root / name;
+    std::filesystem::create_directories(d);
+    std::ofstream ts(d / "timeseries.csv");
+    ts << "t_s,di,centroid_x_m,u_cell_mps\n";
+    for (int i = 0; i <= 100; ++i) {
+      const double t = 2.5e-4 * i / 100.0, x = 4.9e-6 + speed * t;
+      ts << t << ',' << bump(on_time ? t / 2.5e-4 : (x - 4.9e-6) / 2.5e-5) << ',' << x << ',' << speed << '\n';
+    }
+    std::ofstream(d / "summary.json") << R"({"status": "completed", "wall_time_s": 1.0})";
+    return d;
+  };
+  const std::string ci_case = std::string(RBC_SOURCE_DIR) + "/cases/compare_ci.toml";
+  auto compare = [&](bool on_time) {
+    const auto tag = std::string(on_time ? "time" : "place");
+    const auto sph = folder("sph_" + tag, 0.098, on_time), ib = folder("ib_" + tag, 0.100, on_time);
+    std::string log;
+    EXPECT_EQ(run("compare " + ci_case + " --sph " + sph.string() + " --ib " + ib.string() + " --out " +
+                      (root / ("cmp_" + tag)).string() + " --no-plots --quiet",
+                  log),
+              0)
+        << log;
+    std::printf("%s", log.c_str());
+    EXPECT_NE(log.find("DI(t) difference split"), std::string::npos) << log;
+    return read_json(root / ("cmp_" + tag) / "comparison.json");
+  };
+  // Tied to the time: no DI(t) difference, a lag of 2 % of 25 um, and the two
+  // parts equal and opposite.
+  const auto jt = compare(true);
+  EXPECT_LT(jt["di_rms_difference"].get<double>(), 1e-9);
+  EXPECT_GT(jt["di_timing_rms_difference"].get<double>(), 0.01);
+  EXPECT_NEAR(jt["di_shape_rms_difference"].get<double>(), jt["di_timing_rms_difference"].get<double>(), 1e-9);
+  EXPECT_NEAR(jt["di_timing_shape_correlation"].get<double>(), -1.0, 1e-9);
+  EXPECT_NEAR(jt["centroid_x_difference_at_end_m"].get<double>(), -0.002 * 2.5e-4, 1e-12);
+  // Tied to the place: the same DI at each x, so no shape part.
+  const auto jp = compare(false);
+  EXPECT_LT(jp["di_shape_rms_difference"].get<double>(), 1e-9);
+  EXPECT_GT(jp["di_rms_difference"].get<double>(), 0.01);
+  EXPECT_NEAR(jp["di_timing_rms_difference"].get<double>(), jp["di_rms_difference"].get<double>(), 1e-9);
+}
+
 // Two cells through the same reduced stenosis (issue #13): a stiff leader
 // (K_b = 5e-9 J/m) and a healthy follower 3.4 um behind, SPH at dx 0.1 um
 // (the case file says why). Measured with SPH's default (implicit, immersed

@@ -987,6 +987,14 @@ std::optional<nlohmann::json> compare_one(const cases::Scene& scene, const Compa
     std::printf("DI difference over centroid x: max %.4f, RMS %.4f\n", j["di_of_x_max_abs_difference"].get<double>(),
                 j["di_of_x_rms_difference"].get<double>());
   }
+  if (j.contains("di_timing_rms_difference")) {
+    std::printf(
+        "DI(t) difference split: timing RMS %.4f (IB's DI where SPH's cell is), shape RMS %.4f (at the same "
+        "place), correlation %+.2f; SPH's centroid %+.3f um from IB's at %.3f ms\n",
+        j["di_timing_rms_difference"].get<double>(), j["di_shape_rms_difference"].get<double>(),
+        j["di_timing_shape_correlation"].get<double>(), j["centroid_x_difference_at_end_m"].get<double>() * 1e6,
+        j["compared_until_s"].get<double>() * 1e3);
+  }
   if (j.contains("cells")) {
     const nlohmann::json& cj = j["cells"];
     std::printf("\n%-6s %10s %10s %10s %12s %12s\n", "cell", "peak SPH", "peak IB", "differs %", "DI(t) RMS",

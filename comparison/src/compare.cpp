@@ -121,6 +121,24 @@ nlohmann::json compare_series(const Series& a, const Series& b, const cases::Cha
       ++nx;
     }
   }
+  // DI(t)'s difference split at each of a's samples whose centroid lies within
+  // b's range: timing = DI_b(x_a(t)) − DI_b(t), what b's own shape gives where
+  // a's cell is; shape = DI_a(t) − DI_b(x_a(t)), a's shape at that place. They
+  // add up to the DI(t) difference, and may cancel in it (correlation near −1:
+  // docs/BENCHMARKS.md 9, session 39). b's centroid must move forward.
+  double sum2_timing = 0.0, sum2_shape = 0.0, cross = 0.0;
+  std::size_t ns = 0;
+  if (std::is_sorted(b.cx.begin(), b.cx.end())) {
+    for (std::size_t i = 0; i < a.t.size() && a.t[i] <= t_end * (1 + 1e-12); ++i) {
+      if (a.cx[i] < b.cx.front() || a.cx[i] > b.cx.back()) continue;
+      const double at_t = interp(b.t, b.di, a.t[i]), at_x = interp(b.cx, b.di, a.cx[i]);
+      const double timing = at_x - at_t, shape = a.di[i] - at_x;
+      sum2_timing += timing * timing;
+      sum2_shape += shape * shape;
+      cross += timing * shape;
+      ++ns;
+    }
+  }
   nlohmann::json j{
       {"compared_until_s", t_end},       {"samples", n},
       {"di_max_abs_difference", max_dt}, {"di_rms_difference", n > 0 ? std::sqrt(sum2 / static_cast<double>(n)) : 0.0},
@@ -129,6 +147,15 @@ nlohmann::json compare_series(const Series& a, const Series& b, const cases::Cha
     j["di_of_x_max_abs_difference"] = max_dx;
     j["di_of_x_rms_difference"] = std::sqrt(sum2x / static_cast<double>(nx));
   }
+  if (ns > 0) {
+    const double rt = std::sqrt(sum2_timing / static_cast<double>(ns)),
+                 rs = std::sqrt(sum2_shape / static_cast<double>(ns));
+    j["di_timing_rms_difference"] = rt;
+    j["di_shape_rms_difference"] = rs;
+    j["di_timing_shape_correlation"] = rt > 1e-12 && rs > 1e-12 ? cross / (static_cast<double>(ns) * rt * rs) : 0.0;
+  }
+  // Where the cells are when the comparison ends: a's centroid less b's.
+  j["centroid_x_difference_at_end_m"] = interp(a.t, a.cx, t_end) - interp(b.t, b.cx, t_end);
   j["peak_di_relative_difference"] =
       std::abs(j["sph"]["peak_di"].get<double>() - j["ib"]["peak_di"].get<double>()) / j["ib"]["peak_di"].get<double>();
   return j;

@@ -17,7 +17,12 @@ namespace rbc::comparison {
 /// (the SPH samples, the IB series interpolated linearly), and returns the
 /// numbers of comparison.json: max and RMS DI difference over time and over
 /// centroid position, peak DI and its time and position per method, transit
-/// time through the stenosis per method, wall time per method. Throws
+/// time through the stenosis per method, wall time per method; and the DI(t)
+/// difference split into timing (IB's DI where SPH's cell is, less IB's DI at
+/// that time) and shape (SPH's DI less IB's at the same place), their RMS and
+/// correlation (di_timing_rms_difference, di_shape_rms_difference,
+/// di_timing_shape_correlation), and SPH's centroid less IB's at the end
+/// (centroid_x_difference_at_end_m). Throws
 /// std::runtime_error naming the file when a folder lacks what is needed.
 [[nodiscard]] nlohmann::json compare_runs(const std::filesystem::path& sph_dir, const std::filesystem::path& ib_dir,
                                           const cases::ChannelGeometry& channel, const std::filesystem::path& out);
