@@ -126,7 +126,8 @@ if(RBC_PYTHON)
   # The tools' own tests: the third estimate of the plasma flux (issue #15;
   # tools/stokes_check.py, numpy and scipy), cell_cost.py's split of perf samples,
   # blockage.py's "stopped", cell_speed.py's window speed and fit, and the DI
-  # measures of rbc_plotlib (DI(x); DI(t) split into timing and shape, di_split.py).
+  # measures of rbc_plotlib (DI(x); DI(t) split into timing and shape, di_split.py)
+  # and viscous_moment.py's lattice sums.
   execute_process(COMMAND ${RBC_PYTHON} -c "import pytest, numpy, scipy" RESULT_VARIABLE _rbc_scipy OUTPUT_QUIET
                   ERROR_QUIET)
   if(_rbc_scipy EQUAL 0)
