@@ -695,6 +695,31 @@ TEST_P(Scheme, PoiseuilleStartUpFollowsTheSeriesSolutionAndReachesUmax) {
   EXPECT_FALSE(sim.check().has_value());
 }
 
+// sph.viscous_correction = "moment" (implicit only): the viscous term made
+// exact on quadratic fields for each particle's own neighbours. Without it,
+// at h = 1.5 dx the term is about 0.1 % too strong on the particles' sliding
+// rows whatever dx, and the steady u_max is 0.12 % low at dx 0.1 um
+// (docs/BENCHMARKS.md, the flow rows of the targets' table). Printed by this
+// test (the largest particle velocity against u_max): -0.1304 % without,
+// -0.0223 % with; RMS error 8.8e-4 and 2.1e-4 of u_max.
+TEST(SphViscousCorrection, TheMomentCorrectionRemovesTheFixedRatioFloorOfPoiseuille) {
+  auto exact = [](double y, double t) { return poiseuille_startup(y, t, 1e7, 9.8e-6, 1e-3, 1000.0); };
+  double rms[2], umax[2];
+  for (int k = 0; k < 2; ++k) {
+    Simulation sim(straight_channel(0.1, 0.1, "implicit", k == 0 ? "" : "viscous_correction = \"moment\"\n"));
+    sim.advance_to(0.1e-3);
+    rms[k] = profile_error(sim, exact, kUmax).second;
+    umax[k] = sim.diagnostics().u_max / kUmax - 1;
+    std::printf("viscous_correction %s: u_max %+.4f %%, RMS %.3g of u_max\n", k == 0 ? "none" : "moment", 100 * umax[k],
+                rms[k]);
+  }
+  EXPECT_LT(umax[0], -8e-4) << "the floor the correction is for";
+  EXPECT_LT(std::abs(umax[1]), 5e-4) << "issue #12's bar for u_max";
+  EXPECT_LT(rms[1], 0.5 * rms[0]);
+  // The explicit scheme has no such term in a matrix: refused, naming the key.
+  EXPECT_THROW((void)straight_channel(0.2, 0.1, "explicit", "viscous_correction = \"moment\"\n"), cases::CaseError);
+}
+
 TEST_P(Scheme, PoiseuilleConvergesUnderRefinement) {
   // RMS error of the start-up profile at 0.02 ms for dx = 0.8, 0.4, 0.2 um at
   // h = 1.5 dx. WCSPH with a consistent wall condition is at least first order

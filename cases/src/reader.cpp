@@ -436,6 +436,25 @@ const std::vector<KeySpec>& key_table() {
       d.type = ValueType::number;
       d.max = 1.0;
       t.push_back(d);
+      KeySpec vc{"sph.viscous_correction",
+                 ValueType::choice,
+                 {},
+                 "",
+                 false,
+                 "implicit only: \"none\" (the viscous term as the source has it) or \"moment\" (each pair's "
+                 "coefficient weighted by w_ij = (e.A_i e + e.A_j e)/2, A_i the symmetric 2 x 2 that makes the "
+                 "term exact on quadratic velocity fields for particle i's own neighbours; at h = 1.5 dx the "
+                 "uncorrected term is 0.1 % too strong on sliding particle rows, a floor that refining dx does "
+                 "not remove; docs/BENCHMARKS.md, the flow rows of the targets' table)",
+                 {"none", "moment"}};
+      vc.set = [](Scene& s, const Value& v) {
+        s.sph.viscous_correction =
+            std::get<std::string>(v) == "moment" ? SphViscousCorrection::moment : SphViscousCorrection::none;
+      };
+      vc.get = [](const Scene& s) {
+        return some(std::string(s.sph.viscous_correction == SphViscousCorrection::moment ? "moment" : "none"));
+      };
+      t.push_back(vc);
     }
     {
       KeySpec k = RBC_Q("sph.cfl_membrane", none, "",
@@ -1114,6 +1133,10 @@ class Reader {
                                  "\" needs sph.time_integration = \"explicit\" (the implicit scheme's pressure is "
                                  "its own unknown); use \"body_force\"");
     }
+    if (s.sph.viscous_correction != SphViscousCorrection::none && s.sph.integration != SphIntegration::implicit)
+      fail_at("sph.viscous_correction",
+              "needs sph.time_integration = \"implicit\" (the corrected term is in the "
+              "implicit velocity matrix only)");
     if (s.sph.membrane_tie > 0.0 && s.sph.integration != SphIntegration::implicit) {
       fail_at("sph.membrane_tie", "needs sph.time_integration = \"implicit\" (the tie is solved with the velocity)");
     }

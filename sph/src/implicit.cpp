@@ -35,6 +35,8 @@
 #include <rbc/cases/periodic.hpp>
 #include <rbc/sph/simulation.hpp>
 
+#include <Eigen/LU>
+
 #include "repulsion.hpp"
 
 #include <algorithm>
@@ -264,6 +266,44 @@ void Simulation::assemble_velocity(double dt, double alpha2, Eigen::VectorXd& rh
   std::vector<VelocitySystem::PairBlock>& pairs = sys.pair_blocks;
   pairs_scratch_.assign(static_cast<std::size_t>(n), {-1, 0.0, 0.0, 0.0});
   const PairViscosity pair_eta = pair_viscosity();
+  // sph.viscous_correction = "moment". The viscous term Σ_j k_ij (v_i − v_j),
+  // k_ij ∝ −(V_i² + V_j²) F_ij, F = (1/r) dW/dr, is exact on a quadratic
+  // field only when Σ_j V_j F_ij r_ij ⊗ r_ij = −I, which at a fixed h/dx
+  // depends on how the neighbours stand (sliding rows: 0.9957 … 1.0036 in
+  // y–y at h = 1.5 dx, docs/BENCHMARKS.md). Each particle gets the symmetric
+  // A_i that makes Σ_j V_j F_ij r_ij ⊗ r_ij (e·A_i e) = −I (three equations in
+  // A's three entries), and each pair the weight w_ij = (e·A_i e + e·A_j e)/2,
+  // symmetric, so the term still conserves momentum (a wall neighbour takes
+  // e·A_i e). A particle whose system is singular or far from the lattice's
+  // (A's diagonal outside [0.5, 2]) keeps A = I.
+  const bool moment = par_.sph.viscous_correction == cases::SphViscousCorrection::moment;
+  if (moment) {
+    viscous_moment_.assign(static_cast<std::size_t>(n), {1.0, 0.0, 1.0});
+#pragma omp parallel for schedule(static)
+    for (int i = 0; i < n; ++i) {
+      double t[5] = {0.0, 0.0, 0.0, 0.0, 0.0};  // Σ V F r² e_x^(4−k) e_y^k
+      for_each_neighbour(neighbours, i, [&](int j, double rx, double ry, double f) {
+        const double g = vol[j] * f / (rx * rx + ry * ry);  // V F r² / r⁴
+        t[0] += g * rx * rx * rx * rx;
+        t[1] += g * rx * rx * rx * ry;
+        t[2] += g * rx * rx * ry * ry;
+        t[3] += g * rx * ry * ry * ry;
+        t[4] += g * ry * ry * ry * ry;
+      });
+      Eigen::Matrix3d mom;  // rows xx, xy, yy of Σ V F r² e e (e·A e); unknowns A_xx, A_xy, A_yy
+      mom << t[0], 2.0 * t[1], t[2], t[1], 2.0 * t[2], t[3], t[2], 2.0 * t[3], t[4];
+      const Eigen::Vector3d a = mom.fullPivLu().solve(Eigen::Vector3d(-1.0, 0.0, -1.0));
+      if (a.allFinite() && a[0] > 0.5 && a[0] < 2.0 && a[2] > 0.5 && a[2] < 2.0)
+        viscous_moment_[static_cast<std::size_t>(i)] = {a[0], a[1], a[2]};
+    }
+  }
+  auto moment_weight = [&](int i, int j, double rx, double ry) {
+    auto along = [rx, ry](const std::array<double, 3>& a) {
+      return (a[0] * rx * rx + 2.0 * a[1] * rx * ry + a[2] * ry * ry) / (rx * rx + ry * ry);
+    };
+    const double wi = along(viscous_moment_[static_cast<std::size_t>(i)]);
+    return j < n ? 0.5 * (wi + along(viscous_moment_[static_cast<std::size_t>(j)])) : wi;
+  };
 #pragma omp parallel for schedule(static)
   for (int i = 0; i < n; ++i) {
     const double vi = vol[i];
@@ -276,7 +316,8 @@ void Simulation::assemble_velocity(double dt, double alpha2, Eigen::VectorXd& rh
     for_each_neighbour(neighbours, i, [&](int j, double rx, double ry, double f) {
       const double vj = vol[j];
       const double eta = j < n ? pair_eta(ki, p_.kind[j]) : etai;
-      const double kij = -(vi * vi + vj * vj) * f * eta * inv_m;  // ≥ 0
+      double kij = -(vi * vi + vj * vj) * f * eta * inv_m;  // ≥ 0
+      if (moment) kij *= moment_weight(i, j, rx, ry);
       diag += kij;
       if (j < n) {
         e[c++] = {j, -kij};

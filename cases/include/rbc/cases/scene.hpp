@@ -122,6 +122,12 @@ enum class SphCoupling { particles, immersed };
 /// 17 part 9).
 enum class SphShiftSpeed { local, reference };
 
+/// sph.viscous_correction: "none" (the Morris / Hu–Adams viscous term as the
+/// source has it) or "moment" (each pair's coefficient weighted so that the
+/// term is exact on quadratic velocity fields for the particles' own
+/// arrangement; implicit scheme only; docs/BENCHMARKS.md, the flow rows).
+enum class SphViscousCorrection { none, moment };
+
 struct SphParams {
   double spacing = 0.2e-6;            ///< initial lattice spacing dx, m
   double smoothing_ratio = 1.5;       ///< h / dx (cubic spline, support 2h = 3 dx)
@@ -135,11 +141,12 @@ struct SphParams {
   double shifting = 2.0;       ///< particle-shifting coefficient A (0: off)
   SphShiftSpeed shifting_speed = SphShiftSpeed::reference;  ///< sph.shifting_speed (the default since 2026-12-21)
   double density_diffusion = 0.1;                           ///< δ of the δ-SPH density diffusion (0: off)
-  int threads = 0;                                          ///< 0: all cores
-  SphIntegration integration = SphIntegration::implicit;    ///< the default since 2026-12-20 (BENCHMARKS 9, 14)
-  SphDriving driving = SphDriving::body_force;              ///< explicit integration only, but for body_force
-  double cfl_advective = 0.25;                              ///< implicit: time-step factor on h/|u|max
-  double solver_tolerance = 1e-6;                           ///< implicit: relative residual of the linear solves
+  SphViscousCorrection viscous_correction = SphViscousCorrection::none;  ///< sph.viscous_correction
+  int threads = 0;                                                       ///< 0: all cores
+  SphIntegration integration = SphIntegration::implicit;  ///< the default since 2026-12-20 (BENCHMARKS 9, 14)
+  SphDriving driving = SphDriving::body_force;            ///< explicit integration only, but for body_force
+  double cfl_advective = 0.25;                            ///< implicit: time-step factor on h/|u|max
+  double solver_tolerance = 1e-6;                         ///< implicit: relative residual of the linear solves
   /// implicit: each membrane node tied to the fluid around it by a friction
   /// this many times its own viscous coupling (0: free nodes; BENCHMARKS §17 part 5)
   double membrane_tie = 0.0;

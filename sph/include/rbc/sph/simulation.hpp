@@ -274,6 +274,8 @@ class Simulation {
   std::shared_ptr<const LinearSolver> velocity_solver_, pressure_solver_;
   VelocitySystem sys_vel_;
   std::vector<VelocitySystem::PairBlock> pairs_scratch_;  ///< each particle's wall-repulsion block (particle −1: none)
+  /// sph.viscous_correction = "moment": each particle's A_i (xx, xy, yy), from this step's neighbours
+  std::vector<std::array<double, 3>> viscous_moment_;
   SparseMatrix a_pre_;
   /// Row storage the assemblies write into before compressing (kept between
   /// steps: allocating and zeroing it each step cost more than filling it).
