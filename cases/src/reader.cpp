@@ -133,6 +133,23 @@ KeySpec optional_quantity(std::string key, Dimension d, std::string unit, std::s
   return k;
 }
 
+// A choice on a member of SphParams: the i-th name sets the i-th value (the
+// reader has checked the name against the list before set is called).
+template <class E>
+KeySpec sph_choice(std::string key, std::string meaning, std::vector<std::string> names, std::vector<E> values,
+                   E SphParams::*field) {
+  KeySpec k{std::move(key), ValueType::choice, {}, "", false, std::move(meaning), names};
+  k.set = [names, values, field](Scene& s, const Value& v) {
+    const auto at = std::find(names.begin(), names.end(), std::get<std::string>(v));
+    s.sph.*field = values[static_cast<std::size_t>(at - names.begin())];
+  };
+  k.get = [names, values, field](const Scene& s) {
+    const auto at = std::find(values.begin(), values.end(), s.sph.*field);
+    return some(names[static_cast<std::size_t>(at - values.begin())]);
+  };
+  return k;
+}
+
 #define RBC_OQ(KEY, DIM, UNIT, MEANING, EXPR)                                             \
   optional_quantity(                                                                      \
       KEY, DIM, UNIT, MEANING, [](Scene& s) -> std::optional<double>& { return s.EXPR; }, \
@@ -398,27 +415,17 @@ const std::vector<KeySpec>& key_table() {
       k.type = ValueType::number;
       k.max = 10.0;
       t.push_back(k);
-      KeySpec ss{"sph.shifting_speed",
-                 ValueType::choice,
-                 {},
-                 "",
-                 false,
-                 "the speed U in particle shifting's dr = -A h U dt grad C: \"local\" (each particle's own |v|; "
-                 "next to a wall it is small, and in a stenosis the near-wall fluid opens gaps from the wall that "
-                 "raise the flux by 1-2 % after 0.15 ms) or \"reference\" (the expected peak speed u_ref for every "
-                 "particle, the global scale of delta+-SPH; the fluid particles' mean volume is then held at m/rho0: "
-                 "the continuity equation does not see the shift, and shifting near the walls alone lets the "
-                 "volume drift). Not given, it is \"reference\" for the implicit scheme and \"local\" for the "
-                 "explicit one; docs/BENCHMARKS.md section 17, parts 9 and 10",
-                 {"local", "reference"}};
-      ss.set = [](Scene& s, const Value& v) {
-        s.sph.shifting_speed =
-            std::get<std::string>(v) == "reference" ? SphShiftSpeed::reference : SphShiftSpeed::local;
-      };
-      ss.get = [](const Scene& s) {
-        return some(std::string(s.sph.shifting_speed == SphShiftSpeed::reference ? "reference" : "local"));
-      };
-      t.push_back(ss);
+      t.push_back(sph_choice(
+          "sph.shifting_speed",
+          "the speed U in particle shifting's dr = -A h U dt grad C: \"local\" (each particle's own |v|; "
+          "next to a wall it is small, and in a stenosis the near-wall fluid opens gaps from the wall that "
+          "raise the flux by 1-2 % after 0.15 ms) or \"reference\" (the expected peak speed u_ref for every "
+          "particle, the global scale of delta+-SPH; the fluid particles' mean volume is then held at m/rho0: "
+          "the continuity equation does not see the shift, and shifting near the walls alone lets the "
+          "volume drift). Not given, it is \"reference\" for the implicit scheme and \"local\" for the "
+          "explicit one; docs/BENCHMARKS.md section 17, parts 9 and 10",
+          {"local", "reference"}, std::vector{SphShiftSpeed::local, SphShiftSpeed::reference},
+          &SphParams::shifting_speed));
       KeySpec tie = RBC_Q("sph.membrane_tie", none, "",
                           "implicit only, a diagnostic: each membrane node tied to the Shepard mean of the fluid "
                           "velocity around it by a friction this many times the node's own viscous coupling "
@@ -436,25 +443,15 @@ const std::vector<KeySpec>& key_table() {
       d.type = ValueType::number;
       d.max = 1.0;
       t.push_back(d);
-      KeySpec vc{"sph.viscous_correction",
-                 ValueType::choice,
-                 {},
-                 "",
-                 false,
-                 "implicit only: \"none\" (the viscous term as the source has it) or \"moment\" (each pair's "
-                 "coefficient weighted by w_ij = (e.A_i e + e.A_j e)/2, A_i the symmetric 2 x 2 that makes the "
-                 "term exact on quadratic velocity fields for particle i's own neighbours; at h = 1.5 dx the "
-                 "uncorrected term is 0.1 % too strong on sliding particle rows, a floor that refining dx does "
-                 "not remove; docs/BENCHMARKS.md, the flow rows of the targets' table)",
-                 {"none", "moment"}};
-      vc.set = [](Scene& s, const Value& v) {
-        s.sph.viscous_correction =
-            std::get<std::string>(v) == "moment" ? SphViscousCorrection::moment : SphViscousCorrection::none;
-      };
-      vc.get = [](const Scene& s) {
-        return some(std::string(s.sph.viscous_correction == SphViscousCorrection::moment ? "moment" : "none"));
-      };
-      t.push_back(vc);
+      t.push_back(
+          sph_choice("sph.viscous_correction",
+                     "implicit only: \"none\" (the viscous term as the source has it) or \"moment\" (each pair's "
+                     "coefficient weighted by w_ij = (e.A_i e + e.A_j e)/2, A_i the symmetric 2 x 2 that makes the "
+                     "term exact on quadratic velocity fields for particle i's own neighbours; at h = 1.5 dx the "
+                     "uncorrected term is 0.1 % too strong on sliding particle rows, a floor that refining dx does "
+                     "not remove; docs/BENCHMARKS.md, the flow rows of the targets' table)",
+                     {"none", "moment"}, std::vector{SphViscousCorrection::none, SphViscousCorrection::moment},
+                     &SphParams::viscous_correction));
     }
     {
       KeySpec k = RBC_Q("sph.cfl_membrane", none, "",
@@ -504,25 +501,15 @@ const std::vector<KeySpec>& key_table() {
       };
       d.get = [](const Scene& s) { return some(sph_driving_name(s.sph.driving)); };
       t.push_back(d);
-      KeySpec mc{"sph.membrane_coupling",
-                 ValueType::choice,
-                 {},
-                 "",
-                 false,
-                 "how the membrane meets the fluid: \"immersed\" (massless markers in an uncut fluid, moved "
-                 "with the fluid's kernel mean, their forces spread with the same kernel, as in IB; needs the "
-                 "implicit scheme, equal viscosities and no sph.membrane_tie) or \"particles\" (its nodes are SPH "
-                 "particles of the fluid, the source's model; they slip against the fluid: at dx 0.2 um study A's "
-                 "peak DI is 4.4 % below IB's, the markers' 1.1 % above). Not given, it is \"immersed\" where the "
-                 "scene allows it and \"particles\" elsewhere; docs/BENCHMARKS.md section 17, parts 6, 7 and 10",
-                 {"particles", "immersed"}};
-      mc.set = [](Scene& s, const Value& v) {
-        s.sph.coupling = std::get<std::string>(v) == "immersed" ? SphCoupling::immersed : SphCoupling::particles;
-      };
-      mc.get = [](const Scene& s) {
-        return some(std::string(s.sph.coupling == SphCoupling::immersed ? "immersed" : "particles"));
-      };
-      t.push_back(mc);
+      t.push_back(sph_choice(
+          "sph.membrane_coupling",
+          "how the membrane meets the fluid: \"immersed\" (massless markers in an uncut fluid, moved "
+          "with the fluid's kernel mean, their forces spread with the same kernel, as in IB; needs the "
+          "implicit scheme, equal viscosities and no sph.membrane_tie) or \"particles\" (its nodes are SPH "
+          "particles of the fluid, the source's model; they slip against the fluid: at dx 0.2 um study A's "
+          "peak DI is 4.4 % below IB's, the markers' 1.1 % above). Not given, it is \"immersed\" where the "
+          "scene allows it and \"particles\" elsewhere; docs/BENCHMARKS.md section 17, parts 6, 7 and 10",
+          {"particles", "immersed"}, std::vector{SphCoupling::particles, SphCoupling::immersed}, &SphParams::coupling));
       KeySpec a{"sph.cfl_advective",
                 ValueType::number,
                 none,
