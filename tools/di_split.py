@@ -31,8 +31,11 @@ def main(argv=None):
     print(f"reference {a.reference}; DI crossings of {a.level}")
     print("| run | DI(t) RMS | timing | shape | correlation | peak DI | rising: t (us), x (um) | falling: t (us), x (um) | time above (us) |")
     print("|---|---|---|---|---|---|---|---|---|")
+    def place(c):
+        return "—" if c is None else "%.2f, %.3f" % (c[0] * 1e6, c[1] * 1e6)
+
     for path, ts in [(a.reference, ref)] + runs:
-        split = di_t_split(ts, ref)
+        split = None if path == a.reference else di_t_split(ts, ref)
         up, down = di_crossings(ts, a.level)
         if path == a.reference:
             cells = ["—"] * 4
@@ -40,9 +43,8 @@ def main(argv=None):
             cells = ["n/a"] * 4
         else:
             cells = ["%.4f" % v for v in split[:3]] + ["%+.2f" % split[3]]
-        fmt = lambda c: "—" if c is None else "%.2f, %.3f" % (c[0] * 1e6, c[1] * 1e6)  # noqa: E731
         above = "%.2f" % ((down[0] - up[0]) * 1e6) if up and down else "—"
-        print(f"| {path.name} | " + " | ".join(cells) + f" | {max(ts['di']):.4f} | {fmt(up)} | {fmt(down)} | {above} |")
+        print(f"| {path.name} | " + " | ".join(cells) + f" | {max(ts['di']):.4f} | {place(up)} | {place(down)} | {above} |")
     return 0
 
 

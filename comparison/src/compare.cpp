@@ -98,6 +98,14 @@ nlohmann::json compare_series(const Series& a, const Series& b, const cases::Cha
   const double t_end = std::min(a.t.back(), b.t.back());
   double max_dt = 0.0, sum2 = 0.0;
   std::size_t n = 0;
+  // DI(t)'s difference split at each of a's samples whose centroid lies within
+  // b's range: timing = DI_b(x_a(t)) − DI_b(t), what b's own shape gives where
+  // a's cell is; shape = DI_a(t) − DI_b(x_a(t)), a's shape at that place. They
+  // add up to the DI(t) difference, and may cancel in it (correlation near −1:
+  // docs/BENCHMARKS.md 9, session 39). b's centroid must move forward.
+  const bool b_forward = std::is_sorted(b.cx.begin(), b.cx.end());
+  double sum2_timing = 0.0, sum2_shape = 0.0, cross = 0.0;
+  std::size_t ns = 0;
   for (std::size_t i = 0; i < a.t.size() && a.t[i] <= t_end * (1 + 1e-12); ++i) {
     const double di_b = interp(b.t, b.di, a.t[i]);
     if (csv != nullptr)
@@ -106,12 +114,20 @@ nlohmann::json compare_series(const Series& a, const Series& b, const cases::Cha
     max_dt = std::max(max_dt, d);
     sum2 += d * d;
     ++n;
+    if (b_forward && a.cx[i] >= b.cx.front() && a.cx[i] <= b.cx.back()) {
+      const double at_x = interp(b.cx, b.di, a.cx[i]);
+      const double timing = at_x - di_b, shape = a.di[i] - at_x;
+      sum2_timing += timing * timing;
+      sum2_shape += shape * shape;
+      cross += timing * shape;
+      ++ns;
+    }
   }
   // The same over centroid position (both move forward monotonically here).
   double max_dx = 0.0, sum2x = 0.0;
   std::size_t nx = 0;
   const double x_lo = std::max(a.cx.front(), b.cx.front()), x_hi = std::min(a.cx.back(), b.cx.back());
-  const bool monotone = std::is_sorted(a.cx.begin(), a.cx.end()) && std::is_sorted(b.cx.begin(), b.cx.end());
+  const bool monotone = std::is_sorted(a.cx.begin(), a.cx.end()) && b_forward;
   if (monotone && x_hi > x_lo) {
     for (int k = 0; k <= 400; ++k) {
       const double x = x_lo + (x_hi - x_lo) * k / 400.0;
@@ -119,24 +135,6 @@ nlohmann::json compare_series(const Series& a, const Series& b, const cases::Cha
       max_dx = std::max(max_dx, d);
       sum2x += d * d;
       ++nx;
-    }
-  }
-  // DI(t)'s difference split at each of a's samples whose centroid lies within
-  // b's range: timing = DI_b(x_a(t)) − DI_b(t), what b's own shape gives where
-  // a's cell is; shape = DI_a(t) − DI_b(x_a(t)), a's shape at that place. They
-  // add up to the DI(t) difference, and may cancel in it (correlation near −1:
-  // docs/BENCHMARKS.md 9, session 39). b's centroid must move forward.
-  double sum2_timing = 0.0, sum2_shape = 0.0, cross = 0.0;
-  std::size_t ns = 0;
-  if (std::is_sorted(b.cx.begin(), b.cx.end())) {
-    for (std::size_t i = 0; i < a.t.size() && a.t[i] <= t_end * (1 + 1e-12); ++i) {
-      if (a.cx[i] < b.cx.front() || a.cx[i] > b.cx.back()) continue;
-      const double at_t = interp(b.t, b.di, a.t[i]), at_x = interp(b.cx, b.di, a.cx[i]);
-      const double timing = at_x - at_t, shape = a.di[i] - at_x;
-      sum2_timing += timing * timing;
-      sum2_shape += shape * shape;
-      cross += timing * shape;
-      ++ns;
     }
   }
   nlohmann::json j{
